@@ -1,0 +1,449 @@
+"""Fixed-step simulation of the gearbox with exact clutch lock/unlock (MODEL.md sections 2-5).
+
+Integration: the trapezoidal rule (A-stable, second order) on the stiff linear part (the elastic
+shaft, through the mode's constrained compliance) with the non-stiff torques ``u`` (input torque,
+friction) averaged between the ends of the step; the end value of ``u`` comes from a predictor
+(``u`` evaluated with the speeds at the start and the pressures at the end) and one corrector.
+Pressures and torque commands ramp linearly over a step from their previous to their new value.
+
+Events: after a trial step the slips and reactions are checked; the earliest lock (slip reaching
+zero) or unlock (reaction reaching the static capacity) is located inside the step by linear
+interpolation, the model is integrated to it, the mode is resolved (:meth:`GearboxSimulator.
+_resolve`: unlock the most overloaded first, test lock candidates in clutch order, repeat), the
+speeds are projected M-orthogonally onto the new constraints, and the rest of the step is taken.
+"""
+import math
+
+import numpy as np
+
+from .gearbox import gear_label
+from .modes import ModeTable
+from .validate import ConfigError
+
+MAX_EVENTS_PER_STEP = 8  # mode changes located within one step before the rest is accepted
+DIRECTION_DEADBAND = 1e-9  # |slip| [rad/s] below which the friction direction is kept
+CAPACITY_MARGIN = 1e-9  # relative slack on |T| <= Ms, against round-off at the boundary
+
+
+class GearboxSimulator:
+    """The gearbox model integrated with a fixed step.
+
+    Parameters
+    ----------
+    gearbox : Gearbox
+        Topology and parameters.
+    dt : float
+        Fixed step [s].
+
+    Notes
+    -----
+    Call :meth:`reset` before :meth:`step`. After every step the attributes :attr:`t`,
+    :attr:`speeds`, :attr:`slips`, :attr:`torques`, :attr:`locked`, :attr:`shaft_torque`,
+    :attr:`input_torque`, :attr:`load_torque` describe the state at the end of the step (in the
+    mode after any event at that instant).
+    """
+
+    def __init__(self, gearbox, dt):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt: must be a finite step > 0 s, got {dt!r}")
+        self.gearbox = gearbox
+        self.dt = float(dt)
+        self.modes = ModeTable(gearbox, self.dt)
+        fr = gearbox.friction
+        self._mu_a, self._mu_b, self._mu_decay = fr.a, fr.b, fr.decay
+        self._mu_s = fr.mu_static
+        self._eps = fr.slip_threshold
+        self._cF = gearbox.c_F.tolist()
+        self._char = gearbox.input_characteristic
+        self._nc = gearbox.n_clutches
+        self._m = self.modes.m
+        self._in_obs = self._m + self._nc + 1 + gearbox.input_index  # index of w_input in a trial
+        self.events = []  # (t [s], clutch name, 'lock'|'unlock', torque [N*m], capacity [N*m])
+        self._x = None
+
+    # ---- set-up -------------------------------------------------------------------------
+    def reset(self, gear, input_speed, output_speed=None, shaft_torque=None, pressures=None,
+              input_torque=None, load_torque=0.0, t=0.0):
+        """Put the model in `gear` at rest on its constraints.
+
+        Parameters
+        ----------
+        gear : int
+            Gear id of the gear table (0 neutral, -1 reverse).
+        input_speed : float
+            w_input [rad/s].
+        output_speed : float, optional
+            w_output [rad/s]; required where the gear leaves it free (neutral).
+        shaft_torque : float, optional
+            Initial elastic torque Mc [N*m]; None sets the static preload of a rigid shaft.
+        pressures : sequence of float, optional
+            Clutch pressures at `t` [Pa], config order; default all zero.
+        input_torque : float, optional
+            Commanded input torque [N*m]; None follows the gearbox characteristic.
+        load_torque : float
+            Load torque against the output [N*m].
+        t : float
+            Start time [s].
+
+        Raises
+        ------
+        ConfigError
+            If the gear is unknown or the speeds do not fit the gear.
+        """
+        gb = self.gearbox
+        if gear not in gb.gears:
+            raise ConfigError(f"initial.gear: {gear_label(gear) if isinstance(gear, int) else gear!r}"
+                              f" is not in the gear table ({', '.join(gear_label(g) for g in sorted(gb.gears))})")
+        closed = sorted(gb.gears[gear])
+        p = [0.0] * self._nc if pressures is None else [float(v) for v in pressures]
+        q = self._initial_speeds(closed, input_speed, output_speed)
+        self._p = p
+        self._input_cmd = None if input_torque is None else float(input_torque)
+        self._load = float(load_torque)
+        slips = gb.G @ q
+        self._dir = [1.0 if s >= 0 else -1.0 for s in slips]
+        self._dir = [1.0 if abs(s) <= DIRECTION_DEADBAND else d for s, d in zip(slips, self._dir)]
+        self._armed = [True] * self._nc
+        mask = sum(1 << i for i in closed)
+        if shaft_torque is None:
+            shaft_torque = self._static_preload(q, closed)
+        self._x = np.append(q, float(shaft_torque)).tolist()
+        self._set_mode(mask)
+        self.t = float(t)
+        self._t_start, self._n = float(t), 0
+        self.events = []
+        self._evaluate_state()
+        eps = self._eps
+        self._resolve({i for i in range(self._nc)
+                       if not mask >> i & 1 and abs(self._obs[i]) < eps and p[i] > 0})
+
+    def _initial_speeds(self, closed, input_speed, output_speed):
+        gb = self.gearbox
+        rows = [gb.G[i] for i in closed]
+        rhs = [0.0] * len(rows)
+        if gb.shaft_names:
+            rows.append(gb.shaft_row)
+            rhs.append(0.0)
+        rows.append(gb.input_row)
+        rhs.append(float(input_speed))
+        if output_speed is not None:
+            rows.append(gb.output_row)
+            rhs.append(float(output_speed))
+        A, b = np.vstack(rows), np.array(rhs)
+        q, *_ = np.linalg.lstsq(A, b, rcond=None)
+        if np.linalg.matrix_rank(A) < gb.n_speeds:
+            raise ConfigError("initial.output_speed: required, the gear leaves the output speed "
+                              "free (give initial.output_speed in rad/s)")
+        scale = max(1.0, float(np.max(np.abs(b))))
+        if np.max(np.abs(A @ q - b)) > 1e-9 * scale:
+            raise ConfigError(f"initial: input_speed {input_speed!r} and output_speed "
+                              f"{output_speed!r} violate the gear's kinematics")
+        return q
+
+    def _static_preload(self, q, closed):
+        """Shaft torque of a rigid shaft at t0: KKT with the gear's locks and w_from = w_to."""
+        gb = self.gearbox
+        if not gb.shaft_names:
+            return 0.0
+        slips = (gb.G @ q).tolist()
+        w_in = float(gb.input_row @ q)
+        u = self._forcing(slips, w_in, self._p, self._input_cmd, self._load,
+                          sum(1 << i for i in closed), None)
+        f = self.modes.B @ np.array(u)
+        Gx = np.vstack([gb.G[closed], gb.shaft_row]) if closed else gb.shaft_row[None, :]
+        Minv = self.modes.M_inv
+        lam = np.linalg.pinv(Gx @ Minv @ Gx.T, rcond=1e-10) @ (Gx @ Minv @ f)
+        return float(lam[-1])
+
+    # ---- forcing --------------------------------------------------------------------------
+    def _forcing(self, slips, w_in, p, input_cmd, load, mask, mu_out):
+        """Non-stiff torques u = (Min, Mload, T_1..T_nc) [N*m]; friction only where slipping.
+
+        `mu_out`, when a list, receives mu_d of each slipping clutch with pressure (else None).
+        """
+        u = [self._char(w_in) if input_cmd is None else input_cmd, load]
+        a, b, decay, cF, d = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir
+        for i in range(self._nc):
+            if mask >> i & 1 or p[i] <= 0.0:
+                u.append(0.0)
+                if mu_out is not None:
+                    mu_out[i] = None
+                continue
+            mu = a + b * math.exp(-decay * abs(slips[i]))
+            if mu_out is not None:
+                mu_out[i] = mu
+            u.append(cF[i] * p[i] * mu * d[i])
+        return u
+
+    def _predict(self, p_end, in_end, load_end):
+        """u at the end of a step: speed-dependent factors at the start, inputs at the end."""
+        u = [self._u[0] if in_end is None else in_end, load_end]
+        a, b, decay, cF, d, mu0 = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir, self._mu
+        mask, slips = self._mask, self._obs
+        for i in range(self._nc):
+            if mask >> i & 1 or p_end[i] <= 0.0:
+                u.append(0.0)
+                continue
+            mu = mu0[i]
+            if mu is None:
+                mu = a + b * math.exp(-decay * abs(slips[i]))
+            u.append(cF[i] * p_end[i] * mu * d[i])
+        return u
+
+    # ---- one step -------------------------------------------------------------------------
+    def step(self, pressures, input_torque=None, load_torque=None):
+        """Advance the model by one fixed step `dt`.
+
+        Parameters
+        ----------
+        pressures : sequence of float
+            Clutch pressures [Pa] at the end of the step, config order (ramped linearly from the
+            previous values over the step). Not checked here: callers validate commands.
+        input_torque : float, optional
+            Commanded input torque at the end of the step [N*m]; None: the characteristic.
+        load_torque : float, optional
+            Load torque at the end of the step [N*m]; None keeps the previous value.
+        """
+        p_end = list(pressures)
+        load_end = self._load if load_torque is None else float(load_torque)
+        t_end = self._t_start + (self._n + 1) * self.dt
+        mode = self._mode
+        res = self._trial(mode.step, mode, p_end, input_torque, load_end)
+        theta, cand = self._detect(res, p_end)
+        events = 0
+        while theta < 1.0 - 1e-9 and events < MAX_EVENTS_PER_STEP:
+            events += 1
+            remaining = t_end - self.t
+            if theta > 1e-12:  # integrate to the event, then resolve there
+                p_ev, in_ev, load_ev = self._inputs_at(theta, p_end, input_torque, load_end)
+                h_ev = theta * remaining
+                res = self._trial(mode.step_matrix(h_ev), mode, p_ev, in_ev, load_ev)
+                _, more = self._detect(res, p_ev)
+                self._accept(res, p_ev, in_ev, load_ev, self.t + h_ev)
+                cand |= more
+            self._resolve(cand)
+            mode = self._mode
+            res = self._trial(mode.step_matrix(t_end - self.t), mode, p_end, input_torque,
+                              load_end)
+            theta, cand = self._detect(res, p_end)
+        self._accept(res, p_end, input_torque, load_end, t_end)
+        if cand:
+            self._resolve(cand)
+        self._n += 1
+        self.t = t_end
+
+    def _inputs_at(self, theta, p_end, in_end, load_end):
+        """Inputs a fraction `theta` of the way from now to the step's end values."""
+        p_ev = [p0 + theta * (p1 - p0) for p0, p1 in zip(self._p, p_end)]
+        in_ev = None if in_end is None else (self._u[0] + theta * (in_end - self._u[0])
+                                             if self._input_cmd is not None else in_end)
+        return p_ev, in_ev, self._load + theta * (load_end - self._load)
+
+    def _trial(self, step_matrix, mode, p_end, in_end, load_end):
+        """Predictor and corrector over one (sub)step in `mode`; the state is not changed.
+
+        Returns (observation list [x1, slips, My, speeds], u1, reactions list).
+        """
+        x0, u0, m = self._x, self._u, self._m
+        u1 = self._predict(p_end, in_end, load_end)
+        obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
+        mask = mode.mask
+        mu1 = [None] * self._nc
+        nc = self._nc
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mask, None)
+        obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mask, mu1)
+        if mask:
+            reactions = (mode.react @ np.array(u1 + [obs[m + nc]])).tolist()
+        else:
+            reactions = [0.0] * nc
+        return obs, u1, reactions, mu1
+
+    def _detect(self, res, p_end):
+        """Earliest event fraction in (0, 1] of the trial `res`, and the lock candidates there.
+
+        Returns (theta, set of clutch indices to test for locking at that instant); theta = 1.0
+        and an empty set when nothing happens.
+        """
+        obs, _, T1, _ = res
+        m, nc, eps = self._m, self._nc, self._eps
+        mask, armed, d, p0 = self._mode.mask, self._armed, self._dir, self._p
+        s0, T0, mu_s, cF = self._obs, self._T, self._mu_s, self._cF
+        theta, cand = 1.0, set()
+        for i in range(nc):
+            if mask >> i & 1:  # unlock: the reaction reaches the capacity (or no pressure)
+                m1 = abs(T1[i]) - cF[i] * mu_s * p_end[i] * (1.0 + CAPACITY_MARGIN)
+                if m1 <= 0.0 and p_end[i] > 0.0:
+                    continue
+                m0 = abs(T0[i]) - cF[i] * mu_s * p0[i]
+                th = m0 / (m0 - m1) if m0 < 0.0 < m1 else 0.0
+                is_lock = False
+            else:  # lock: an armed clutch with pressure whose slip reaches zero
+                if not armed[i] or (p_end[i] <= 0.0 and p0[i] <= 0.0):
+                    continue
+                a0, a1 = d[i] * s0[i], d[i] * obs[m + i]
+                if a1 <= 0.0 < a0:  # the slip crossed zero inside the step
+                    th = a0 / (a0 - a1)
+                elif abs(a1) < eps and (abs(a1) < abs(a0) or p0[i] <= 0.0):
+                    th = 1.0  # approaching zero within eps, or pressure rising at zero slip
+                else:
+                    continue
+                is_lock = True
+            if th < theta - 1e-9:
+                theta, cand = th, ({i} if is_lock else set())
+            elif th <= theta + 1e-9:
+                theta = min(theta, th)
+                if is_lock:
+                    cand.add(i)
+        return theta, cand
+
+    def _accept(self, res, p, in_cmd, load, t):
+        obs, u, T, mu = res
+        m, nc = self._m, self._nc
+        self._x = obs[:m]
+        self._obs = obs[m:]
+        self._u, self._T, self._mu = u, T, mu
+        self._p = p
+        self._input_cmd = in_cmd
+        self._load = load
+        self.t = t
+        eps, mask, armed, d = self._eps, self._mask, self._armed, self._dir
+        for i in range(nc):
+            if mask >> i & 1:
+                continue
+            s = obs[m + i]
+            if abs(s) >= eps:
+                armed[i] = True
+            if abs(s) > DIRECTION_DEADBAND:
+                d[i] = 1.0 if s > 0.0 else -1.0
+
+    # ---- mode logic ----------------------------------------------------------------------
+    def _set_mode(self, mask):
+        self._mask = mask
+        self._mode = self.modes.mode(mask)
+
+    def _evaluate_state(self):
+        """Observation, forcing and reactions of the current state in the current mode."""
+        self._obs, self._u, self._T, self._mu = self._evaluate(self._x, self._mode)
+
+    def _evaluate(self, x, mode):
+        m, nc = self._m, self._nc
+        obs = (self.modes.kin @ np.array(x)).tolist()
+        mu = [None] * nc
+        u = self._forcing(obs[:nc], obs[nc + 1 + self.gearbox.input_index], self._p,
+                          self._input_cmd, self._load, mode.mask, mu)
+        if mode.mask:
+            T = (mode.react @ np.array(u + [obs[nc]])).tolist()
+        else:
+            T = [0.0] * nc
+        return obs, u, T, mu
+
+    def _capacity(self, i):
+        return self._cF[i] * self._mu_s * self._p[i]
+
+    def _resolve(self, candidates):
+        """Make the locked set consistent at the current instant (MODEL.md section 3)."""
+        candidates = set(candidates)
+        names = self.gearbox.clutch_names
+        changed_any = False
+        for _ in range(4 * self._nc + 4):
+            self._evaluate_state()
+            mask, T = self._mask, self._T
+            worst, worst_ratio = None, 1.0 + CAPACITY_MARGIN
+            for i in range(self._nc):
+                if mask >> i & 1:
+                    cap = self._capacity(i)
+                    ratio = math.inf if cap <= 0.0 else abs(T[i]) / cap
+                    if ratio > worst_ratio:
+                        worst, worst_ratio = i, ratio
+            if worst is not None:
+                self._set_mode(mask & ~(1 << worst))
+                self._dir[worst] = -1.0 if T[worst] < 0.0 else 1.0
+                self._armed[worst] = False
+                self.events.append((self.t, names[worst], "unlock", T[worst],
+                                    self._capacity(worst)))
+                changed_any = True
+                continue
+            locked_one = False
+            for i in sorted(candidates):
+                candidates.discard(i)
+                if mask >> i & 1 or self._p[i] <= 0.0:
+                    continue
+                trial_mode = self.modes.mode(mask | 1 << i)
+                q = (trial_mode.projection @ np.array(self._x[:-1])).tolist()
+                x = q + [self._x[-1]]
+                _, _, T_try, _ = self._evaluate(x, trial_mode)
+                if abs(T_try[i]) <= self._capacity(i) * (1.0 + CAPACITY_MARGIN):
+                    self._x = x
+                    self._set_mode(trial_mode.mask)
+                    self.events.append((self.t, names[i], "lock", T_try[i], self._capacity(i)))
+                    locked_one = changed_any = True
+                    break
+                self._dir[i] = -1.0 if T_try[i] < 0.0 else 1.0
+                self._armed[i] = False
+            if not locked_one:
+                break
+        if changed_any:
+            self._evaluate_state()
+
+    # ---- outputs --------------------------------------------------------------------------
+    @property
+    def speeds(self):
+        """Inertia speeds w_1..w_nw [rad/s]."""
+        return self._obs[self._nc + 1:]
+
+    @property
+    def slips(self):
+        """Clutch slips s_i [rad/s]."""
+        return self._obs[:self._nc]
+
+    @property
+    def torques(self):
+        """Clutch torques [N*m], opposing positive slip: reaction if locked, else friction."""
+        u, T, mask = self._u, self._T, self._mask
+        return [T[i] if mask >> i & 1 else u[2 + i] for i in range(self._nc)]
+
+    @property
+    def locked(self):
+        """Lock state of each clutch (list of bool)."""
+        return [bool(self._mask >> i & 1) for i in range(self._nc)]
+
+    @property
+    def locked_mask(self):
+        """Locked set as a bitmask (bit i: clutch i)."""
+        return self._mask
+
+    @property
+    def capacities(self):
+        """Static capacities c_F*mu_s*p [N*m] at the current pressures."""
+        return [self._capacity(i) for i in range(self._nc)]
+
+    @property
+    def pressures(self):
+        """Applied clutch pressures [Pa]."""
+        return list(self._p)
+
+    @property
+    def shaft_torque(self):
+        """Shaft torque My = Mc + mu*(w_from - w_to) [N*m]."""
+        return self._obs[self._nc]
+
+    @property
+    def input_torque(self):
+        """Input torque [N*m] acting now."""
+        return self._u[0]
+
+    @property
+    def load_torque(self):
+        """Load torque [N*m] acting now."""
+        return self._u[1]
+
+    @property
+    def state(self):
+        """State vector x = (q, Mc): generalized speeds [rad/s] and elastic torque [N*m]."""
+        return np.array(self._x)
+
+    @property
+    def gear(self):
+        """Gear id implied by the locked set, or None (in a shift)."""
+        return self.gearbox.gear_of(i for i in range(self._nc) if self._mask >> i & 1)
