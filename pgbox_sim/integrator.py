@@ -101,14 +101,14 @@ class GearboxSimulator:
         self._input_cmd = None if input_torque is None else float(input_torque)
         self._load = float(load_torque)
         slips = gb.G @ q
-        self._dir = [1.0 if s >= 0 else -1.0 for s in slips]
-        self._dir = [1.0 if abs(s) <= DIRECTION_DEADBAND else d for s, d in zip(slips, self._dir)]
+        self._dir = [-1.0 if s < -DIRECTION_DEADBAND else 1.0 for s in slips]  # +1 at zero slip
         self._armed = [True] * self._nc
         mask = sum(1 << i for i in closed)
         if shaft_torque is None:
             shaft_torque = self._static_preload(q, closed)
         self._x = np.append(q, float(shaft_torque)).tolist()
         self._set_mode(mask)
+        self._history = False
         self.t = float(t)
         self._t_start, self._n = float(t), 0
         self.events = []
@@ -148,7 +148,7 @@ class GearboxSimulator:
         slips = (gb.G @ q).tolist()
         w_in = float(gb.input_row @ q)
         u = self._forcing(slips, w_in, self._p, self._input_cmd, self._load,
-                          sum(1 << i for i in closed), None)
+                          self.modes.mode(sum(1 << i for i in closed)), None)
         f = self.modes.B @ np.array(u)
         Gx = np.vstack([gb.G[closed], gb.shaft_row]) if closed else gb.shaft_row[None, :]
         Minv = self.modes.M_inv
@@ -156,38 +156,43 @@ class GearboxSimulator:
         return float(lam[-1])
 
     # ---- forcing --------------------------------------------------------------------------
-    def _forcing(self, slips, w_in, p, input_cmd, load, mask, mu_out):
+    def _forcing(self, slips, w_in, p, input_cmd, load, mode, mu_out):
         """Non-stiff torques u = (Min, Mload, T_1..T_nc) [N*m]; friction only where slipping.
 
-        `mu_out`, when a list, receives mu_d of each slipping clutch with pressure (else None).
+        `mu_out`, when a list, receives mu_d of each slipping clutch with pressure.
         """
-        u = [self._char(w_in) if input_cmd is None else input_cmd, load]
+        u = [self._char(w_in) if input_cmd is None else input_cmd, load] + [0.0] * self._nc
         a, b, decay, cF, d = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir
-        for i in range(self._nc):
-            if mask >> i & 1 or p[i] <= 0.0:
-                u.append(0.0)
+        for i in mode.free:
+            if p[i] > 0.0:
+                mu = a + b * math.exp(-decay * abs(slips[i]))
                 if mu_out is not None:
-                    mu_out[i] = None
-                continue
-            mu = a + b * math.exp(-decay * abs(slips[i]))
-            if mu_out is not None:
-                mu_out[i] = mu
-            u.append(cF[i] * p[i] * mu * d[i])
+                    mu_out[i] = mu
+                u[2 + i] = cF[i] * p[i] * mu * d[i]
         return u
 
-    def _predict(self, p_end, in_end, load_end):
-        """u at the end of a step: speed-dependent factors at the start, inputs at the end."""
-        u = [self._u[0] if in_end is None else in_end, load_end]
-        a, b, decay, cF, d, mu0 = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir, self._mu
-        mask, slips = self._mask, self._obs
-        for i in range(self._nc):
-            if mask >> i & 1 or p_end[i] <= 0.0:
-                u.append(0.0)
-                continue
-            mu = mu0[i]
-            if mu is None:
-                mu = a + b * math.exp(-decay * abs(slips[i]))
-            u.append(cF[i] * p_end[i] * mu * d[i])
+    def _predict(self, p_end, in_end, load_end, extrapolate):
+        """u at the end of a step from the inputs at the end and the speed-dependent factors
+        (mu_d, the input characteristic) at the start, or, with `extrapolate`, linearly
+        extrapolated from the last two steps (second order, like Adams-Bashforth 2)."""
+        u0, mu0 = self._u, self._mu
+        if in_end is not None:
+            min_end = in_end
+        elif extrapolate:
+            min_end = 2.0 * u0[0] - self._min_prev
+        else:
+            min_end = u0[0]
+        u = [min_end, load_end] + [0.0] * self._nc
+        a, b, decay, cF, d = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir
+        mu_prev = self._mu_prev if extrapolate else None
+        for i in self._mode.free:
+            if p_end[i] > 0.0:
+                mu = mu0[i]
+                if mu is None:
+                    mu = a + b * math.exp(-decay * abs(self._obs[i]))
+                elif extrapolate and mu_prev[i] is not None:
+                    mu = 2.0 * mu - mu_prev[i]
+                u[2 + i] = cF[i] * p_end[i] * mu * d[i]
         return u
 
     # ---- one step -------------------------------------------------------------------------
@@ -208,8 +213,11 @@ class GearboxSimulator:
         load_end = self._load if load_torque is None else float(load_torque)
         t_end = self._t_start + (self._n + 1) * self.dt
         mode = self._mode
-        res = self._trial(mode.step, mode, p_end, input_torque, load_end)
-        theta, cand = self._detect(res, p_end)
+        if self._history:
+            res = self._trial_fast(mode, p_end, input_torque, load_end)
+        else:
+            res = self._trial(mode.step, mode, p_end, input_torque, load_end)
+        theta, cand, brk = self._detect(res, p_end)
         events = 0
         while theta < 1.0 - 1e-9 and events < MAX_EVENTS_PER_STEP:
             events += 1
@@ -218,17 +226,18 @@ class GearboxSimulator:
                 p_ev, in_ev, load_ev = self._inputs_at(theta, p_end, input_torque, load_end)
                 h_ev = theta * remaining
                 res = self._trial(mode.step_matrix(h_ev), mode, p_ev, in_ev, load_ev)
-                _, more = self._detect(res, p_ev)
+                _, more, _ = self._detect(res, p_ev)
                 self._accept(res, p_ev, in_ev, load_ev, self.t + h_ev)
                 cand |= more
-            self._resolve(cand)
+            self._resolve(cand, brk)
             mode = self._mode
             res = self._trial(mode.step_matrix(t_end - self.t), mode, p_end, input_torque,
                               load_end)
-            theta, cand = self._detect(res, p_end)
+            theta, cand, brk = self._detect(res, p_end)
         self._accept(res, p_end, input_torque, load_end, t_end)
-        if cand:
-            self._resolve(cand)
+        self._history = events == 0
+        if (cand or brk) and self._resolve(cand, brk):
+            self._history = False
         self._n += 1
         self.t = t_end
 
@@ -244,32 +253,47 @@ class GearboxSimulator:
 
         Returns (observation list [x1, slips, My, speeds], u1, reactions list).
         """
-        x0, u0, m = self._x, self._u, self._m
-        u1 = self._predict(p_end, in_end, load_end)
+        x0, u0, m, nc = self._x, self._u, self._m, self._nc
+        u1 = self._predict(p_end, in_end, load_end, False)
         obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
-        mask = mode.mask
-        mu1 = [None] * self._nc
-        nc = self._nc
-        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mask, None)
+        mu1 = [None] * nc
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, None)
         obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
-        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mask, mu1)
-        if mask:
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1)
+        if mode.mask:
             reactions = (mode.react @ np.array(u1 + [obs[m + nc]])).tolist()
         else:
             reactions = [0.0] * nc
         return obs, u1, reactions, mu1
 
-    def _detect(self, res, p_end):
-        """Earliest event fraction in (0, 1] of the trial `res`, and the lock candidates there.
+    def _trial_fast(self, mode, p_end, in_end, load_end):
+        """The nominal step with extrapolated u: one matrix product gives the new state, its
+        observation and the reactions; the reactions are then corrected for u's true value."""
+        m, nc = self._m, self._nc
+        up = self._predict(p_end, in_end, load_end, True)
+        z = self._x + [a + b for a, b in zip(self._u, up)] + up
+        out = (mode.fast @ np.array(z)).tolist()
+        nk = len(out) - nc
+        obs = out[:nk]
+        mu1 = [None] * nc
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1)
+        T = out[nk:]
+        for i, row in mode.react_u:
+            T[i] += sum([r * (a - b) for r, a, b in zip(row, u1, up)])
+        return obs, u1, T, mu1
 
-        Returns (theta, set of clutch indices to test for locking at that instant); theta = 1.0
-        and an empty set when nothing happens.
+    def _detect(self, res, p_end):
+        """Earliest event fraction in [0, 1] of the trial `res`, and the clutches involved.
+
+        Returns (theta, lock candidates, breakaway candidates): sets of clutch indices to test
+        for locking, and to unlock, at that instant; theta = 1.0 and empty sets when nothing
+        happens within the step.
         """
         obs, _, T1, _ = res
         m, nc, eps = self._m, self._nc, self._eps
         mask, armed, d, p0 = self._mode.mask, self._armed, self._dir, self._p
         s0, T0, mu_s, cF = self._obs, self._T, self._mu_s, self._cF
-        theta, cand = 1.0, set()
+        theta, cand, brk = 1.0, set(), set()
         for i in range(nc):
             if mask >> i & 1:  # unlock: the reaction reaches the capacity (or no pressure)
                 m1 = abs(T1[i]) - cF[i] * mu_s * p_end[i] * (1.0 + CAPACITY_MARGIN)
@@ -290,16 +314,16 @@ class GearboxSimulator:
                     continue
                 is_lock = True
             if th < theta - 1e-9:
-                theta, cand = th, ({i} if is_lock else set())
-            elif th <= theta + 1e-9:
+                theta, cand, brk = th, set(), set()
+            if th <= theta + 1e-9:
                 theta = min(theta, th)
-                if is_lock:
-                    cand.add(i)
-        return theta, cand
+                (cand if is_lock else brk).add(i)
+        return theta, cand, brk
 
     def _accept(self, res, p, in_cmd, load, t):
         obs, u, T, mu = res
         m, nc = self._m, self._nc
+        self._mu_prev, self._min_prev = self._mu, self._u[0]
         self._x = obs[:m]
         self._obs = obs[m:]
         self._u, self._T, self._mu = u, T, mu
@@ -307,10 +331,8 @@ class GearboxSimulator:
         self._input_cmd = in_cmd
         self._load = load
         self.t = t
-        eps, mask, armed, d = self._eps, self._mask, self._armed, self._dir
-        for i in range(nc):
-            if mask >> i & 1:
-                continue
+        eps, armed, d = self._eps, self._armed, self._dir
+        for i in self._mode.free:
             s = obs[m + i]
             if abs(s) >= eps:
                 armed[i] = True
@@ -331,7 +353,7 @@ class GearboxSimulator:
         obs = (self.modes.kin @ np.array(x)).tolist()
         mu = [None] * nc
         u = self._forcing(obs[:nc], obs[nc + 1 + self.gearbox.input_index], self._p,
-                          self._input_cmd, self._load, mode.mask, mu)
+                          self._input_cmd, self._load, mode, mu)
         if mode.mask:
             T = (mode.react @ np.array(u + [obs[nc]])).tolist()
         else:
@@ -341,9 +363,14 @@ class GearboxSimulator:
     def _capacity(self, i):
         return self._cF[i] * self._mu_s * self._p[i]
 
-    def _resolve(self, candidates):
-        """Make the locked set consistent at the current instant (MODEL.md section 3)."""
-        candidates = set(candidates)
+    def _resolve(self, candidates, breakaway=()):
+        """Make the locked set consistent at the current instant (MODEL.md section 3).
+
+        `candidates`: open clutches to test for locking; `breakaway`: locked clutches whose
+        reaction was located at their capacity now (unlocked even if round-off leaves |T| a
+        hair below it). Returns True if the locked set changed.
+        """
+        candidates, breakaway = set(candidates), set(breakaway)
         names = self.gearbox.clutch_names
         changed_any = False
         for _ in range(4 * self._nc + 4):
@@ -354,9 +381,12 @@ class GearboxSimulator:
                 if mask >> i & 1:
                     cap = self._capacity(i)
                     ratio = math.inf if cap <= 0.0 else abs(T[i]) / cap
+                    if i in breakaway:
+                        ratio = max(ratio, worst_ratio * (1.0 + 1e-12))
                     if ratio > worst_ratio:
                         worst, worst_ratio = i, ratio
             if worst is not None:
+                breakaway.discard(worst)
                 self._set_mode(mask & ~(1 << worst))
                 self._dir[worst] = -1.0 if T[worst] < 0.0 else 1.0
                 self._armed[worst] = False
@@ -385,6 +415,80 @@ class GearboxSimulator:
                 break
         if changed_any:
             self._evaluate_state()
+        return changed_any
+
+    # ---- event-driven use (a variable-step solver drives the same mode logic) ------------
+    def derivative(self, x, pressures):
+        """dx/dt [rad/s^2, N*m/s] of state `x` (q, Mc) in the current mode and directions."""
+        mode = self._mode
+        obs = self.modes.kin @ x
+        u = self._forcing(obs[:self._nc], obs[self._nc + 1 + self.gearbox.input_index],
+                          pressures, self._input_cmd, self._load, mode, None)
+        return mode.A @ x + mode.Bu @ np.array(u)
+
+    def reactions(self, x, pressures):
+        """Torques [N*m] the locked clutches carry at state `x` (zeros for open clutches)."""
+        self._p = list(pressures)
+        return self._evaluate(list(x), self._mode)[2]
+
+    def set_state(self, t, x, pressures):
+        """Set time [s], state `x` (q, Mc) and pressures [Pa] in the current mode, unresolved."""
+        self.t = float(t)
+        self._x = [float(v) for v in x]
+        self._p = list(pressures)
+        self._evaluate_state()
+        self._history = False
+
+    def jump_to(self, t, x, pressures, candidates=(), arm=(), breakaway=()):
+        """Set the state at instant `t` (after a located event) and resolve the mode there.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        x : array_like
+            State (q, Mc) [rad/s, N*m].
+        pressures : sequence of float
+            Pressures at `t` [Pa].
+        candidates : iterable of int
+            Clutches whose slip reached zero: tested for locking.
+        arm : iterable of int
+            Clutches whose slip has moved away from zero: armed for lock tests again.
+        breakaway : iterable of int
+            Locked clutches whose reaction reached their capacity: unlocked.
+
+        Returns
+        -------
+        bool
+            True if the locked set changed.
+        """
+        self.set_state(t, x, pressures)
+        for i in arm:
+            self._armed[i] = True
+        for i in self._mode.free:
+            if abs(self._obs[i]) > DIRECTION_DEADBAND:
+                self._dir[i] = 1.0 if self._obs[i] > 0.0 else -1.0
+        changed = self._resolve(set(candidates), breakaway)
+        for i in set(candidates) - set(self._mode.locked):
+            if self._armed[i]:  # crossed zero without pressure: friction reverses
+                self._dir[i] = -self._dir[i]
+        self._history = False
+        return changed
+
+    @property
+    def armed(self):
+        """Per clutch: may it lock when its slip reaches zero (False right after breakaway)."""
+        return list(self._armed)
+
+    @property
+    def directions(self):
+        """Per clutch friction direction (+1/-1) used while slipping."""
+        return list(self._dir)
+
+    @property
+    def mode(self):
+        """The current :class:`pgbox_sim.modes.Mode`."""
+        return self._mode
 
     # ---- outputs --------------------------------------------------------------------------
     @property

@@ -77,6 +77,7 @@ class Mode:
         n, m = table.n, table.m
         self.mask = mask
         self.locked = tuple(table.locked_rows(mask))
+        self.free = tuple(i for i in range(table.nc) if i not in self.locked)
         Minv = table.M_inv
         P, R = Minv.copy(), np.zeros((table.nc, n))
         if self.locked:
@@ -99,8 +100,21 @@ class Mode:
         self.Bu = Bu
         # reactions from (u, My): T = R (B u - h My)
         self.react = np.column_stack([R @ table.B, -(R @ h)])
+        # d T_L / d u, per locked clutch: [(i, row over u), ...] for corrections in the step
+        self.react_u = [(i, self.react[i, :table.nu].tolist()) for i in self.locked]
         self._table = table
         self.step = self.step_matrix(table.dt)
+        self.fast = self._fast_matrix()
+
+    def _fast_matrix(self):
+        """Nominal step with the reactions too: ``[x1; kin x1; T1] = fast @ [x0; u0+u1; u1]``."""
+        t = self._table
+        nc, nu = t.nc, t.nu
+        top = self.step  # (m + nkin, m + nu)
+        my = top[t.m + nc]  # shaft torque My1 as a function of [x0; u0 + u1]
+        react_my = self.react[:, nu]
+        rows_T = np.hstack([np.outer(react_my, my), self.react[:, :nu]])
+        return np.vstack([np.hstack([top, np.zeros((top.shape[0], nu))]), rows_T])
 
     def step_matrix(self, dt):
         """Stacked trapezoidal step: ``[x1; kin x1] = step @ [x0; u0 + u1]`` for step `dt` [s].

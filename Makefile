@@ -1,0 +1,70 @@
+# pgbox_sim: `make demo` runs the main job, `make test` the tests. Both set up everything they
+# need first (venv, pinned wheels, the pgbox_msgs build, pgbox_sim itself), idempotently.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+MSG_BUILD := build/pgbox_msgs
+OUT := out
+
+# DDS stays on this machine's loopback, in a domain of its own.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= 57
+export PYTHONDONTWRITEBYTECODE := 1
+
+STAMP_DEPS := $(VENV)/.stamp-deps
+STAMP_MSGS := $(VENV)/.stamp-msgs
+STAMP_PKG := $(VENV)/.stamp-pkg
+MSG_FILES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv)
+
+.PHONY: help setup test demo bench clean
+
+help:
+	@echo "make demo   - the main job (sets everything up first)"
+	@echo "make test   - the tests (sets everything up first)"
+	@echo "make bench  - benchmarks of the model core"
+	@echo "make setup  - only the set-up (.venv, wheels, pgbox_msgs, pgbox_sim)"
+
+setup: $(STAMP_PKG)
+
+$(PY):
+	$(PYTHON) -m venv $(VENV)
+
+$(STAMP_DEPS): requirements/requirements.txt requirements/constraints.txt | $(PY)
+	$(PIP) install --quiet --disable-pip-version-check \
+	    -r requirements/requirements.txt -c requirements/constraints.txt
+	touch $@
+
+# pgbox_msgs: plain cmake against the wheels, installed into the venv prefix.
+$(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_FILES)
+	rm -rf $(MSG_BUILD) && mkdir -p $(MSG_BUILD)
+	V=$(abspath $(VENV)); cd $(MSG_BUILD) && \
+	  AMENT_PREFIX_PATH=$$V CMAKE_PREFIX_PATH=$$V PATH=$$V/bin:$$PATH \
+	  cmake $(abspath msg_defs) -DCMAKE_INSTALL_PREFIX=$$V -DPython3_EXECUTABLE=$$V/bin/python \
+	    -DBUILD_TESTING=OFF > cmake.log 2>&1 || { tail -40 cmake.log; exit 1; }
+	V=$(abspath $(VENV)); cd $(MSG_BUILD) && \
+	  PATH=$$V/bin:$$PATH cmake --build . --target install -j2 > build.log 2>&1 \
+	    || { tail -40 build.log; exit 1; }
+	$(PY) -c "import pgbox_msgs.msg"
+	touch $@
+
+$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml
+	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	touch $@
+
+test: setup
+	$(PY) -m pytest -q test
+
+demo: setup
+	@mkdir -p $(OUT)
+	$(VENV)/bin/pgbox-sim run config/scenarios/upshift_3_4.yaml --out $(OUT)/upshift_3_4.csv \
+	    --plot $(OUT)/upshift_3_4.png --events $(OUT)/upshift_3_4.events.csv
+
+bench: setup
+	$(VENV)/bin/pgbox-sim bench
+
+clean:
+	rm -rf $(VENV) build $(OUT) *.egg-info

@@ -1,0 +1,24 @@
+# State of the simulated gearbox after one model step.
+#
+# All per-inertia arrays have the length of inertia_name; all per-clutch arrays the length of
+# clutch_name (config order). Clutch torques oppose positive slip: the reaction the locked
+# clutch carries when locked, the friction torque when slipping; dissipated power is
+# clutch_torque * clutch_slip >= 0.
+
+int8 GEAR_REVERSE = -1
+int8 GEAR_NEUTRAL = 0
+int8 GEAR_NONE = -128     # the locked set matches no gear of the table (in a shift)
+
+std_msgs/Header header    # stamp: simulated time of this state
+string[] inertia_name     # lumped inertias (J1..J8)
+float64[] speed           # inertia speed [rad/s]
+string[] clutch_name      # friction elements (F1..F6)
+float64[] clutch_slip     # slip speed [rad/s]
+float64[] clutch_torque   # clutch torque [N*m], opposing positive slip
+float64[] clutch_capacity # static capacity c_F*mu_s*p [N*m]
+float64[] clutch_pressure # pressure as applied [Pa]
+bool[] clutch_locked      # true while locked (stick)
+float64 shaft_torque      # elastic shaft torque My [N*m]
+float64 input_torque      # input torque acting on the input shaft [N*m]
+float64 load_torque       # load torque against the output shaft [N*m]
+int8 gear                 # gear implied by the locked set: 1..6, GEAR_NEUTRAL, GEAR_REVERSE, GEAR_NONE

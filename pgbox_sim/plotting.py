@@ -1,0 +1,62 @@
+"""Plots of a run: speeds, slips, clutch torques, pressures and lock states on one time axis."""
+import numpy as np
+
+
+def plot_run(columns, out_path, title=None, pressures=None):
+    """Write a PNG of a run.
+
+    Parameters
+    ----------
+    columns : dict
+        ``{column: array}`` of the CSV contract (see :func:`pgbox_sim.scoring.read_run_csv`).
+    out_path : str or Path
+        PNG file to write.
+    title : str, optional
+        Figure title.
+    pressures : dict, optional
+        ``{clutch: array [Pa]}`` on the same time axis; drawn in their own panel.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = columns["t"]
+    clutches = [c[len("locked_"):] for c in columns if c.startswith("locked_")]
+    speeds = [c for c in columns if c.startswith("omega_")]
+    panels = 5 if pressures else 4
+    fig, axes = plt.subplots(panels, 1, sharex=True, figsize=(10, 2.3 * panels + 1),
+                             constrained_layout=True)
+    ax = iter(axes)
+    a = next(ax)
+    for c in speeds:
+        a.plot(t, columns[c], lw=1, label=c.replace("omega_", "w"))
+    a.set_ylabel("speed [rad/s]")
+    a.legend(ncol=8, fontsize=7, loc="upper left")
+    a = next(ax)
+    for c in clutches:
+        a.plot(t, columns[f"slip_{c}"], lw=1, label=c)
+    a.axhline(0.0, color="k", lw=0.5)
+    a.set_ylabel("slip [rad/s]")
+    a.legend(ncol=6, fontsize=7, loc="upper left")
+    a = next(ax)
+    for c in clutches:
+        a.plot(t, columns[f"torque_{c}"], lw=1, label=c)
+    a.plot(t, columns["shaft_torque"], "k", lw=0.8, label="shaft My")
+    a.set_ylabel("torque [N*m]")
+    a.legend(ncol=7, fontsize=7, loc="upper left")
+    if pressures:
+        a = next(ax)
+        for c, p in pressures.items():
+            a.plot(t, np.asarray(p) / 1e6, lw=1, label=c)
+        a.set_ylabel("pressure [MPa]")
+        a.legend(ncol=6, fontsize=7, loc="upper left")
+    a = next(ax)
+    for j, c in enumerate(clutches):
+        a.fill_between(t, j, j + 0.8 * columns[f"locked_{c}"], step="post", lw=0)
+    a.set_yticks(np.arange(len(clutches)) + 0.4, clutches)
+    a.set_ylabel("locked")
+    a.set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)

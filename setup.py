@@ -1,0 +1,31 @@
+"""ament_python package pgbox_sim: real-time simulation of a six-speed planetary gearbox."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "pgbox_sim"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+    ],
+    install_requires=["setuptools", "numpy", "scipy", "pyyaml"],
+    zip_safe=True,
+    maintainer="pgbox_sim developers",
+    maintainer_email="pgbox-sim@example.com",
+    description="Real-time ROS 2 simulation of a six-speed planetary automatic gearbox "
+                "(Lagrange equations with undetermined multipliers, exact clutch stick-slip).",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "pgbox-sim = pgbox_sim.cli:main",
+        ],
+    },
+)
