@@ -51,8 +51,10 @@ $(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_
 	$(PY) -c "import pgbox_msgs.msg"
 	touch $@
 
-$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml
+$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile
 	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@# scripts go to lib/pgbox_sim (where `ros2 run` looks); link them into the venv's bin too
+	for f in $(VENV)/lib/pgbox_sim/*; do ln -sf ../lib/pgbox_sim/$$(basename $$f) $(VENV)/bin/; done
 	touch $@
 
 test: setup
