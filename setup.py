@@ -26,6 +26,7 @@ setup(
     entry_points={
         "console_scripts": [
             "pgbox-sim = pgbox_sim.cli:main",
+            "gearbox_sim = pgbox_sim.gearbox_node:main",
         ],
     },
 )

@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TorqueCommand.msg"
   "msg/GearboxState.msg"
   "srv/SetGear.srv"
+  "srv/Step.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -1,0 +1,71 @@
+"""Commands from the outside (ROS messages or any other source), checked before they reach
+the model. No ROS import: the node hands each message's fields here.
+
+A rejected command raises :class:`CommandError` naming the field and the value; the caller keeps
+the last valid command, counts the rejection and keeps running.
+"""
+import math
+
+
+class CommandError(ValueError):
+    """A command that is rejected; ``kind`` is a short key for the diagnostics counters."""
+
+    def __init__(self, kind, message):
+        super().__init__(message)
+        self.kind = kind
+
+
+def clutch_pressures(clutch_names, names, pressures, current):
+    """Apply a pressure command to `current` and return the new pressure list [Pa].
+
+    Parameters
+    ----------
+    clutch_names : sequence of str
+        The gearbox's clutch names (config order).
+    names : sequence of str
+        Clutches named by the command; empty means every clutch in config order.
+    pressures : sequence of float
+        Commanded pressures [Pa], one per name (or per clutch when `names` is empty).
+    current : sequence of float
+        Pressures in force now [Pa]; clutches the command does not name keep these.
+
+    Raises
+    ------
+    CommandError
+        On a length mismatch, an unknown or repeated clutch, or a pressure that is not finite
+        or is negative. Nothing is applied then.
+    """
+    names, pressures = list(names), list(pressures)
+    if not names:
+        if len(pressures) != len(clutch_names):
+            raise CommandError("length", f"clutch_pressures.pressure: {len(pressures)} values "
+                                         f"with an empty name list, expected {len(clutch_names)} "
+                                         f"(one per clutch: {', '.join(clutch_names)})")
+        names = list(clutch_names)
+    elif len(names) != len(pressures):
+        raise CommandError("length", f"clutch_pressures: {len(names)} names but "
+                                     f"{len(pressures)} pressures")
+    new = list(current)
+    seen = set()
+    for name, p in zip(names, pressures):
+        if name not in clutch_names:
+            raise CommandError("unknown_clutch", f"clutch_pressures.name: unknown clutch "
+                                                 f"{name!r} (known: {', '.join(clutch_names)})")
+        if name in seen:
+            raise CommandError("repeated_clutch", f"clutch_pressures.name: {name!r} given twice")
+        seen.add(name)
+        if not math.isfinite(p):
+            raise CommandError("non_finite", f"clutch_pressures.pressure[{name}]: {p!r} is not "
+                                             "finite")
+        if p < 0.0:
+            raise CommandError("negative_pressure", f"clutch_pressures.pressure[{name}]: {p!r} "
+                                                    "Pa is negative")
+        new[clutch_names.index(name)] = float(p)
+    return new
+
+
+def torque(field, value):
+    """Check a torque command [N*m]; return it as float or raise :class:`CommandError`."""
+    if not math.isfinite(value):
+        raise CommandError("non_finite", f"{field}.torque: {value!r} is not finite")
+    return float(value)
