@@ -67,6 +67,7 @@ demo: setup
 
 bench: setup
 	$(VENV)/bin/pgbox-sim bench
+	$(PY) -m pgbox_sim.bench_node --seconds $${BENCH_NODE_SECONDS:-60}
 
 clean:
 	rm -rf $(VENV) build $(OUT) *.egg-info

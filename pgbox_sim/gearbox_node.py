@@ -17,6 +17,7 @@ Topics (relative to the node's namespace): subscribes ``clutch_pressures``, ``in
 import gc
 import math
 import os
+import sys
 import threading
 import time
 
@@ -25,7 +26,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -48,7 +49,7 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
-SPIN_BEFORE_DEADLINE_S = 0.0003  # sleep until this close to a deadline, then spin
+GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
 
 
 def _descriptor(text, lo=None, hi=None, integer=False):
@@ -276,18 +277,17 @@ class GearboxSimNode(Node):
             k += 1
             deadline = start + k * period
             now = time.perf_counter()
-            if deadline - now > SPIN_BEFORE_DEADLINE_S:
-                time.sleep(deadline - now - SPIN_BEFORE_DEADLINE_S)
-            while time.perf_counter() < deadline:
-                pass
-            woke = time.perf_counter()
+            if deadline > now:  # sleep (releasing the GIL to the executor), never busy-wait
+                time.sleep(deadline - now)
             try:
                 compute = self._tick()
             except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
                 if self._stop.is_set() or not rclpy.ok():
                     return
                 raise
-            self._stats.record(woke - deadline, compute, time.perf_counter() - deadline, period)
+            done = time.perf_counter()
+            # lateness: publish time behind the deadline; compute: the tick's work
+            self._stats.record(done - deadline, compute, done - deadline, period)
 
     def _on_clock(self, msg):
         target = msg.clock.sec + msg.clock.nanosec * 1e-9
@@ -372,6 +372,7 @@ class GearboxSimNode(Node):
                   "achieved_rate_hz": f"{s['rate']:.2f}",
                   "step_compute_us_mean": f"{s['compute_mean'] * 1e6:.1f}",
                   "step_compute_us_max": f"{s['compute_max'] * 1e6:.1f}",
+                  "period_jitter_us_p50": f"{s['late_p50'] * 1e6:.1f}",
                   "period_jitter_us_p99": f"{s['late_p99'] * 1e6:.1f}",
                   "wake_late_us_max": f"{s['late_max'] * 1e6:.1f}",
                   "deadline_overruns": str(s["overruns"]),
@@ -401,6 +402,8 @@ class _LoopStats:
         self._t0 = time.perf_counter()
 
     def record(self, late, compute, done, period):
+        """`late`: publish time behind the tick's deadline [s]; `compute`: the tick's work [s];
+        `done`: when the tick finished, after its deadline [s]."""
         with self._lock:
             self._late.append(late)
             self._compute.append(compute)
@@ -416,10 +419,11 @@ class _LoopStats:
             self._t0 = now
             overruns = self._overruns
         if late.size == 0:
-            return dict(rate=0.0, compute_mean=0.0, compute_max=0.0, late_p99=0.0, late_max=0.0,
-                        overruns=overruns)
+            return dict(rate=0.0, compute_mean=0.0, compute_max=0.0, late_p50=0.0, late_p99=0.0,
+                        late_max=0.0, overruns=overruns)
         return dict(rate=rate, compute_mean=compute.mean(), compute_max=compute.max(),
-                    late_p99=np.percentile(late, 99), late_max=late.max(), overruns=overruns)
+                    late_p50=np.percentile(late, 50), late_p99=np.percentile(late, 99),
+                    late_max=late.max(), overruns=overruns)
 
 
 def _stamp(header):
@@ -428,11 +432,12 @@ def _stamp(header):
 
 def main(args=None):
     """Entry point of ``gearbox_sim``."""
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     rclpy.init(args=args)
     node = None
     try:
         node = GearboxSimNode()
-        executor = MultiThreadedExecutor(num_threads=2)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
