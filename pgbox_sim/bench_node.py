@@ -93,7 +93,6 @@ def main(argv=None):
     period = np.diff(arrivals) * 1e3
     st = np.array(stamps)
     missing = int(np.sum(np.round(np.diff(st) / 1e-3) - 1))
-    rate = (len(st) - 1) / (st[-1] - st[0]) / 1e-3 * 1e2 / 1e2 if len(st) > 1 else 0.0
     late = {key: [float(d[key]) for d in diags if key in d]
             for key in ("period_jitter_us_p50", "period_jitter_us_p99", "wake_late_us_max")}
     overruns = int(diags[-1]["deadline_overruns"]) if diags else -1

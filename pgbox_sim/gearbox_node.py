@@ -166,8 +166,7 @@ class GearboxSimNode(Node):
             raise ConfigError(f"gear {gear} is not in the gear table")
         pressures = [hold if i in closed else 0.0 for i in range(self.gearbox.n_clutches)]
         free_output = self.gearbox.rigid_speed_basis(closed).shape[1] > 1
-        sim = GearboxSimulator(self.gearbox, self.sim.dt)
-        sim.modes = self.sim.modes  # reuse the per-mode matrices
+        sim = GearboxSimulator(self.gearbox, self.sim.dt, modes=self.sim.modes)
         sim.reset(gear, input_speed, output_speed=output_speed if free_output else None,
                   pressures=pressures, load_torque=self.get_parameter("load_torque").value)
         with self._lock:
@@ -219,26 +218,28 @@ class GearboxSimNode(Node):
             self._reject(exc.kind, str(exc))
 
     def _on_input_torque(self, msg):
-        try:
-            value = commands.torque("input_torque", msg.torque)
-        except commands.CommandError as exc:
-            self._reject(exc.kind, str(exc))
-            return
-        if self.get_parameter("input_torque_mode").value == "characteristic":
-            return
-        with self._lock:
-            self._input_cmd = value
-            self._cmd_time["input_torque"] = (time.monotonic(), _stamp(msg.header))
+        self._checked_torque("input_torque", msg)
 
     def _on_load_torque(self, msg):
+        self._checked_torque("load_torque", msg)
+
+    def _checked_torque(self, topic, msg):
+        """Check a torque command and apply it (input or load); None if rejected."""
         try:
-            value = commands.torque("load_torque", msg.torque)
+            value = commands.torque(topic, msg.torque)
         except commands.CommandError as exc:
             self._reject(exc.kind, str(exc))
-            return
+            return None
+        if topic == "input_torque" and \
+                self.get_parameter("input_torque_mode").value == "characteristic":
+            return value  # checked, but the characteristic is selected
         with self._lock:
-            self._load = value
-            self._cmd_time["load_torque"] = (time.monotonic(), _stamp(msg.header))
+            if topic == "input_torque":
+                self._input_cmd = value
+            else:
+                self._load = value
+            self._cmd_time[topic] = (time.monotonic(), _stamp(msg.header))
+        return value
 
     def _inputs(self):
         """Pressures, input and load torque for the next tick, after the stale-command policy."""

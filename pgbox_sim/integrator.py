@@ -43,12 +43,13 @@ class GearboxSimulator:
     mode after any event at that instant).
     """
 
-    def __init__(self, gearbox, dt):
+    def __init__(self, gearbox, dt, modes=None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt: must be a finite step > 0 s, got {dt!r}")
         self.gearbox = gearbox
         self.dt = float(dt)
-        self.modes = ModeTable(gearbox, self.dt)
+        # per-mode matrices; pass a table built for the same gearbox and dt to share it
+        self.modes = modes if modes is not None else ModeTable(gearbox, self.dt)
         fr = gearbox.friction
         self._mu_a, self._mu_b, self._mu_decay = fr.a, fr.b, fr.decay
         self._mu_s = fr.mu_static
