@@ -7,6 +7,11 @@ the subscriber, steps missing from the stamps), commands a tiny F6 pressure ever
 unique value (command-to-state latency: from the command's stamp to the first state carrying
 it), reads the node's diagnostics (achieved rate, in-node publish lateness, overruns) and its
 CPU and memory from /proc.
+
+Before the node starts, the same loop shape runs with no ROS and no model
+(:func:`pgbox_sim.loop_timing.machine_floor`): the lateness this machine gives any 1 kHz
+user-space loop. On a VM whose host preempts the vCPUs, that floor is far above the targets,
+and the node cannot be better than it.
 """
 import argparse
 import os
@@ -35,7 +40,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--realtime-priority", type=int, default=0)
+    ap.add_argument("--floor-seconds", type=float, default=None,
+                    help="duration of the machine-floor loop (default: a quarter of --seconds)")
     args = ap.parse_args(argv)
+    from pgbox_sim.loop_timing import machine_floor
+    floor_s = args.floor_seconds if args.floor_seconds is not None else args.seconds / 4.0
+    floor = machine_floor(floor_s) if floor_s > 0 else None
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", "59")
     import rclpy
@@ -67,7 +77,9 @@ def main(argv=None):
     end = time.monotonic() + 30.0
     while not arrivals and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.01)
-    time.sleep(0.5)
+    warm = time.monotonic() + 0.5  # keep spinning: states queued now must not count later
+    while time.monotonic() < warm:
+        rclpy.spin_once(node, timeout_sec=0.002)
     arrivals.clear(), stamps.clear(), diags.clear()
     cpu0, rss0, t0 = _proc_cpu_s(node_proc.pid), _rss_mib(node_proc.pid), time.monotonic()
     k, next_cmd = 0, time.monotonic()
@@ -93,22 +105,28 @@ def main(argv=None):
     period = np.diff(arrivals) * 1e3
     st = np.array(stamps)
     missing = int(np.sum(np.round(np.diff(st) / 1e-3) - 1))
-    late = {key: [float(d[key]) for d in diags if key in d]
-            for key in ("period_jitter_us_p50", "period_jitter_us_p99", "wake_late_us_max")}
-    overruns = int(diags[-1]["deadline_overruns"]) if diags else -1
+    last = diags[-1] if diags else {}
+    run_late = {q: float(last.get(f"publish_lateness_us_{q}_run", "nan"))
+                for q in ("p50", "p99", "max")}
+    overruns = int(last.get("deadline_overruns", -1))
     lat = np.array(latency) * 1e3
     print(f"{len(st)} states in {wall:.1f} s: {len(st) / wall:.1f} Hz received; "
           f"{missing} steps missing from the stream")
-    print(f"in-node publish lateness [us] (per 1 s window): p50 {np.median(late['period_jitter_us_p50']):.0f} "
-          f" p99 worst {max(late['period_jitter_us_p99'], default=float('nan')):.0f}  "
-          f"max {max(late['wake_late_us_max'], default=float('nan')):.0f}; overruns {overruns}")
+    print(f"in-node publish lateness [us] (whole run): p50 {run_late['p50']:.0f}  "
+          f"p99 {run_late['p99']:.0f}  max {run_late['max']:.0f}; overruns {overruns}")
+    if floor is not None:
+        print(f"machine floor, same loop without ROS or model ({floor_s:.0f} s) [us]: "
+              f"p50 {floor['p50'] * 1e6:.0f}  p99 {floor['p99'] * 1e6:.0f}  "
+              f"max {floor['max'] * 1e6:.0f}; overruns {floor['overruns']}; "
+              f"longest gap of a busy loop {floor['longest_gap'] * 1e3:.1f} ms")
     print(f"subscriber period [ms]: p50 {np.percentile(period, 50):.3f}  p99 "
           f"{np.percentile(period, 99):.3f}  max {period.max():.3f}")
     print(f"command-to-state latency [ms]: p50 {np.percentile(lat, 50):.3f}  "
           f"p99 {np.percentile(lat, 99):.3f}  ({lat.size} commands)")
     print(f"node CPU {cpu:.0f} %, RSS {rss0:.1f} -> {rss1:.1f} MiB")
     print(f"rate_pct={100.0 * len(st) / wall / 1000.0:.2f} missing={missing} "
-          f"late_us_p99={max(late['period_jitter_us_p99'], default=float('nan')):.0f} "
+          f"late_us_p99={run_late['p99']:.0f} "
+          f"floor_late_us_p99={floor['p99'] * 1e6 if floor else float('nan'):.0f} "
           f"sub_period_ms_p99={np.percentile(period, 99):.3f} latency_ms_p99={np.percentile(lat, 99):.3f} "
           f"cpu_pct={cpu:.0f} rss_growth_mib={rss1 - rss0:.1f}")
     return 0

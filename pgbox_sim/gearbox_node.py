@@ -21,7 +21,6 @@ import sys
 import threading
 import time
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
@@ -38,6 +37,7 @@ from pgbox_msgs.srv import SetGear, Step
 from . import commands
 from .gearbox import default_gearbox_path, load_gearbox
 from .integrator import GearboxSimulator
+from .loop_timing import LoopStats
 from .validate import ConfigError
 
 # State stream: reliable, so `ros2 bag record` and a reliable controller get every state, with
@@ -105,7 +105,7 @@ class GearboxSimNode(Node):
         self._rejected = {}
         self._last_warn = {}
         self._cmd_time = {"clutch_pressures": None, "input_torque": None, "load_torque": None}
-        self._stats = _LoopStats()
+        self._stats = LoopStats()
         self.clock_mode = self.get_parameter("clock_mode").value
         self._reset_model(self.get_parameter("initial_gear").value,
                           self.get_parameter("initial_input_speed").value,
@@ -286,9 +286,8 @@ class GearboxSimNode(Node):
                 if self._stop.is_set() or not rclpy.ok():
                     return
                 raise
-            done = time.perf_counter()
             # lateness: publish time behind the deadline; compute: the tick's work
-            self._stats.record(done - deadline, compute, done - deadline, period)
+            self._stats.record(time.perf_counter() - deadline, compute, period)
 
     def _on_clock(self, msg):
         target = msg.clock.sec + msg.clock.nanosec * 1e-9
@@ -376,6 +375,9 @@ class GearboxSimNode(Node):
                   "period_jitter_us_p50": f"{s['late_p50'] * 1e6:.1f}",
                   "period_jitter_us_p99": f"{s['late_p99'] * 1e6:.1f}",
                   "wake_late_us_max": f"{s['late_max'] * 1e6:.1f}",
+                  "publish_lateness_us_p50_run": f"{s['run_p50'] * 1e6:.0f}",
+                  "publish_lateness_us_p99_run": f"{s['run_p99'] * 1e6:.0f}",
+                  "publish_lateness_us_max_run": f"{s['run_max'] * 1e6:.0f}",
                   "deadline_overruns": str(s["overruns"]),
                   "rejected_commands": str(sum(self._rejected.values()))}
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
@@ -391,40 +393,6 @@ class GearboxSimNode(Node):
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
         return super().destroy_node()
-
-
-class _LoopStats:
-    """Timing of the real-time loop over the last diagnostics interval."""
-
-    def __init__(self):
-        self._lock = threading.Lock()
-        self._late, self._compute = [], []
-        self._overruns = 0
-        self._t0 = time.perf_counter()
-
-    def record(self, late, compute, done, period):
-        """`late`: publish time behind the tick's deadline [s]; `compute`: the tick's work [s];
-        `done`: when the tick finished, after its deadline [s]."""
-        with self._lock:
-            self._late.append(late)
-            self._compute.append(compute)
-            if done > period:  # the tick finished after the next deadline
-                self._overruns += 1
-
-    def snapshot(self):
-        with self._lock:
-            late, compute = np.array(self._late), np.array(self._compute)
-            self._late, self._compute = [], []
-            now = time.perf_counter()
-            rate = late.size / (now - self._t0) if now > self._t0 else 0.0
-            self._t0 = now
-            overruns = self._overruns
-        if late.size == 0:
-            return dict(rate=0.0, compute_mean=0.0, compute_max=0.0, late_p50=0.0, late_p99=0.0,
-                        late_max=0.0, overruns=overruns)
-        return dict(rate=rate, compute_mean=compute.mean(), compute_max=compute.max(),
-                    late_p50=np.percentile(late, 50), late_p99=np.percentile(late, 99),
-                    late_max=late.max(), overruns=overruns)
 
 
 def _stamp(header):
