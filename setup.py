@@ -27,6 +27,8 @@ setup(
         "console_scripts": [
             "pgbox-sim = pgbox_sim.cli:main",
             "gearbox_sim = pgbox_sim.gearbox_node:main",
+            "shift_controller = pgbox_sim.shift_controller_node:main",
+            "pgbox-record = pgbox_sim.record:main",
         ],
     },
 )

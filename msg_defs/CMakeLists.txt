@@ -10,6 +10,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ClutchPressures.msg"
   "msg/TorqueCommand.msg"
   "msg/GearboxState.msg"
+  "msg/GearRequest.msg"
+  "msg/ShiftStatus.msg"
+  "msg/ShiftQuality.msg"
   "srv/SetGear.srv"
   "srv/Step.srv"
   DEPENDENCIES std_msgs builtin_interfaces

@@ -1,0 +1,14 @@
+# `make demo`: the scripted drive. gearbox_sim starts with these parameters; each step runs
+# when the one before it has ended (a shift: done or failed, then `dwell` seconds of simulated
+# time; a load change: at once).
+gearbox_sim: {initial_gear: 1, initial_input_speed: 120.0, load_torque: 1500.0}
+dwell: 0.6            # [s] in the new gear before the next step
+steps:
+  - {gear: 2}
+  - {gear: 3}         # double swap: F1, F5 out; F2, F4 in
+  - {gear: 4}
+  - {gear: 5}         # double swap
+  - {gear: 6}
+  - {load_torque: 7000.0, note: "a steep hill: the car slows down in 6th"}
+  - {gear: 3, retry_for: 6.0, note: "kick-down: refused until the input would stay below its limit"}
+  - {gear: 4}

@@ -1,0 +1,7 @@
+# A gear requested from the shift controller (the driver's or the shift schedule's choice).
+
+int8 GEAR_REVERSE = -1
+int8 GEAR_NEUTRAL = 0
+
+std_msgs/Header header   # stamp: when requested
+int8 gear                # requested gear: 1..6, GEAR_NEUTRAL or GEAR_REVERSE

@@ -1,0 +1,195 @@
+"""``shift_controller``: an example transmission controller for gearbox_sim, as a ROS 2 node.
+
+Subscribes ``state`` (GearboxState) and ``gear_request`` (GearRequest); publishes
+``clutch_pressures`` (ClutchPressures: on every state during a shift, at
+``keepalive_rate_hz`` of simulated time when idle, holding the current gear), ``shift_status``
+(ShiftStatus: accepted / refused with the reason / phase / done / failed) and ``shift_quality``
+(ShiftQuality, one per shift). With ``reply_every_state`` it answers every state (lockstep
+co-simulation: step, wait for the answer stamped with that state's time, step again). It reacts to each state as it arrives, so it works the same
+with gearbox_sim in realtime, sim_time or lockstep mode. The shift logic is
+:mod:`pgbox_sim.shift_plan`; every :class:`~pgbox_sim.shift_plan.ShiftParams` field is a
+parameter (changes apply from the next request on).
+"""
+import math
+from dataclasses import fields, replace
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftQuality, ShiftStatus
+
+from .gearbox import default_gearbox_path, gear_label, load_gearbox
+from .gearbox_node import COMMAND_QOS, STATE_QOS
+from .shift_control import ShiftController, ShiftEvent
+from .shift_plan import ShiftParams
+from .shift_quality import LiveShiftMeter
+from .validate import ConfigError
+
+# Events and reports: reliable and deep, so a recorder or a test gets every one.
+EVENT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE)
+_UNITS = {"pressure": "Pa", "level": "Pa", "time": "s", "timeout": "s", "slip_gain": "Pa/(rad/s)",
+          "slip_integral_gain": "Pa/rad", "speed": "rad/s"}
+
+
+def _unit(name):
+    return next((u for k, u in _UNITS.items() if name.endswith(k) or k in name), "")
+
+
+class ShiftControllerNode(Node):
+    """The node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("shift_controller", **kwargs)
+        self.declare_parameter("gearbox_config", str(default_gearbox_path()),
+                               ParameterDescriptor(description="gearbox YAML file (as gearbox_sim)"))
+        self.declare_parameter("keepalive_rate_hz", 50.0, ParameterDescriptor(
+            description="pressure commands per simulated second when idle [Hz]"))
+        self.declare_parameter("reply_every_state", False, ParameterDescriptor(
+            description="command after every state, also when idle (for lockstep co-simulation)"))
+        for f in fields(ShiftParams):
+            self.declare_parameter(f.name, float(f.default), ParameterDescriptor(
+                description=f"shift logic: {f.name} [{_unit(f.name)}]"))
+        try:
+            self.gearbox = load_gearbox(self.get_parameter("gearbox_config").value)
+            self.params = self._shift_params({})
+        except ConfigError as exc:
+            raise SystemExit(f"shift_controller: {exc}") from None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.ctl = ShiftController(self.gearbox, self.params)
+        self.meter = LiveShiftMeter(self.gearbox)
+        self._last_keepalive = -math.inf
+        self._phase = "idle"
+        self._t = None
+        self._names = list(self.gearbox.clutch_names)
+        self.pressure_pub = self.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
+        self.status_pub = self.create_publisher(ShiftStatus, "shift_status", EVENT_QOS)
+        self.quality_pub = self.create_publisher(ShiftQuality, "shift_quality", EVENT_QOS)
+        self.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
+        self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
+        self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
+                               f"{', '.join(gear_label(g) for g in sorted(self.gearbox.gears))}")
+
+    def _shift_params(self, changes):
+        values = {f.name: float(self.get_parameter(f.name).value) for f in fields(ShiftParams)}
+        values.update(changes)
+        return ShiftParams(**values)
+
+    def _on_set_parameters(self, params):
+        changes = {p.name: p.value for p in params if p.name in {f.name for f in fields(ShiftParams)}}
+        for p in params:
+            if p.name == "gearbox_config":
+                return SetParametersResult(successful=False,
+                                           reason="gearbox_config is fixed at start; restart the node")
+            if p.name == "keepalive_rate_hz" and not (isinstance(p.value, float) and p.value > 0):
+                return SetParametersResult(successful=False,
+                                           reason=f"keepalive_rate_hz: expected > 0, got {p.value!r}")
+        if changes:
+            try:
+                if any(not isinstance(v, (int, float)) or isinstance(v, bool)
+                       for v in changes.values()):
+                    raise ConfigError(f"shift parameters must be numbers, got {changes!r}")
+                self.params = replace(self.params, **{k: float(v) for k, v in changes.items()})
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.ctl.params = self.params  # from the next shift on
+        return SetParametersResult(successful=True)
+
+    def _on_request(self, msg):
+        ev = self.ctl.request(int(msg.gear))
+        if ev.kind == "refused":
+            self.get_logger().warning(f"gear request {gear_label(ev.to_gear)} refused: {ev.message}")
+        else:
+            self.get_logger().info(ev.message)
+            done = self.meter.request(ev.t, ev.from_gear, ev.to_gear)
+            if done is not None:
+                self._publish_quality(done, ev.t)
+        self._publish_status(ev.kind, ev)
+
+    def _on_state(self, msg):
+        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self._t = t
+        gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)
+        w = msg.speed
+        report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
+                                msg.load_torque, gear)
+        n_events = len(self.ctl.events)
+        p = self.ctl.on_state(t, gear, w[self.gearbox.input_index],
+                              w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked)
+        for ev in self.ctl.events[n_events:]:
+            (self.get_logger().info if ev.kind == "done" else self.get_logger().warning)(ev.message)
+            self._publish_status(ev.kind, ev)
+        if self.ctl.phase != self._phase:
+            self._phase = self.ctl.phase
+            if self._phase != "idle":
+                s = self.ctl.shift
+                self._publish_status("phase", ShiftEvent(t, "phase", s.from_gear, s.to_gear,
+                                                         f"{s.label}: {self._phase} phase", s.t0))
+        if report is not None:
+            self._publish_quality(report, t)
+        if p is None:
+            return
+        idle = self.ctl.phase == "idle" and not self.get_parameter("reply_every_state").value
+        if idle and t - self._last_keepalive < 1.0 / self.get_parameter("keepalive_rate_hz").value:
+            return
+        self._last_keepalive = t
+        cmd = ClutchPressures(name=self._names, pressure=[float(v) for v in p])
+        cmd.header.stamp = msg.header.stamp  # the state this command answers
+        self.pressure_pub.publish(cmd)
+
+    def _publish_status(self, kind, ev):
+        msg = ShiftStatus(event=kind, phase=self.ctl.phase, message=ev.message)
+        msg.from_gear = GearboxState.GEAR_NONE if ev.from_gear is None else int(ev.from_gear)
+        msg.to_gear = max(-128, min(127, int(ev.to_gear)))
+        msg.request_time = float(ev.request_time) if ev.request_time is not None else math.nan
+        msg.header.stamp = _to_stamp(ev.t)
+        self.status_pub.publish(msg)
+
+    def _publish_quality(self, q, t):
+        msg = ShiftQuality(completed=q.completed, shift_time=q.shift_time,
+                           request_time=q.request_time,
+                           clutch_name=self._names,
+                           clutch_energy=[float(q.clutch_energy.get(c, math.nan))
+                                          for c in self._names],
+                           output_torque_dev_peak=q.torque_dev_peak,
+                           output_torque_dev_rms=q.torque_dev_rms,
+                           output_jerk_peak=q.jerk_peak, input_speed_flare=q.flare)
+        msg.from_gear = GearboxState.GEAR_NONE if q.from_gear is None else int(q.from_gear)
+        msg.to_gear = int(q.to_gear)
+        msg.header.stamp = _to_stamp(t)
+        self.quality_pub.publish(msg)
+        self.get_logger().info(
+            f"shift {q.label}: {q.shift_time:.3f} s, energy "
+            f"{sum(q.clutch_energy.values()):.0f} J, torque dev peak {q.torque_dev_peak:.0f} N*m, "
+            f"flare {q.flare:.1f} rad/s")
+
+
+def _to_stamp(t):
+    from builtin_interfaces.msg import Time
+    sec = int(math.floor(t))
+    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1000000000)
+
+
+def main(args=None):
+    """Entry point of ``shift_controller``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = ShiftControllerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as exc:
+        print(exc, flush=True)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
