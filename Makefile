@@ -20,12 +20,13 @@ STAMP_MSGS := $(VENV)/.stamp-msgs
 STAMP_PKG := $(VENV)/.stamp-pkg
 MSG_FILES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv)
 
-.PHONY: help setup test demo bench clean
+.PHONY: help setup test demo offline bench clean
 
 help:
 	@echo "make demo   - the main job (sets everything up first)"
 	@echo "make test   - the tests (sets everything up first)"
-	@echo "make bench  - benchmarks of the model core"
+	@echo "make offline - one scenario through the model core, no ROS"
+	@echo "make bench  - benchmarks of the model core and the node"
 	@echo "make setup  - only the set-up (.venv, wheels, pgbox_msgs, pgbox_sim)"
 
 setup: $(STAMP_PKG)
@@ -60,7 +61,12 @@ $(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile
 test: setup
 	$(PY) -m pytest -q test
 
+# The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes.
 demo: setup
+	$(PY) -m pgbox_sim.demo --out $(OUT)/demo
+
+# The model core alone: one scenario offline, CSV + plot + located events.
+offline: setup
 	@mkdir -p $(OUT)
 	$(VENV)/bin/pgbox-sim run config/scenarios/upshift_3_4.yaml --out $(OUT)/upshift_3_4.csv \
 	    --plot $(OUT)/upshift_3_4.png --events $(OUT)/upshift_3_4.events.csv

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 MSG_PACKAGE = "pgbox_msgs"
+GEAR_NONE = -128   # GearboxState.GEAR_NONE
 SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent / "msg_defs" / "msg"
 
 
@@ -33,6 +34,18 @@ def typestore():
         types.update(get_types_from_msg(path.read_text(), f"{MSG_PACKAGE}/msg/{path.stem}"))
     store.register(types)
     return store
+
+
+def quality_from_msg(msg):
+    """A :class:`~pgbox_sim.shift_quality.ShiftQuality` from a pgbox_msgs/ShiftQuality message
+    (of rclpy or of rosbags)."""
+    from .shift_quality import ShiftQuality
+    return ShiftQuality(None if msg.from_gear == GEAR_NONE else int(msg.from_gear),
+                        int(msg.to_gear), float(msg.request_time),
+                        float(msg.shift_time) if msg.completed else float("nan"),
+                        dict(zip(msg.clutch_name, (float(e) for e in msg.clutch_energy))),
+                        float(msg.output_torque_dev_peak), float(msg.output_torque_dev_rms),
+                        float(msg.output_jerk_peak), float(msg.input_speed_flare))
 
 
 def _stamp(header):
@@ -88,7 +101,7 @@ def read_run(path, namespace=None):
             elif conn.topic.endswith("shift_status"):
                 if msg.event == "accepted":
                     requests.append((float(msg.request_time),
-                                     None if msg.from_gear == -128 else int(msg.from_gear),
+                                     None if msg.from_gear == GEAR_NONE else int(msg.from_gear),
                                      int(msg.to_gear)))
             else:
                 quality.append(msg)

@@ -1,7 +1,8 @@
 """``pgbox-sim``: offline runs, plots, scoring and the benchmark.
 
     pgbox-sim run SCENARIO.yaml --out RUN.csv [--plot RUN.png] [--events EVENTS.csv]
-    pgbox-sim plot RUN.csv --out RUN.png
+    pgbox-sim plot BAG_OR_CSV --out RUN.png
+    pgbox-sim quality BAG_OR_CSV [--gearbox GEARBOX.yaml]
     pgbox-sim score REF.csv RUN.csv
     pgbox-sim bench [--scenario S.yaml --ref REF.csv]
 
@@ -53,15 +54,52 @@ def _write(writer, path):
         raise ConfigError(f"cannot write {path}: {exc.strerror}") from None
 
 
-def _plot(args):
-    from .plotting import plot_run
+def _load_run(path, namespace=None):
+    """A run from a rosbag2 directory or a run CSV: the bag reader's dict (``stream``, and for
+    a bag ``requests``, ``quality``, ``topic``)."""
+    path = Path(path)
+    if path.is_dir():
+        from .bag import read_run
+        try:
+            return read_run(path, namespace=namespace)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     from .scoring import read_run_csv
     try:
-        cols = read_run_csv(args.run)
+        return dict(stream=read_run_csv(path), requests=None, quality=[], topic=None)
     except (OSError, ValueError, KeyError) as exc:
-        raise ConfigError(f"{args.run}: not a run CSV ({exc})") from None
-    _write(lambda p: plot_run(cols, p, title=Path(args.run).stem), args.out)
+        raise ConfigError(f"{path}: neither a rosbag2 directory nor a run CSV ({exc})") from None
+
+
+def _plot(args):
+    from .plotting import plot_run
+    run = _load_run(args.run, args.namespace)
+    title = Path(args.run).name + (f" ({run['topic']})" if run["topic"] else "")
+    _write(lambda p: plot_run(run["stream"], p, title=title), args.out)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _quality(args):
+    from .gearbox import load_gearbox, default_gearbox_path
+    from .shift_quality import format_table, shift_reports
+    gearbox = load_gearbox(args.gearbox or default_gearbox_path())
+    run = _load_run(args.run, args.namespace)
+    stream = run["stream"]
+    missing = [c for c in stream if c.startswith("locked_")
+               and c[len("locked_"):] not in gearbox.clutch_names]
+    if missing:
+        raise ConfigError(f"{args.run}: clutches {missing} are not in the gearbox config "
+                          f"{args.gearbox or default_gearbox_path()}; pass --gearbox")
+    clutches = list(gearbox.clutch_names)
+    source = "the recorded gear requests" if run["requests"] else "the lock-state changes"
+    reports = shift_reports(stream, gearbox, requests=run["requests"] or None)
+    print(f"shift quality of {args.run}, computed from the state stream (shifts from {source}):")
+    print("\n".join(format_table(reports, clutches)) if reports else "  no shifts found")
+    if run["quality"]:
+        from .bag import quality_from_msg
+        print(f"\nshift quality published live during the run ({len(run['quality'])} reports):")
+        print("\n".join(format_table([quality_from_msg(m) for m in run["quality"]], clutches)))
     return 0
 
 
@@ -96,10 +134,17 @@ def build_parser():
     r.add_argument("--events", help="CSV of the located lock/unlock events")
     r.add_argument("--gearbox", help="gearbox YAML (default: the scenario's or six_speed)")
     r.set_defaults(func=_run)
-    p = sub.add_parser("plot", help="plot a run CSV")
-    p.add_argument("run")
-    p.add_argument("--out", required=True)
+    p = sub.add_parser("plot", help="plot a run: speeds, slips, torques, pressures, locks")
+    p.add_argument("run", help="rosbag2 directory (pgbox-record, ros2 bag record) or run CSV")
+    p.add_argument("--out", required=True, help="PNG to write")
+    p.add_argument("--namespace", help="namespace of the gearbox topics in a bag "
+                                       "(default: the first GearboxState topic)")
     p.set_defaults(func=_plot)
+    q = sub.add_parser("quality", help="shift-quality table of a run (bag or CSV)")
+    q.add_argument("run", help="rosbag2 directory or run CSV")
+    q.add_argument("--gearbox", help="gearbox YAML of the run (default: six_speed)")
+    q.add_argument("--namespace", help="namespace of the gearbox topics in a bag")
+    q.set_defaults(func=_quality)
     s = sub.add_parser("score", help="score a run against a reference (compare.py limits)")
     s.add_argument("ref")
     s.add_argument("run")

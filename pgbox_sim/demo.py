@@ -184,17 +184,13 @@ def main(argv=None):
 
 def _report(out, bag_dir, png, reports, codes, ok):
     """Print the quality table, read the bag back, plot; the exit status."""
-    from .bag import read_run
+    from .bag import quality_from_msg, read_run
     from .gearbox import default_gearbox_path, load_gearbox
     from .plotting import plot_run
-    from .shift_quality import ShiftQuality, format_table
+    from .shift_quality import format_table
     print(f"processes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
     gb = load_gearbox(default_gearbox_path())
-    live = [ShiftQuality(None if r.from_gear == -128 else r.from_gear, r.to_gear,
-                         r.request_time, r.shift_time if r.completed else float("nan"),
-                         dict(zip(r.clutch_name, r.clutch_energy)), r.output_torque_dev_peak,
-                         r.output_torque_dev_rms, r.output_jerk_peak, r.input_speed_flare)
-            for r in reports]
+    live = [quality_from_msg(r) for r in reports]
     print("\nshift quality (live, from /pgbox/shift_quality):")
     print("\n".join(format_table(live, list(gb.clutch_names))))
     if not (bag_dir / "metadata.yaml").is_file():
@@ -203,10 +199,8 @@ def _report(out, bag_dir, png, reports, codes, ok):
         return 1
     run = read_run(bag_dir)
     stream = run["stream"]
-    pressures = {c: stream[f"pressure_{c}"] for c in gb.clutch_names}
     t = stream["t"]
-    plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s",
-             pressures=pressures)
+    plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s")
     print(f"\nbag: {bag_dir} ({run['states']} states, {t[0]:.3f}..{t[-1]:.3f} s)")
     print(f"plot: {png}")
     print(f"logs: {out / 'logs'}")

@@ -14,13 +14,17 @@ def plot_run(columns, out_path, title=None, pressures=None):
     title : str, optional
         Figure title.
     pressures : dict, optional
-        ``{clutch: array [Pa]}`` on the same time axis; drawn in their own panel.
+        ``{clutch: array [Pa]}`` on the same time axis; drawn in their own panel. Default: the
+        ``pressure_<clutch>`` columns, if any (a bag has them, a run CSV does not).
     """
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     t = columns["t"]
+    if pressures is None:
+        pressures = {c[len("pressure_"):]: v for c, v in columns.items()
+                     if c.startswith("pressure_")}
     clutches = [c[len("locked_"):] for c in columns if c.startswith("locked_")]
     speeds = [c for c in columns if c.startswith("omega_")]
     panels = 5 if pressures else 4

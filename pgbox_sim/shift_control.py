@@ -73,8 +73,10 @@ class ShiftController:
             s = self.shift
             took = s.end_time - s.t0
             if s.phase == "done":
-                self._event(t, "done", s.from_gear, s.to_gear, f"{s.label} done in {took:.3f} s",
-                            request_time=s.t0)
+                locked_after = s.lock_time - s.t0
+                self._event(t, "done", s.from_gear, s.to_gear,
+                            f"{s.label}: locked after {locked_after:.3f} s, "
+                            f"at holding pressure after {took:.3f} s", request_time=s.t0)
             else:
                 stuck = [self.gearbox.clutch_names[i] for i in s.on_coming if not locked[i]]
                 self._event(t, "failed", s.from_gear, s.to_gear,

@@ -169,8 +169,8 @@ class ShiftControllerNode(Node):
 
 def _to_stamp(t):
     from builtin_interfaces.msg import Time
-    sec = int(math.floor(t))
-    return Time(sec=sec, nanosec=int(round((t - sec) * 1e9)) % 1000000000)
+    sec, nanosec = divmod(int(round(t * 1e9)), 1000000000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def main(args=None):

@@ -133,6 +133,13 @@ class ClutchToClutchShift:
     def finished(self):
         return self.phase in ("done", "failed")
 
+    @property
+    def lock_time(self):
+        """[s] when the last on-coming element locked (None while one still slips)."""
+        if any(i not in self._lock_time for i in self.on_coming):
+            return None
+        return max(self._lock_time.values(), default=self.t0)
+
     def update(self, t, slips, locked):
         """Pressures [Pa] of every element for time `t` [s] after the measured state.
 
