@@ -14,6 +14,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
+        (f"share/{PACKAGE}/config/params", glob("config/params/*.yaml")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "pyyaml"],
     zip_safe=True,

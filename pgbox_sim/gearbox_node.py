@@ -67,7 +67,7 @@ class GearboxSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("gearbox_sim", **kwargs)
         p = self.declare_parameter
-        p("gearbox_config", str(default_gearbox_path()), _descriptor("gearbox YAML file"))
+        p("gearbox_config", str(default_gearbox_path()), _descriptor("gearbox YAML file (empty: the installed six_speed.yaml)"))
         p("rate_hz", 1000.0, _descriptor("tick rate [Hz]", 1.0, 10000.0))
         p("substeps", 1, _descriptor("model steps per tick", 1, 100, integer=True))
         p("clock_mode", "realtime", _descriptor("realtime | sim_time | lockstep"))
@@ -92,7 +92,7 @@ class GearboxSimNode(Node):
                                               "(0: normal scheduling)", 0, 99, integer=True))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        config = self.get_parameter("gearbox_config").value
+        config = self.get_parameter("gearbox_config").value or str(default_gearbox_path())
         try:
             self.gearbox = load_gearbox(config)
         except ConfigError as exc:

@@ -45,7 +45,7 @@ class ShiftControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("shift_controller", **kwargs)
         self.declare_parameter("gearbox_config", str(default_gearbox_path()),
-                               ParameterDescriptor(description="gearbox YAML file (as gearbox_sim)"))
+                               ParameterDescriptor(description="gearbox YAML file, as gearbox_sim (empty: the installed six_speed.yaml)"))
         self.declare_parameter("keepalive_rate_hz", 50.0, ParameterDescriptor(
             description="pressure commands per simulated second when idle [Hz]"))
         self.declare_parameter("reply_every_state", False, ParameterDescriptor(
@@ -54,7 +54,8 @@ class ShiftControllerNode(Node):
             self.declare_parameter(f.name, float(f.default), ParameterDescriptor(
                 description=f"shift logic: {f.name} [{_unit(f.name)}]"))
         try:
-            self.gearbox = load_gearbox(self.get_parameter("gearbox_config").value)
+            self.gearbox = load_gearbox(self.get_parameter("gearbox_config").value
+                                        or str(default_gearbox_path()))
             self.params = self._shift_params({})
         except ConfigError as exc:
             raise SystemExit(f"shift_controller: {exc}") from None

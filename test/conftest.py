@@ -1,4 +1,10 @@
-"""Shared fixtures: paths, the bundled gearbox, scenario files written on the fly."""
+"""Shared fixtures: paths, the bundled gearbox, scenario files written on the fly.
+
+DDS of the whole test session: this machine's loopback and one domain of its own (from the
+process id, so that two sessions at once do not hear each other), set before any test module
+imports rclpy; the processes the tests start inherit it.
+"""
+import os
 from pathlib import Path
 
 import pytest
@@ -11,6 +17,7 @@ DATA = ROOT / "test" / "data"
 CONFIG = ROOT / "config"
 SHARED_REFERENCE = ROOT.parent / "shared" / "reference"
 REFERENCE_SCENARIOS = sorted(p.stem for p in DATA.glob("*.yaml"))
+os.environ.update(ROS_DOMAIN_ID=str(20 + os.getpid() % 80), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
 
 
 @pytest.fixture(scope="session")

@@ -24,9 +24,7 @@ from pgbox_sim.gearbox_node import COMMAND_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.shift_controller_node import EVENT_QOS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-DOMAIN = str(20 + os.getpid() % 30)
-ENV = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-os.environ.update(ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
 TICKS_PER_STEP = 5    # lockstep: 5 ms of simulated time per round trip with the controller
 
 
@@ -141,9 +139,12 @@ def driver_factory():
         d.close()
 
 
+PARAMS = ROOT / "config" / "params"
+
+
 def gearbox_args(ns, **params):
     args = ["pgbox_sim.gearbox_node", "--ros-args", "-r", f"__ns:={ns}",
-            "-p", "clock_mode:=lockstep"]
+            "--params-file", str(PARAMS / "gearbox_sim.yaml"), "-p", "clock_mode:=lockstep"]
     for k, v in params.items():
         args += ["-p", f"{k}:={v}"]
     return args
@@ -151,7 +152,7 @@ def gearbox_args(ns, **params):
 
 def controller_args(ns):
     return ["pgbox_sim.shift_controller_node", "--ros-args", "-r", f"__ns:={ns}",
-            "-p", "reply_every_state:=true"]
+            "--params-file", str(PARAMS / "shift_controller.yaml"), "-p", "reply_every_state:=true"]
 
 
 def lockstep_tick(drv, ticks=TICKS_PER_STEP):

@@ -20,9 +20,7 @@ from pgbox_sim.run import run_scenario  # noqa: E402
 from pgbox_sim.scenario import scenario_from_dict  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
-DOMAIN = str(70 + os.getpid() % 50)
-ENV = dict(os.environ, ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-os.environ.update(ROS_DOMAIN_ID=DOMAIN, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
 CLUTCHES = ["F1", "F2", "F3", "F4", "F5", "F6"]
 
 

@@ -136,3 +136,13 @@ def test_timeout_reports_failed_and_ends_in_the_target_gear(six_speed):
     assert kinds == ["accepted", "failed"], [e.message for e in ctl.events]
     assert "not locked: F1" in ctl.events[1].message
     assert sim.gear == 4  # holding pressure on the on-coming element closes it harshly
+
+
+def test_parameter_file_lists_every_shift_parameter_at_its_default():
+    import yaml
+    from dataclasses import fields
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "config" / "params" / "shift_controller.yaml"
+    values = yaml.safe_load(path.read_text())["/**/shift_controller"]["ros__parameters"]
+    for f in fields(ShiftParams):
+        assert values[f.name] == pytest.approx(f.default), f.name

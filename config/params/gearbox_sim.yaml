@@ -1,0 +1,17 @@
+# gearbox_sim parameters (ros2 run pgbox_sim gearbox_sim --ros-args --params-file THIS).
+# The values are the defaults; units in the comments. `ros2 param describe` gives the ranges.
+/**/gearbox_sim:
+  ros__parameters:
+    gearbox_config: ""            # gearbox YAML; "" = the installed config/six_speed.yaml
+    rate_hz: 1000.0               # [Hz] ticks per second; each tick advances 1/rate_hz
+    substeps: 1                   # model steps per tick
+    clock_mode: realtime          # realtime | sim_time (follow /clock) | lockstep (~/step)
+    initial_gear: 3               # 1..6, 0 neutral, -1 reverse (start and ~/reset)
+    initial_input_speed: 150.0    # [rad/s]
+    initial_output_speed: 0.0     # [rad/s] only where the gear leaves it free (neutral)
+    holding_pressure: 1.0e+6       # [Pa] the initial gear's clutches
+    load_torque: 4000.0           # [N*m] until a load_torque command arrives
+    input_torque_mode: auto       # auto | characteristic | command
+    command_timeout: 0.5          # [s] age after which a command is stale
+    stale_command_policy: hold    # hold (keep, warn) | release (drain clutches to 0 Pa)
+    realtime_priority: 0          # SCHED_FIFO priority of the loop; 0 = normal scheduling

@@ -1,0 +1,21 @@
+# shift_controller parameters (ros2 run pgbox_sim shift_controller --ros-args --params-file THIS).
+# The values are the defaults of pgbox_sim.shift_plan.ShiftParams; units in the comments.
+/**/shift_controller:
+  ros__parameters:
+    gearbox_config: ""            # gearbox YAML (as gearbox_sim); "" = installed six_speed.yaml
+    keepalive_rate_hz: 50.0       # [Hz] of simulated time: pressure commands when idle
+    reply_every_state: false      # true: answer every state (lockstep co-simulation)
+    holding_pressure: 1.0e+6       # [Pa] closed elements of a gear
+    fill_pressure: 1.0e+5          # [Pa] on-coming after the fill (just touching)
+    fill_time: 0.03               # [s]
+    off_going_level: 3.0e+5        # [Pa] off-going at the end of the fill
+    torque_phase_pressure: 3.5e+5  # [Pa] on-coming at the end of the torque phase
+    torque_phase_time: 0.08       # [s]
+    inertia_phase_time: 0.30      # [s] to pull the on-coming slip to zero
+    slip_gain: 4.0e+3              # [Pa/(rad/s)] P gain on slip error
+    slip_integral_gain: 4.0e+4     # [Pa/rad] I gain on slip error
+    max_shift_pressure: 1.0e+6     # [Pa] on-coming limit while slipping
+    lock_ramp_time: 0.10          # [s] on-coming from lock to holding pressure
+    timeout: 2.0                  # [s] from the request to a failed shift
+    max_input_speed: 240.0        # [rad/s] refuse shifts that would take the input above
+    max_reverse_speed: 2.0        # [rad/s] |w_output| limit to engage or leave reverse
