@@ -40,6 +40,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--realtime-priority", type=int, default=0)
+    ap.add_argument("--spin-wait-us", type=int, default=0,
+                    help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
     ap.add_argument("--floor-seconds", type=float, default=None,
                     help="duration of the machine-floor loop (default: a quarter of --seconds)")
     args = ap.parse_args(argv)
@@ -55,7 +57,8 @@ def main(argv=None):
 
     node_proc = subprocess.Popen(
         [sys.executable, "-m", "pgbox_sim.gearbox_node", "--ros-args", "-r", "__ns:=/bench",
-         "-p", f"realtime_priority:={args.realtime_priority}", "-p", "command_timeout:=100.0"])
+         "-p", f"realtime_priority:={args.realtime_priority}", "-p", "command_timeout:=100.0",
+         "-p", f"spin_wait_us:={args.spin_wait_us}"])
     rclpy.init()
     node = rclpy.create_node("bench_client", namespace="/bench")
     arrivals, stamps, latency, diags = [], [], [], []

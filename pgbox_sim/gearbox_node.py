@@ -90,6 +90,10 @@ class GearboxSimNode(Node):
             "release: drain every clutch to 0 Pa"))
         p("realtime_priority", 0, _descriptor("SCHED_FIFO priority of the loop thread "
                                               "(0: normal scheduling)", 0, 99, integer=True))
+        p("spin_wait_us", 0, _descriptor("realtime mode: sleep until this long before each "
+                                         "deadline, then spin (yielding the GIL) to it [us]; "
+                                         "0: sleep only. Trades a CPU core for wake-up jitter",
+                                         0, 100000, integer=True))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         config = self.get_parameter("gearbox_config").value or str(default_gearbox_path())
@@ -272,14 +276,17 @@ class GearboxSimNode(Node):
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's way
         period = self.period
+        spin_s = self.get_parameter("spin_wait_us").value * 1e-6
         start = time.perf_counter()
         k = 0
         while not self._stop.is_set() and rclpy.ok():
             k += 1
             deadline = start + k * period
             now = time.perf_counter()
-            if deadline > now:  # sleep (releasing the GIL to the executor), never busy-wait
-                time.sleep(deadline - now)
+            if deadline - spin_s > now:  # sleep, releasing the GIL to the executor
+                time.sleep(deadline - spin_s - now)
+            while time.perf_counter() < deadline:  # spin_wait_us > 0: the last stretch
+                time.sleep(0)  # yields the GIL: commands are still taken in
             try:
                 compute = self._tick()
             except Exception:  # noqa: BLE001 - the context goes away under us at shutdown

@@ -238,3 +238,16 @@ def test_broken_config_gives_one_clear_error(tmp_path):
                           text=True, timeout=30)
     assert proc.returncode == 2
     assert "box.yaml" in proc.stdout + proc.stderr and "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_spin_wait_keeps_the_rate_and_takes_commands(node_factory):
+    proc, ctl = node_factory("/rt_spin", "spin_wait_us:=300")
+    assert ctl.wait_for(lambda: len(ctl.states) > 200), "no state stream"
+    ctl.command(["F6"], [1234.0])
+    n0 = len(ctl.states)
+    ctl.spin(1.0)
+    new = ctl.states[n0:]
+    assert len(new) > 800
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in new])
+    assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6, "a state is missing from the stream"
+    assert new[-1].clutch_pressure[5] == 1234.0
