@@ -25,7 +25,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -38,6 +37,7 @@ from . import commands
 from .gearbox import default_gearbox_path, load_gearbox
 from .integrator import GearboxSimulator
 from .loop_timing import LoopStats
+from .node_main import run_node
 from .validate import ConfigError
 
 # State stream: reliable, so `ros2 bag record` and a reliable controller get every state, with
@@ -409,22 +409,7 @@ def _stamp(header):
 def main(args=None):
     """Entry point of ``gearbox_sim``."""
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = GearboxSimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as exc:
-        print(exc, flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(GearboxSimNode, args)
 
 
 if __name__ == "__main__":

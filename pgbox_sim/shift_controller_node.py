@@ -13,9 +13,7 @@ parameter (changes apply from the next request on).
 import math
 from dataclasses import fields, replace
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -23,6 +21,7 @@ from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftQual
 
 from .gearbox import default_gearbox_path, gear_label, load_gearbox
 from .gearbox_node import COMMAND_QOS, STATE_QOS
+from .node_main import run_node
 from .shift_control import ShiftController, ShiftEvent
 from .shift_plan import ShiftParams
 from .shift_quality import LiveShiftMeter
@@ -176,20 +175,7 @@ def _to_stamp(t):
 
 def main(args=None):
     """Entry point of ``shift_controller``."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ShiftControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SystemExit as exc:
-        print(exc, flush=True)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    run_node(ShiftControllerNode, args)
 
 
 if __name__ == "__main__":
