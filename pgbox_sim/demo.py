@@ -87,7 +87,8 @@ def main(argv=None):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from pgbox_msgs.msg import GearboxState, GearRequest, ShiftQuality, ShiftStatus, TorqueCommand
+    from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,
+                                ShiftStatus, TorqueCommand)
 
     from .gearbox_node import COMMAND_QOS, STATE_QOS
     from .shift_controller_node import EVENT_QOS
@@ -104,6 +105,8 @@ def main(argv=None):
     node.create_subscription(GearboxState, "state", lambda m: latest.__setitem__(0, m), STATE_QOS)
     node.create_subscription(ShiftStatus, "shift_status", statuses.append, EVENT_QOS)
     node.create_subscription(ShiftQuality, "shift_quality", reports.append, EVENT_QOS)
+    commands = []   # the controller's first command: it has seen the gearbox and holds gear 1
+    node.create_subscription(ClutchPressures, "clutch_pressures", commands.append, COMMAND_QOS)
     req_pub = node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
     load_pub = node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
     tty = sys.stdout.isatty()
@@ -121,11 +124,12 @@ def main(argv=None):
                 raise RuntimeError(f"recorder/controller did not start: {procs.dead()} "
                                    f"(see {out / 'logs'})")
         procs.start("gearbox_sim", [py, "-m", "pgbox_sim.gearbox_node", *ros, *params])
-        while latest[0] is None:
+        while latest[0] is None or not commands:
             ex.spin_once(timeout_sec=0.05)
             if time.monotonic() > deadline or procs.dead():
-                raise RuntimeError(f"gearbox_sim did not start: {procs.dead()} "
-                                   f"(see {out / 'logs'})")
+                what = "gearbox_sim did not start" if latest[0] is None else \
+                    "shift_controller does not command the gearbox"
+                raise RuntimeError(f"{what}: {procs.dead()} (see {out / 'logs'})")
         print(f"demo: gearbox_sim, shift_controller and pgbox-record running under {NAMESPACE}; "
               f"{len(steps)} steps", flush=True)
         runner = ScriptRunner(steps, dwell)

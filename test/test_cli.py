@@ -172,3 +172,33 @@ def test_columns_for_another_gearbox():
     cols = csv_columns(load_gearbox(CONFIG / "two_speed.yaml"))
     assert cols[:5] == ["t", "omega_1", "omega_2", "omega_3", "omega_4"]
     assert "locked_C" in cols and cols[-3:] == ["shaft_torque", "input_torque", "load_torque"]
+
+
+def test_quality_of_a_csv_prints_the_table(capsys):
+    assert main(["quality", str(DATA / "upshift_3_4.ref.csv")]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.split()[:1] == ["3->4"])
+    shift_time, e_f1 = float(row.split()[2]), float(row.split()[3])
+    assert 0.3 < shift_time < 0.5 and e_f1 > 5e4
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["plot", "/nonexistent/run.csv", "--out", "x.png"], "/nonexistent/run.csv"),
+    (["quality", str(DATA)], "not a rosbag2 directory"),
+    (["quality", str(DATA / "upshift_3_4.yaml")], "neither a rosbag2 directory nor a run CSV"),
+])
+def test_plot_and_quality_name_bad_input(args, needle, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert needle in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--topic", "speed"], "--topic 'speed' is not a gearbox topic"),
+    (["--duration", "-1", "--out", "/tmp/pgbox_never_written"], "--duration -1.0: must be > 0"),
+    (["--out", str(DATA)], "exists already"),
+])
+def test_recorder_refuses_bad_arguments(args, needle, capsys):
+    from pgbox_sim.record import main as record_main
+    assert record_main(args) == 2
+    assert needle in capsys.readouterr().err

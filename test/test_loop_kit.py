@@ -306,3 +306,36 @@ def test_recorder_writes_every_state_in_order(procs, driver_factory, tmp_path):
     run = read_run(bag)
     assert run["states"] == ticks and "pressure_F1" in run["stream"]
     assert run["stream"]["pressure_F1"][-1] == pytest.approx(0.45e6)
+    # the tools on the bag: a plot with the pressure panel, the quality table
+    from pgbox_sim.cli import main as cli_main
+    png = tmp_path / "bag.png"
+    assert cli_main(["plot", str(bag), "--out", str(png)]) == 0
+    assert png.stat().st_size > 10000 and png.read_bytes()[:4] == b"\x89PNG"
+    assert cli_main(["quality", str(bag)]) == 0
+
+
+def _processes_with(text):
+    """Pids of processes whose command line contains `text`."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if text in (d / "cmdline").read_bytes().replace(b"\0", b" ").decode():
+                    found.append(int(d.name))
+            except OSError:
+                pass
+    return found
+
+
+def test_make_demo_runs_the_loop_in_real_time_and_leaves_nothing_behind(tmp_path):
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.demo", "--out", str(out)], env=ENV,
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    text = proc.stdout
+    for a, b in [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 3), (3, 4)]:
+        assert f"done     shift {a}->{b}" in text, text[-3000:]
+    assert "shift quality (live" in text and "t   " in text      # the table and status lines
+    assert "recorder exit 0, gearbox_sim exit 0, shift_controller exit 0" in text
+    assert (out / "bag" / "metadata.yaml").is_file() and (out / "demo.png").stat().st_size > 10000
+    assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
