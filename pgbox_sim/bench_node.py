@@ -117,6 +117,9 @@ def main(argv=None):
           f"{missing} steps missing from the stream")
     print(f"in-node publish lateness [us] (whole run): p50 {run_late['p50']:.0f}  "
           f"p99 {run_late['p99']:.0f}  max {run_late['max']:.0f}; overruns {overruns}")
+    print(f"  of which: wake-up behind the deadline p99 {last.get('wake_lateness_us_p99_run')}, "
+          f"tick work (step + message + publish) p50 {last.get('tick_compute_us_p50_run')} "
+          f"p99 {last.get('tick_compute_us_p99_run')}")
     if floor is not None:
         print(f"machine floor, same loop without ROS or model ({floor_s:.0f} s) [us]: "
               f"p50 {floor['p50'] * 1e6:.0f}  p99 {floor['p99'] * 1e6:.0f}  "

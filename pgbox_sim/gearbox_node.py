@@ -285,8 +285,8 @@ class GearboxSimNode(Node):
             now = time.perf_counter()
             if deadline - spin_s > now:  # sleep, releasing the GIL to the executor
                 time.sleep(deadline - spin_s - now)
-            while time.perf_counter() < deadline:  # spin_wait_us > 0: the last stretch
-                time.sleep(0)  # yields the GIL: commands are still taken in
+            while time.perf_counter() < deadline:  # spin_wait_us > 0: the last stretch,
+                pass  # busy (the core stays warm); the GIL still goes to the executor thread
             try:
                 compute = self._tick()
             except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
@@ -385,6 +385,9 @@ class GearboxSimNode(Node):
                   "publish_lateness_us_p50_run": f"{s['run_p50'] * 1e6:.0f}",
                   "publish_lateness_us_p99_run": f"{s['run_p99'] * 1e6:.0f}",
                   "publish_lateness_us_max_run": f"{s['run_max'] * 1e6:.0f}",
+                  "wake_lateness_us_p99_run": f"{s['run_wake_p99'] * 1e6:.0f}",
+                  "tick_compute_us_p50_run": f"{s['run_compute_p50'] * 1e6:.0f}",
+                  "tick_compute_us_p99_run": f"{s['run_compute_p99'] * 1e6:.0f}",
                   "deadline_overruns": str(s["overruns"]),
                   "rejected_commands": str(sum(self._rejected.values()))}
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})

@@ -57,7 +57,9 @@ class LoopStats:
         self._late, self._compute = [], []
         self._overruns = 0
         self._t0 = time.perf_counter()
-        self.run = LatenessHistogram()
+        self.run = LatenessHistogram()          # publish behind the deadline
+        self.run_wake = LatenessHistogram()     # start of the tick's work behind the deadline
+        self.run_compute = LatenessHistogram()  # the tick's work
 
     def record(self, late_s, compute_s, period_s):
         """One tick: `late_s` is the publish time behind the tick's deadline [s], `compute_s`
@@ -66,6 +68,8 @@ class LoopStats:
             self._late.append(late_s)
             self._compute.append(compute_s)
             self.run.add(late_s)
+            self.run_wake.add(late_s - compute_s)
+            self.run_compute.add(compute_s)
             if late_s > period_s:
                 self._overruns += 1
 
@@ -78,7 +82,10 @@ class LoopStats:
             rate = late.size / (now - self._t0) if now > self._t0 else 0.0
             self._t0 = now
             out = dict(overruns=self._overruns, run_p50=self.run.percentile(50),
-                       run_p99=self.run.percentile(99), run_max=self.run.max, run_n=self.run.n)
+                       run_p99=self.run.percentile(99), run_max=self.run.max, run_n=self.run.n,
+                       run_wake_p99=self.run_wake.percentile(99),
+                       run_compute_p50=self.run_compute.percentile(50),
+                       run_compute_p99=self.run_compute.percentile(99))
         if late.size == 0:
             out.update(rate=0.0, compute_mean=0.0, compute_max=0.0, late_p50=0.0,
                        late_p99=0.0, late_max=0.0)

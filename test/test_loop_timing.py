@@ -33,3 +33,12 @@ def test_loop_stats_counts_overruns_and_keeps_run_figures_across_windows():
     second = stats.snapshot()
     assert second["late_max"] == 0.1e-3  # the window restarted
     assert second["run_max"] == 2.5e-3 and second["run_n"] == 5 and second["overruns"] == 1
+
+
+def test_lateness_splits_into_wake_up_and_tick_work():
+    stats = LoopStats()
+    for k in range(100):
+        stats.record(late_s=300e-6 + k * 1e-6, compute_s=100e-6, period_s=1e-3)
+    s = stats.snapshot()
+    assert abs(s["run_compute_p50"] - 100e-6) <= 10e-6 and abs(s["run_compute_p99"] - 100e-6) <= 10e-6
+    assert abs(s["run_wake_p99"] - 298e-6) <= 10e-6   # publish lateness minus the work
