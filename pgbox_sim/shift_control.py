@@ -37,6 +37,7 @@ class ShiftController:
         self.gear = None          # gear the controller holds when idle
         self.events = []
         self._last = None         # (t, gear, w_in, w_out) of the newest state
+        self._commanded = None    # the pressures [Pa] returned last
 
     def request(self, target):
         """Ask for gear `target`; returns the :class:`ShiftEvent` (accepted or refused).
@@ -51,9 +52,8 @@ class ShiftController:
         why = refusal(self.gearbox, current, target, w_in, w_out, self.params, busy)
         if why is not None:
             return self._event(t, "refused", current, target, why)
-        start = self.shift.pressures if self.shift is not None else None
         self.shift = ClutchToClutchShift(self.gearbox, current, target, t, self.params,
-                                         start_pressures=start)
+                                         start_pressures=self._commanded)
         return self._event(t, "accepted", current, target, self.shift.label, request_time=t)
 
     def on_state(self, t, gear, input_speed, output_speed, slips, locked):
@@ -65,11 +65,11 @@ class ShiftController:
                 return None
             self.gear = gear
             closed = self.gearbox.gears[gear]
-            return [self.params.holding_pressure if i in closed else 0.0
-                    for i in range(self.gearbox.n_clutches)]
-        was_finished = self.shift.finished
-        p = self.shift.update(t, slips, locked)
-        if self.shift.finished and not was_finished:
+            self._commanded = [self.params.holding_pressure if i in closed else 0.0
+                               for i in range(self.gearbox.n_clutches)]
+            return self._commanded
+        p = self._commanded = self.shift.update(t, slips, locked)
+        if self.shift.finished:
             s = self.shift
             took = s.end_time - s.t0
             if s.phase == "done":
@@ -84,6 +84,7 @@ class ShiftController:
                             f"{', '.join(stuck) or 'none'}); on-coming put at holding pressure",
                             request_time=s.t0)
             self.gear = s.to_gear
+            self.shift = None  # idle from the next state on: hold the gear the gearbox is in
         return p
 
     @property

@@ -146,3 +146,14 @@ def test_parameter_file_lists_every_shift_parameter_at_its_default():
     values = yaml.safe_load(path.read_text())["/**/shift_controller"]["ros__parameters"]
     for f in fields(ShiftParams):
         assert values[f.name] == pytest.approx(f.default), f.name
+
+
+def test_after_a_shift_the_controller_holds_the_gear_the_gearbox_is_in(six_speed):
+    """A gearbox reset (service) after a shift must not be shifted back by stale commands."""
+    sim, ctl = start(six_speed, 3, 150.0)
+    run_closed_loop(sim, ctl, [(0.02, 4)], 1.0)
+    assert sim.gear == 4 and ctl.phase == "idle"
+    sim.reset(3, 150.0, pressures=expected_pressures(six_speed, 3), load_torque=1500.0)
+    run_closed_loop(sim, ctl, [], 0.3)
+    assert sim.gear == 3
+    assert sim.pressures == pytest.approx(expected_pressures(six_speed, 3))
