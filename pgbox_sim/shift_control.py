@@ -35,7 +35,8 @@ class ShiftController:
         self.gearbox, self.params = gearbox, params
         self.shift = None
         self.gear = None          # gear the controller holds when idle
-        self.events = []
+        self.events = []          # ShiftEvent, in order (a long-running user may clear it)
+        self.counts = dict(accepted=0, refused=0, done=0, failed=0)
         self._last = None         # (t, gear, w_in, w_out) of the newest state
         self._commanded = None    # the pressures [Pa] returned last
 
@@ -97,6 +98,7 @@ class ShiftController:
     def _event(self, t, kind, from_gear, to_gear, message, request_time=None):
         ev = ShiftEvent(t, kind, from_gear, to_gear, message, request_time)
         self.events.append(ev)
+        self.counts[kind] += 1
         return ev
 
 

@@ -11,8 +11,10 @@ with gearbox_sim in realtime, sim_time or lockstep mode. The shift logic is
 parameter (changes apply from the next request on).
 """
 import math
+import time
 from dataclasses import fields, replace
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -65,9 +67,13 @@ class ShiftControllerNode(Node):
         self._phase = "idle"
         self._t = None
         self._names = list(self.gearbox.clutch_names)
+        self.rejected_states = 0
+        self._warned = {}   # field -> monotonic time of its last warning [s]
         self.pressure_pub = self.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
         self.status_pub = self.create_publisher(ShiftStatus, "shift_status", EVENT_QOS)
         self.quality_pub = self.create_publisher(ShiftQuality, "shift_quality", EVENT_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self._publish_diagnostics)
         self.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
         self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
@@ -109,17 +115,45 @@ class ShiftControllerNode(Node):
                 self._publish_quality(done, ev.t)
         self._publish_status(ev.kind, ev)
 
+    def _state_problem(self, msg):
+        """Why a state message cannot be used (another gearbox, bad values), or None."""
+        if list(msg.clutch_name) != self._names:
+            return (f"state.clutch_name {list(msg.clutch_name)} is not the config's "
+                    f"{self._names} (gearbox_config {self.gearbox.name})")
+        n_w, n_c = len(self.gearbox.inertia_names), len(self._names)
+        for field, n in (("speed", n_w), ("clutch_slip", n_c), ("clutch_torque", n_c),
+                         ("clutch_locked", n_c)):
+            if len(getattr(msg, field)) != n:
+                return f"state.{field} has {len(getattr(msg, field))} values, expected {n}"
+        for field in ("speed", "clutch_slip", "clutch_torque"):
+            bad = [v for v in getattr(msg, field) if not math.isfinite(v)]
+            if bad:
+                return f"state.{field} holds {bad[0]}"
+        if not math.isfinite(msg.load_torque):
+            return f"state.load_torque is {msg.load_torque}"
+        return None
+
     def _on_state(self, msg):
+        why = self._state_problem(msg)
+        if why is not None:
+            self.rejected_states += 1
+            field = why.split()[0]   # one warning per second and field, each field heard
+            now = time.monotonic()
+            if now - self._warned.get(field, -math.inf) >= 1.0:
+                self._warned[field] = now
+                self.get_logger().warning(f"state ignored: {why} "
+                                          f"({self.rejected_states} ignored so far)")
+            return
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         self._t = t
         gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)
         w = msg.speed
         report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
                                 msg.load_torque, gear)
-        n_events = len(self.ctl.events)
+        self.ctl.events.clear()   # published as they come; only the counts are kept
         p = self.ctl.on_state(t, gear, w[self.gearbox.input_index],
                               w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked)
-        for ev in self.ctl.events[n_events:]:
+        for ev in list(self.ctl.events):
             (self.get_logger().info if ev.kind == "done" else self.get_logger().warning)(ev.message)
             self._publish_status(ev.kind, ev)
         if self.ctl.phase != self._phase:
@@ -139,6 +173,21 @@ class ShiftControllerNode(Node):
         cmd = ClutchPressures(name=self._names, pressure=[float(v) for v in p])
         cmd.header.stamp = msg.header.stamp  # the state this command answers
         self.pressure_pub.publish(cmd)
+
+    def _publish_diagnostics(self):
+        counts = self.ctl.counts
+        st = DiagnosticStatus(name="shift_controller", hardware_id=self.gearbox.name)
+        st.level = DiagnosticStatus.WARN if self.rejected_states or counts["failed"] else \
+            DiagnosticStatus.OK
+        st.message = (f"{self.rejected_states} states ignored" if self.rejected_states
+                      else f"{counts['failed']} shifts failed" if counts["failed"] else "ok")
+        values = dict(phase=self.ctl.phase, gear=str(self.ctl.gear),
+                      rejected_states=str(self.rejected_states),
+                      **{f"requests_{k}": str(v) for k, v in counts.items()})
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
 
     def _publish_status(self, kind, ev):
         msg = ShiftStatus(event=kind, phase=self.ctl.phase, message=ev.message)

@@ -339,3 +339,32 @@ def test_make_demo_runs_the_loop_in_real_time_and_leaves_nothing_behind(tmp_path
     assert "recorder exit 0, gearbox_sim exit 0, shift_controller exit 0" in text
     assert (out / "bag" / "metadata.yaml").is_file() and (out / "demo.png").stat().st_size > 10000
     assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
+
+
+def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_factory):
+    from diagnostic_msgs.msg import DiagnosticArray
+    ns = "/kitbad"
+    proc = procs.start("controller", *controller_args(ns))
+    drv = driver_factory(ns)
+    diags = []
+    drv.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = drv.node.create_publisher(GearboxState, "state", STATE_QOS)
+    assert drv.wait_for(lambda: pub.get_subscription_count() >= 1, 20.0)
+    bad = [GearboxState(clutch_name=["A", "B"]),
+           GearboxState(clutch_name=[f"F{i}" for i in range(1, 7)], speed=[1.0] * 3),
+           GearboxState(clutch_name=[f"F{i}" for i in range(1, 7)], speed=[math.nan] * 8,
+                        clutch_slip=[0.0] * 6, clutch_torque=[0.0] * 6,
+                        clutch_locked=[False] * 6)]
+    def ignored():
+        mine = [d.status[0] for d in diags if d.status and d.status[0].name == "shift_controller"]
+        return mine and int({kv.key: kv.value for kv in mine[-1].values}["rejected_states"]) >= 3
+    end = time.monotonic() + 15.0   # repeat: the first ones may go before the match is complete
+    while not ignored() and time.monotonic() < end:
+        for msg in bad:
+            pub.publish(msg)
+        drv.wait_for(ignored, 0.3)
+    assert ignored(), procs.log("controller")
+    assert not drv.commands   # nothing commanded from a state it could not use
+    assert proc.poll() is None
+    log = procs.log("controller")
+    assert "state.clutch_name ['A', 'B']" in log and "state.speed has 3 values" in log
