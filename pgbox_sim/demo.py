@@ -55,6 +55,13 @@ class Processes:
         return [(n, p.returncode) for n, p, _ in self.procs if p.poll() is not None]
 
 
+def _spin_some(executor, timeout):
+    """Wait up to `timeout` [s] for work, then do all that is ready."""
+    executor.spin_once(timeout_sec=timeout)
+    for _ in range(100):
+        executor.spin_once(timeout_sec=0.0)
+
+
 def _status_line(msg, phase):
     t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
     gear = {-128: "-", -1: "R", 0: "N"}.get(msg.gear, str(msg.gear))
@@ -90,7 +97,9 @@ def main(argv=None):
     from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,
                                 ShiftStatus, TorqueCommand)
 
-    from .gearbox_node import COMMAND_QOS, STATE_QOS
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from .gearbox_node import COMMAND_QOS
     from .shift_controller_node import EVENT_QOS
 
     procs = Processes(out / "logs")
@@ -102,7 +111,9 @@ def main(argv=None):
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     latest, statuses, reports = [None], [], []
-    node.create_subscription(GearboxState, "state", lambda m: latest.__setitem__(0, m), STATE_QOS)
+    # only the newest state matters here (display and pacing): keep one, never a backlog
+    node.create_subscription(GearboxState, "state", lambda m: latest.__setitem__(0, m),
+                             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     node.create_subscription(ShiftStatus, "shift_status", statuses.append, EVENT_QOS)
     node.create_subscription(ShiftQuality, "shift_quality", reports.append, EVENT_QOS)
     commands = []   # the controller's first command: it has seen the gearbox and holds gear 1
@@ -135,7 +146,7 @@ def main(argv=None):
         runner = ScriptRunner(steps, dwell)
         seen, last_print, step_started, step_index = 0, 0.0, time.monotonic(), -1
         while not runner.finished:
-            ex.spin_once(timeout_sec=0.01)
+            _spin_some(ex, 0.01)
             if procs.dead():
                 raise RuntimeError(f"a process ended: {procs.dead()} (see {out / 'logs'})")
             msg = latest[0]
@@ -147,7 +158,7 @@ def main(argv=None):
                     print(("\r" if tty else "") + line + " " * 20, flush=True)
                 runner.on_status(st.event, st.to_gear, st.message)
             seen = len(statuses)
-            for kind, value in runner.tick(t):
+            for kind, value in runner.tick(t, msg.speed[0]):
                 if kind == "request":
                     req = GearRequest(gear=int(value))
                     req.header.stamp = msg.header.stamp

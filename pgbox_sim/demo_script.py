@@ -19,6 +19,7 @@ class Step:
     gear: int = None
     load_torque: float = None
     retry_for: float = 0.0  # [s] repeat a refused request for this long
+    at_input_speed: float = None  # [rad/s] request only once the input is at least this fast
     note: str = ""
 
 
@@ -35,11 +36,21 @@ def load_demo(path=None):
     for k, item in enumerate(data["steps"]):
         if not isinstance(item, dict) or ("gear" in item) == ("load_torque" in item):
             raise ConfigError(f"{path}: steps[{k}]: give exactly one of gear, load_torque")
-        unknown = set(item) - {"gear", "load_torque", "retry_for", "note"}
+        unknown = set(item) - {"gear", "load_torque", "retry_for", "at_input_speed", "note"}
         if unknown:
             raise ConfigError(f"{path}: steps[{k}]: unknown field {sorted(unknown)[0]!r}")
+        for name in ("load_torque", "retry_for", "at_input_speed"):
+            value = item.get(name)
+            if value is not None and (isinstance(value, bool) or
+                                      not isinstance(value, (int, float))):
+                raise ConfigError(f"{path}: steps[{k}].{name}: expected a number, got {value!r}")
+        if "gear" in item and (isinstance(item["gear"], bool) or not isinstance(item["gear"], int)):
+            raise ConfigError(f"{path}: steps[{k}].gear: expected an integer, got {item['gear']!r}")
+        speed = item.get("at_input_speed")
         steps.append(Step(gear=item.get("gear"), load_torque=item.get("load_torque"),
-                          retry_for=float(item.get("retry_for", 0.0)), note=item.get("note", "")))
+                          retry_for=float(item.get("retry_for", 0.0)),
+                          at_input_speed=None if speed is None else float(speed),
+                          note=item.get("note", "")))
     return dict(data.get("gearbox_sim", {})), float(data.get("dwell", 0.5)), steps
 
 
@@ -65,7 +76,8 @@ class ScriptRunner:
     def step(self):
         return None if self.finished else self.steps[self.index]
 
-    def tick(self, t):
+    def tick(self, t, input_speed=None):
+        """Actions for the state at `t` [s] with input speed `input_speed` [rad/s]."""
         self._t = t
         actions = []
         while not self.finished:
@@ -87,6 +99,9 @@ class ScriptRunner:
                 self.outcomes.append((step, "load", f"load torque {step.load_torque:g} N*m"))
                 self.index += 1
                 continue
+            if step.at_input_speed is not None and \
+                    (input_speed is None or input_speed < step.at_input_speed):
+                break   # a shift point: wait for the input to get there
             actions.append(("request", int(step.gear)))
             self.first_request = t
             self.wait = "reply"

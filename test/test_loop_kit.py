@@ -193,7 +193,7 @@ def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_fa
         for st in drv.statuses[seen:]:
             runner.on_status(st.event, st.to_gear, st.message)
         seen = len(drv.statuses)
-        for kind, value in runner.tick(t):
+        for kind, value in runner.tick(t, drv.states[-1].speed[0]):
             if kind == "request":
                 ans = drv.request(int(value))
                 runner.on_status(ans.event, ans.to_gear, ans.message)
