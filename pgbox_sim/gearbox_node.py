@@ -49,6 +49,8 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE)
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
+LIVE_PARAMETERS = ("stale_command_policy", "command_timeout", "input_torque_mode")
+PR_SET_TIMERSLACK = 29     # prctl(2): the loop thread's sleeps end on time, not up to 50 us late
 GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
 
 
@@ -94,6 +96,8 @@ class GearboxSimNode(Node):
                                          "deadline, then spin (yielding the GIL) to it [us]; "
                                          "0: sleep only. Trades a CPU core for wake-up jitter",
                                          0, 100000, integer=True))
+        # parameters read on every tick, kept here (get_parameter costs microseconds)
+        self._live = {n: self.get_parameter(n).value for n in LIVE_PARAMETERS}
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         config = self.get_parameter("gearbox_config").value or str(default_gearbox_path())
@@ -159,6 +163,9 @@ class GearboxSimNode(Node):
             if prm.name == "clock_mode" and prm.value not in ("realtime", "sim_time", "lockstep"):
                 return SetParametersResult(successful=False, reason=f"clock_mode: expected "
                                            f"realtime, sim_time or lockstep, got {prm.value!r}")
+        for prm in params:   # all accepted: the loop sees the new values from its next tick
+            if prm.name in LIVE_PARAMETERS:
+                self._live[prm.name] = prm.value
         return SetParametersResult(successful=True)
 
     # ---- model state -----------------------------------------------------------------------
@@ -249,11 +256,12 @@ class GearboxSimNode(Node):
         """Pressures, input and load torque for the next tick, after the stale-command policy."""
         pressures = self._pressures
         stamp = self._cmd_time["clutch_pressures"]
-        if stamp is not None and self.get_parameter("stale_command_policy").value == "release":
-            if time.monotonic() - stamp[0] > self.get_parameter("command_timeout").value:
+        live = self._live
+        if stamp is not None and live["stale_command_policy"] == "release":
+            if time.monotonic() - stamp[0] > live["command_timeout"]:
                 pressures = [0.0] * len(pressures)
         in_cmd = self._input_cmd
-        if self.get_parameter("input_torque_mode").value == "command" and in_cmd is None:
+        if live["input_torque_mode"] == "command" and in_cmd is None:
             in_cmd = 0.0
         return pressures, in_cmd, self._load
 
@@ -273,6 +281,7 @@ class GearboxSimNode(Node):
 
     def _realtime_loop(self):
         self._set_realtime_priority()
+        _set_timer_slack(1)
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's way
         period = self.period
@@ -403,6 +412,15 @@ class GearboxSimNode(Node):
         if thread is not None and thread is not threading.current_thread():
             thread.join(timeout=2.0)
         return super().destroy_node()
+
+
+def _set_timer_slack(ns):
+    """Timer slack of the calling thread [ns] (Linux; elsewhere nothing happens)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
 
 
 def _stamp(header):

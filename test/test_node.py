@@ -251,3 +251,34 @@ def test_spin_wait_keeps_the_rate_and_takes_commands(node_factory):
     stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in new])
     assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6, "a state is missing from the stream"
     assert new[-1].clutch_pressure[5] == 1234.0
+
+
+def _set_string_param(ctl, name, value):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    client = ctl.node.create_client(SetParameters, "gearbox_sim/set_parameters")
+    assert client.wait_for_service(timeout_sec=10.0)
+    p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                  string_value=value))
+    fut = client.call_async(SetParameters.Request(parameters=[p]))
+    ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
+    return fut.result().results[0]
+
+
+def test_stale_commands_released_when_the_policy_is_switched_at_run_time(node_factory):
+    proc, ctl = node_factory("/rt_stale", "command_timeout:=0.2")
+    assert ctl.wait_for(lambda: len(ctl.states) > 100)
+    ctl.command(CLUTCHES, [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 5.0e4])
+    assert ctl.wait_for(lambda: ctl.states[-1].clutch_pressure[5] == 5.0e4)
+    res = _set_string_param(ctl, "stale_command_policy", "drop")
+    assert not res.successful and "stale_command_policy" in res.reason and "'drop'" in res.reason
+    ctl.spin(0.3)
+    assert ctl.states[-1].clutch_pressure[5] == 5.0e4   # hold: stale but kept
+    assert _set_string_param(ctl, "stale_command_policy", "release").successful
+    assert ctl.wait_for(lambda: not any(ctl.states[-1].clutch_pressure), timeout=2.0), \
+        list(ctl.states[-1].clutch_pressure)
+    ctl.diags.clear()
+    assert ctl.wait_for(lambda: any(d.status[0].name == "gearbox_sim: loop" for d in ctl.diags))
+    st = [d.status[0] for d in ctl.diags if d.status[0].name == "gearbox_sim: loop"][-1]
+    assert "stale commands: clutch_pressures" in st.message
+    assert proc.poll() is None
