@@ -72,10 +72,19 @@ def _load_run(path, namespace=None):
 
 
 def _plot(args):
+    from .gearbox import default_gearbox_path, gear_label, load_gearbox
     from .plotting import plot_run
+    from .shift_quality import clutch_names, find_shifts
     run = _load_run(args.run, args.namespace)
     title = Path(args.run).name + (f" ({run['topic']})" if run["topic"] else "")
-    _write(lambda p: plot_run(run["stream"], p, title=title), args.out)
+    shifts = run["requests"]
+    if not shifts:   # no recorded requests: the shifts seen in the lock states, if the
+        gearbox = load_gearbox(default_gearbox_path())   # clutches are the default gearbox's
+        if clutch_names(run["stream"]) == list(gearbox.clutch_names):
+            shifts = find_shifts(run["stream"], gearbox)
+    marks = [(t, ("?" if a is None else gear_label(a)) + "->" + gear_label(b))
+             for t, a, b in shifts]
+    _write(lambda p: plot_run(run["stream"], p, title=title, shifts=marks), args.out)
     print(f"wrote {args.out}")
     return 0
 

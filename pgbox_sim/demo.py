@@ -200,7 +200,7 @@ def main(argv=None):
 def _report(out, bag_dir, png, reports, codes, ok):
     """Print the quality table, read the bag back, plot; the exit status."""
     from .bag import quality_from_msg, read_run
-    from .gearbox import default_gearbox_path, load_gearbox
+    from .gearbox import default_gearbox_path, gear_label, load_gearbox
     from .plotting import plot_run
     from .shift_quality import format_table
     print(f"processes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
@@ -215,7 +215,10 @@ def _report(out, bag_dir, png, reports, codes, ok):
     run = read_run(bag_dir)
     stream = run["stream"]
     t = stream["t"]
-    plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s")
+    marks = [(t_r, ("?" if a is None else gear_label(a)) + "->" + gear_label(b))
+             for t_r, a, b in run["requests"]]
+    plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s",
+             shifts=marks)
     print(f"\nbag: {bag_dir} ({run['states']} states, {t[0]:.3f}..{t[-1]:.3f} s)")
     print(f"plot: {png}")
     print(f"logs: {out / 'logs'}")
