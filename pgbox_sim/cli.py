@@ -72,7 +72,7 @@ def _load_run(path, namespace=None):
 
 
 def _plot(args):
-    from .gearbox import default_gearbox_path, gear_label, load_gearbox
+    from .gearbox import default_gearbox_path, load_gearbox, shift_label
     from .plotting import plot_run
     from .shift_quality import clutch_names, find_shifts
     run = _load_run(args.run, args.namespace)
@@ -82,8 +82,7 @@ def _plot(args):
         gearbox = load_gearbox(default_gearbox_path())   # clutches are the default gearbox's
         if clutch_names(run["stream"]) == list(gearbox.clutch_names):
             shifts = find_shifts(run["stream"], gearbox)
-    marks = [(t, ("?" if a is None else gear_label(a)) + "->" + gear_label(b))
-             for t, a, b in shifts]
+    marks = [(t, shift_label(a, b)) for t, a, b in shifts]
     _write(lambda p: plot_run(run["stream"], p, title=title, shifts=marks), args.out)
     print(f"wrote {args.out}")
     return 0

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 NAMESPACE = "/pgbox"
+GEAR_NONE = -128       # GearboxState.GEAR_NONE
 STEP_TIMEOUT_S = 8.0   # [s] wall time a step may take before the demo gives up on it
 START_TIMEOUT_S = 30.0
 
@@ -55,19 +56,111 @@ class Processes:
         return [(n, p.returncode) for n, p, _ in self.procs if p.poll() is not None]
 
 
-def _spin_some(executor, timeout):
-    """Wait up to `timeout` [s] for work, then do all that is ready."""
-    executor.spin_once(timeout_sec=timeout)
-    for _ in range(100):
-        executor.spin_once(timeout_sec=0.0)
+def _stamp(header):
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 def _status_line(msg, phase):
-    t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-    gear = {-128: "-", -1: "R", 0: "N"}.get(msg.gear, str(msg.gear))
+    from .gearbox import gear_label
+    gear = "-" if msg.gear == GEAR_NONE else gear_label(msg.gear)
     locked = " ".join(c for c, v in zip(msg.clutch_name, msg.clutch_locked) if v)
-    return (f"t {t:6.2f} s  gear {gear:>1}  w_in {msg.speed[0]:6.1f}  w_out {msg.speed[-1]:6.1f}"
-            f" rad/s  locked {locked:<6}  {phase:<8}")
+    return (f"t {_stamp(msg.header):6.2f} s  gear {gear:>1}  w_in {msg.speed[0]:6.1f}  "
+            f"w_out {msg.speed[-1]:6.1f} rad/s  locked {locked:<6}  {phase:<8}")
+
+
+class DemoClient:
+    """The demo's own node: sends the script's requests and loads, watches state and events."""
+
+    def __init__(self, procs, log_dir):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,
+                                    ShiftStatus, TorqueCommand)
+
+        from .gearbox_node import COMMAND_QOS
+        from .shift_controller_node import EVENT_QOS
+        self.procs, self.log_dir = procs, log_dir
+        self._GearRequest, self._TorqueCommand = GearRequest, TorqueCommand
+        rclpy.init()
+        self.node = rclpy.create_node("pgbox_demo", namespace=NAMESPACE)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.latest, self.statuses, self.reports = None, [], []
+        # only the newest state matters here (display and pacing): keep one, never a backlog
+        self.node.create_subscription(GearboxState, "state", self._on_state,
+                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        self.node.create_subscription(ShiftStatus, "shift_status", self.statuses.append, EVENT_QOS)
+        self.node.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
+        self.commanded = False   # the controller has seen the gearbox and commands it
+        self._command_sub = self.node.create_subscription(
+            ClutchPressures, "clutch_pressures", self._on_command, COMMAND_QOS)
+        self.request_pub = self.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
+        self.load_pub = self.node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
+        self.tty = sys.stdout.isatty()
+
+    def _on_state(self, msg):
+        self.latest = msg
+
+    def _on_command(self, _msg):
+        self.commanded = True
+
+    def spin(self, timeout):
+        """Wait up to `timeout` [s] for work, then do all that is ready."""
+        self.executor.spin_once(timeout_sec=timeout)
+        for _ in range(100):
+            self.executor.spin_once(timeout_sec=0.0)
+
+    def wait(self, done, what, deadline):
+        """Spin until `done()`; RuntimeError naming `what` at `deadline` or if a child died."""
+        while not done():
+            self.spin(0.05)
+            if time.monotonic() > deadline or self.procs.dead():
+                raise RuntimeError(f"{what}: {self.procs.dead() or 'timeout'} "
+                                   f"(see {self.log_dir})")
+
+    def say(self, line):
+        print(("\r" if self.tty else "") + line + " " * 20, flush=True)
+
+    def drive(self, runner):
+        """Run the script to its end, printing events and a status line."""
+        seen, last_print, step_started, step_index = 0, 0.0, time.monotonic(), -1
+        while not runner.finished:
+            self.spin(0.01)
+            if self.procs.dead():
+                raise RuntimeError(f"a process ended: {self.procs.dead()} (see {self.log_dir})")
+            msg = self.latest
+            t = _stamp(msg.header)
+            for st in self.statuses[seen:]:
+                if st.event in ("accepted", "refused", "done", "failed"):
+                    self.say(f"{_stamp(st.header):6.2f} s  {st.event:<8} {st.message}")
+                runner.on_status(st.event, st.to_gear, st.message)
+            seen = len(self.statuses)
+            for kind, value in runner.tick(t, msg.speed[0]):
+                if kind == "request":
+                    req = self._GearRequest(gear=int(value))
+                    req.header.stamp = msg.header.stamp
+                    self.request_pub.publish(req)
+                else:
+                    self.load_pub.publish(self._TorqueCommand(torque=float(value),
+                                                              header=msg.header))
+                    self.say(f"{t:6.2f} s  load     {value:g} N*m "
+                             f"({runner.outcomes[-1][0].note or 'load change'})")
+            if runner.index != step_index:
+                step_index, step_started = runner.index, time.monotonic()
+            elif time.monotonic() - step_started > STEP_TIMEOUT_S:
+                raise RuntimeError(f"step {runner.step} took more than {STEP_TIMEOUT_S:g} s")
+            if time.monotonic() - last_print >= (0.1 if self.tty else 1.0):
+                last_print = time.monotonic()
+                phase = next((s.phase for s in reversed(self.statuses)), "idle")
+                line = _status_line(msg, phase)
+                print("\r" + line if self.tty else line, end="" if self.tty else "\n", flush=True)
+
+    def close(self):
+        import rclpy
+        self.node.destroy_node()
+        rclpy.try_shutdown()
 
 
 def main(argv=None):
@@ -88,101 +181,42 @@ def main(argv=None):
     out = Path(args.out)
     if out.exists():
         shutil.rmtree(out)
-    (out / "logs").mkdir(parents=True)
+    log_dir = out / "logs"
+    log_dir.mkdir(parents=True)
     bag_dir, png = out / "bag", out / "demo.png"
 
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,
-                                ShiftStatus, TorqueCommand)
-
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-    from .gearbox_node import COMMAND_QOS
-    from .shift_controller_node import EVENT_QOS
-
-    procs = Processes(out / "logs")
+    procs = Processes(log_dir)
     py = sys.executable
     ros = ["--ros-args", "-r", f"__ns:={NAMESPACE}"]
     params = [a for k, v in node_params.items() for a in ("-p", f"{k}:={v}")]
-    rclpy.init()
-    node = rclpy.create_node("pgbox_demo", namespace=NAMESPACE)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
-    latest, statuses, reports = [None], [], []
-    # only the newest state matters here (display and pacing): keep one, never a backlog
-    node.create_subscription(GearboxState, "state", lambda m: latest.__setitem__(0, m),
-                             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-    node.create_subscription(ShiftStatus, "shift_status", statuses.append, EVENT_QOS)
-    node.create_subscription(ShiftQuality, "shift_quality", reports.append, EVENT_QOS)
-    commands = []   # the controller's first command: it has seen the gearbox and holds gear 1
-    node.create_subscription(ClutchPressures, "clutch_pressures", commands.append, COMMAND_QOS)
-    req_pub = node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
-    load_pub = node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
-    tty = sys.stdout.isatty()
+    client = DemoClient(procs, log_dir)
+    node = client.node
     ok = False
     try:
         procs.start("recorder", [py, "-m", "pgbox_sim.record", "--namespace", NAMESPACE,
                                  "--out", str(bag_dir)])
         procs.start("shift_controller", [py, "-m", "pgbox_sim.shift_controller_node", *ros])
-        # the simulator last, once recorder and controller listen: the bag holds its first state
+        # the simulator last, once recorder and controller listen
         deadline = time.monotonic() + START_TIMEOUT_S
-        while node.count_publishers(f"{NAMESPACE}/clutch_pressures") < 1 or \
-                node.count_subscribers(f"{NAMESPACE}/state") < 3:
-            ex.spin_once(timeout_sec=0.05)
-            if time.monotonic() > deadline or procs.dead():
-                raise RuntimeError(f"recorder/controller did not start: {procs.dead()} "
-                                   f"(see {out / 'logs'})")
-        procs.start("gearbox_sim", [py, "-m", "pgbox_sim.gearbox_node", *ros, *params])
-        while latest[0] is None or not commands:
-            ex.spin_once(timeout_sec=0.05)
-            if time.monotonic() > deadline or procs.dead():
-                what = "gearbox_sim did not start" if latest[0] is None else \
-                    "shift_controller does not command the gearbox"
-                raise RuntimeError(f"{what}: {procs.dead()} (see {out / 'logs'})")
+        client.wait(lambda: node.count_publishers(f"{NAMESPACE}/clutch_pressures") >= 1 and
+                    node.count_subscribers(f"{NAMESPACE}/state") >= 3,
+                    "recorder/controller did not start", deadline)
+        # its clock starts when recorder, controller and this client are matched to `state`
+        procs.start("gearbox_sim", [py, "-m", "pgbox_sim.gearbox_node", *ros, *params,
+                                    "-p", "start_after_subscribers:=3"])
+        client.wait(lambda: client.latest is not None, "gearbox_sim did not start", deadline)
+        client.wait(lambda: client.commanded, "shift_controller does not command the gearbox",
+                    deadline)
+        node.destroy_subscription(client._command_sub)
         print(f"demo: gearbox_sim, shift_controller and pgbox-record running under {NAMESPACE}; "
               f"{len(steps)} steps", flush=True)
         runner = ScriptRunner(steps, dwell)
-        seen, last_print, step_started, step_index = 0, 0.0, time.monotonic(), -1
-        while not runner.finished:
-            _spin_some(ex, 0.01)
-            if procs.dead():
-                raise RuntimeError(f"a process ended: {procs.dead()} (see {out / 'logs'})")
-            msg = latest[0]
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            for st in statuses[seen:]:
-                if st.event in ("accepted", "refused", "done", "failed"):
-                    line = f"{st.header.stamp.sec + st.header.stamp.nanosec * 1e-9:6.2f} s  " \
-                           f"{st.event:<8} {st.message}"
-                    print(("\r" if tty else "") + line + " " * 20, flush=True)
-                runner.on_status(st.event, st.to_gear, st.message)
-            seen = len(statuses)
-            for kind, value in runner.tick(t, msg.speed[0]):
-                if kind == "request":
-                    req = GearRequest(gear=int(value))
-                    req.header.stamp = msg.header.stamp
-                    req_pub.publish(req)
-                else:
-                    load_pub.publish(TorqueCommand(torque=float(value), header=msg.header))
-                    print(("\r" if tty else "") + f"{t:6.2f} s  load     {value:g} N*m "
-                          f"({runner.outcomes[-1][0].note or 'load change'})" + " " * 20,
-                          flush=True)
-            if runner.index != step_index:
-                step_index, step_started = runner.index, time.monotonic()
-            elif time.monotonic() - step_started > STEP_TIMEOUT_S:
-                raise RuntimeError(f"step {runner.step} took more than {STEP_TIMEOUT_S:g} s")
-            now = time.monotonic()
-            if now - last_print >= (0.1 if tty else 1.0):
-                last_print = now
-                phase = next((s.phase for s in reversed(statuses)), "idle")
-                line = _status_line(msg, phase)
-                print("\r" + line if tty else line, end="" if tty else "\n", flush=True)
+        client.drive(runner)
         # let the last shift's quality window close (settle time) and the recorder catch up
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.01)
-        print(("\r" if tty else "") + _status_line(latest[0], "end"), flush=True)
+            client.spin(0.01)
+        client.say(_status_line(client.latest, "end"))
         ok = all(any(o[0] is s and o[1] == ("load" if s.gear is None else "done")
                      for o in runner.outcomes) for s in steps)
     except RuntimeError as exc:
@@ -192,15 +226,14 @@ def main(argv=None):
     finally:
         codes = procs.stop("recorder")   # first: it closes the bag
         codes.update(procs.stop())
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return _report(out, bag_dir, png, reports, codes, ok)
+        client.close()
+    return _report(out, bag_dir, png, client.reports, codes, ok)
 
 
 def _report(out, bag_dir, png, reports, codes, ok):
     """Print the quality table, read the bag back, plot; the exit status."""
     from .bag import quality_from_msg, read_run
-    from .gearbox import default_gearbox_path, gear_label, load_gearbox
+    from .gearbox import default_gearbox_path, load_gearbox, shift_label
     from .plotting import plot_run
     from .shift_quality import format_table
     print(f"processes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
@@ -215,8 +248,7 @@ def _report(out, bag_dir, png, reports, codes, ok):
     run = read_run(bag_dir)
     stream = run["stream"]
     t = stream["t"]
-    marks = [(t_r, ("?" if a is None else gear_label(a)) + "->" + gear_label(b))
-             for t_r, a, b in run["requests"]]
+    marks = [(t_r, shift_label(a, b)) for t_r, a, b in run["requests"]]
     plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s",
              shifts=marks)
     print(f"\nbag: {bag_dir} ({run['states']} states, {t[0]:.3f}..{t[-1]:.3f} s)")

@@ -50,6 +50,11 @@ def gear_label(gid):
     return {GEAR_NEUTRAL: "N", GEAR_REVERSE: "R"}.get(gid, str(gid))
 
 
+def shift_label(from_gear, to_gear):
+    """``'3->4'``, ``'N->R'``; an unknown `from_gear` (None) is ``'?'``."""
+    return f"{'?' if from_gear is None else gear_label(from_gear)}->{gear_label(to_gear)}"
+
+
 @dataclass(frozen=True)
 class FrictionLaw:
     """Friction of the clutch discs (eqs. 26 and 30).

@@ -92,6 +92,10 @@ class GearboxSimNode(Node):
             "release: drain every clutch to 0 Pa"))
         p("realtime_priority", 0, _descriptor("SCHED_FIFO priority of the loop thread "
                                               "(0: normal scheduling)", 0, 99, integer=True))
+        p("start_after_subscribers", 0, _descriptor(
+            "realtime mode: hold the clock at its start until `state` has this many matched "
+            "subscriptions (a recorder, the controller), so that they get the run from its "
+            "first state; 0: start at once", 0, 1000, integer=True))
         p("spin_wait_us", 0, _descriptor("realtime mode: sleep until this long before each "
                                          "deadline, then spin (yielding the GIL) to it [us]; "
                                          "0: sleep only. Trades a CPU core for wake-up jitter",
@@ -286,6 +290,14 @@ class GearboxSimNode(Node):
         gc.freeze()  # long-lived objects out of the collector's way
         period = self.period
         spin_s = self.get_parameter("spin_wait_us").value * 1e-6
+        wanted = self.get_parameter("start_after_subscribers").value
+        if wanted > 0:
+            self.get_logger().info(f"clock held until {wanted} subscriptions of state match")
+            while self.state_pub.get_subscription_count() < wanted:
+                if self._stop.wait(0.01) or not rclpy.ok():
+                    return
+            self.get_logger().info(f"{self.state_pub.get_subscription_count()} subscriptions "
+                                   "of state matched: clock started")
         start = time.perf_counter()
         k = 0
         while not self._stop.is_set() and rclpy.ok():

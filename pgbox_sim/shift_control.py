@@ -6,7 +6,6 @@ for tests and for tuning the :class:`~pgbox_sim.shift_plan.ShiftParams`.
 """
 from dataclasses import dataclass
 
-from .gearbox import gear_label
 from .shift_plan import ClutchToClutchShift, refusal
 
 
@@ -146,8 +145,3 @@ def run_closed_loop(sim, controller, requests, duration, load_torque=None):
                     [float(v) for v in sim.locked] + list(sim.pressures))
     return rows
 
-
-def describe(events):
-    """One line per event, for logs and the CLI."""
-    return [f"{e.t:8.3f} s  {e.kind:<8} {gear_label(e.from_gear) if e.from_gear is not None else '?'}"
-            f"->{gear_label(e.to_gear)}  {e.message}" for e in events]

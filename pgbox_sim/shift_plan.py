@@ -21,7 +21,7 @@ Phases, with times from the request:
 """
 from dataclasses import dataclass, fields
 
-from .gearbox import GEAR_NEUTRAL, GEAR_REVERSE, gear_label
+from .gearbox import GEAR_NEUTRAL, GEAR_REVERSE, gear_label, shift_label
 from .validate import ConfigError
 
 
@@ -87,14 +87,14 @@ def refusal(gearbox, current, target, input_speed, output_speed, params, busy=No
         return f"already in gear {gear_label(target)}"
     if GEAR_REVERSE in (target, current) and target != GEAR_NEUTRAL \
             and abs(output_speed) > params.max_reverse_speed:
-        return (f"{gear_label(current)}->{gear_label(target)} at output speed "
+        return (f"{shift_label(current, target)} at output speed "
                 f"{output_speed:.1f} rad/s: the direction of travel would reverse; "
                 f"stop first (|w_output| <= {params.max_reverse_speed:g} rad/s)")
     ratio = gearbox.ratio(target)
     if ratio is not None and abs(ratio) != float("inf"):
         predicted = abs(ratio * output_speed)
         if predicted > params.max_input_speed:
-            return (f"{gear_label(current)}->{gear_label(target)} at output speed "
+            return (f"{shift_label(current, target)} at output speed "
                     f"{output_speed:.1f} rad/s would take the input to {predicted:.0f} rad/s "
                     f"(limit {params.max_input_speed:g} rad/s)")
     return None
@@ -127,7 +127,7 @@ class ClutchToClutchShift:
 
     @property
     def label(self):
-        return f"shift {gear_label(self.from_gear)}->{gear_label(self.to_gear)}"
+        return f"shift {shift_label(self.from_gear, self.to_gear)}"
 
     @property
     def finished(self):

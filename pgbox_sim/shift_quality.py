@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .gearbox import gear_label
+from .gearbox import shift_label
 
 SETTLE_S = 0.2   # [s] window after the end of a shift: the shaft's ringing belongs to it
 MEAN_S = 0.05    # [s] averaging span of the output torque before and after
@@ -51,8 +51,7 @@ class ShiftQuality:
 
     @property
     def label(self):
-        a = "?" if self.from_gear is None else gear_label(self.from_gear)
-        return f"{a}->{gear_label(self.to_gear)}"
+        return shift_label(self.from_gear, self.to_gear)
 
 
 def clutch_names(stream):

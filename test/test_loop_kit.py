@@ -338,6 +338,11 @@ def test_make_demo_runs_the_loop_in_real_time_and_leaves_nothing_behind(tmp_path
     assert "shift quality (live" in text and "t   " in text      # the table and status lines
     assert "recorder exit 0, gearbox_sim exit 0, shift_controller exit 0" in text
     assert (out / "bag" / "metadata.yaml").is_file() and (out / "demo.png").stat().st_size > 10000
+    # the bag holds the whole run: every state from the first, in order
+    conns, msgs = read_bag_independently(out / "bag")
+    stamps = np.array([stamp_s(m.header) for _, m in msgs["/pgbox/state"]])
+    assert stamps[0] == pytest.approx(1e-3)
+    np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
     assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
 
 

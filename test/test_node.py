@@ -282,3 +282,16 @@ def test_stale_commands_released_when_the_policy_is_switched_at_run_time(node_fa
     st = [d.status[0] for d in ctl.diags if d.status[0].name == "gearbox_sim: loop"][-1]
     assert "stale commands: clutch_pressures" in st.message
     assert proc.poll() is None
+
+
+def test_clock_held_until_enough_subscribers_match(node_factory):
+    proc, ctl = node_factory("/rt_hold", "start_after_subscribers:=2")
+    ctl.spin(1.5)
+    assert not ctl.states, "the clock ran with one subscriber of two"
+    second = []
+    ctl.node.create_subscription(GearboxState, "state", second.append, STATE_QOS)
+    assert ctl.wait_for(lambda: len(second) > 100 and len(ctl.states) > 100)
+    for states in (ctl.states, second):   # both get the run from its first state
+        stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
+        assert stamps[0] == pytest.approx(1e-3)
+        assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6
