@@ -115,6 +115,8 @@ def test_realtime_shift_3_to_4_through_topics(node_factory):
         f1, f2 = schedule(time.monotonic() - t_start)
         ctl.command(["F1", "F2"], [f1, f2])
         ctl.spin(0.005)
+    ctl.command(["F1", "F2"], schedule(10.0))   # the end of the schedule, whatever the stalls
+    assert ctl.wait_for(lambda: ctl.states[-1].gear == 4, timeout=5.0)
     ctl.spin(0.1)
     locked = np.array([m.clutch_locked for m in ctl.states])
     assert locked[:, 1].any() and not locked[-1, 1], "F2 must release"
