@@ -93,9 +93,10 @@ class GearboxSimNode(Node):
         p("realtime_priority", 0, _descriptor("SCHED_FIFO priority of the loop thread "
                                               "(0: normal scheduling)", 0, 99, integer=True))
         p("start_after_subscribers", 0, _descriptor(
-            "realtime mode: hold the clock at its start until `state` has this many matched "
-            "subscriptions (a recorder, the controller), so that they get the run from its "
-            "first state; 0: start at once", 0, 1000, integer=True))
+            "hold the clock at its start until `state` has this many matched subscriptions (a "
+            "recorder, the controller), so that they get the run from its first state; "
+            "lockstep: ~/step answers not started, sim_time: /clock is ignored until then; "
+            "0: start at once", 0, 1000, integer=True))
         p("spin_wait_us", 0, _descriptor("realtime mode: sleep until this long before each "
                                          "deadline, then spin (yielding the GIL) to it [us]; "
                                          "0: sleep only. Trades a CPU core for wake-up jitter",
@@ -135,6 +136,10 @@ class GearboxSimNode(Node):
         self._msg = self._state_template()
         mode = self.clock_mode
         self._stop = threading.Event()
+        held = self.get_parameter("start_after_subscribers").value
+        self._held = held if held > 0 else None   # subscriptions to wait for, None: none
+        if self._held:
+            self.get_logger().info(f"clock held until {held} subscriptions of state match")
         if mode == "realtime":
             self._thread = threading.Thread(target=self._realtime_loop, daemon=True)
             self._thread.start()
@@ -290,14 +295,9 @@ class GearboxSimNode(Node):
         gc.freeze()  # long-lived objects out of the collector's way
         period = self.period
         spin_s = self.get_parameter("spin_wait_us").value * 1e-6
-        wanted = self.get_parameter("start_after_subscribers").value
-        if wanted > 0:
-            self.get_logger().info(f"clock held until {wanted} subscriptions of state match")
-            while self.state_pub.get_subscription_count() < wanted:
-                if self._stop.wait(0.01) or not rclpy.ok():
-                    return
-            self.get_logger().info(f"{self.state_pub.get_subscription_count()} subscriptions "
-                                   "of state matched: clock started")
+        while not self._subscribers_ready():
+            if self._stop.wait(0.01) or not rclpy.ok():
+                return
         start = time.perf_counter()
         k = 0
         while not self._stop.is_set() and rclpy.ok():
@@ -317,7 +317,21 @@ class GearboxSimNode(Node):
             # lateness: publish time behind the deadline; compute: the tick's work
             self._stats.record(time.perf_counter() - deadline, compute, period)
 
+    def _subscribers_ready(self):
+        """Whether the clock may run: `state` has start_after_subscribers matched
+        subscriptions (checked until it first has; from then on the clock runs)."""
+        if self._held is None:
+            return True
+        have = self.state_pub.get_subscription_count()
+        if have < self._held:
+            return False
+        self.get_logger().info(f"{have} subscriptions of state matched: clock started")
+        self._held = None
+        return True
+
     def _on_clock(self, msg):
+        if not self._subscribers_ready():
+            return   # the first clock message after the hold sets the time offset
         target = msg.clock.sec + msg.clock.nanosec * 1e-9
         if self._time_offset is None:  # the first clock message after start or reset
             self._time_offset = target - self.sim.t
@@ -330,6 +344,11 @@ class GearboxSimNode(Node):
         if request.ticks < 1:
             response.success, response.message = False, f"ticks: {request.ticks} must be >= 1"
             self._reject("step", response.message)
+        elif not self._subscribers_ready():
+            response.success = False
+            response.message = (f"not started: state has {self.state_pub.get_subscription_count()}"
+                                f" of the {self._held} matched subscriptions that "
+                                f"start_after_subscribers asks for; call again")
         else:
             for _ in range(request.ticks):
                 self._tick()

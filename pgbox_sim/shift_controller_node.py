@@ -45,8 +45,8 @@ class ShiftControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("shift_controller", **kwargs)
-        self.declare_parameter("gearbox_config", str(default_gearbox_path()),
-                               ParameterDescriptor(description="gearbox YAML file, as gearbox_sim (empty: the installed six_speed.yaml)"))
+        self.declare_parameter("gearbox_config", str(default_gearbox_path()), ParameterDescriptor(
+            description="gearbox YAML file, as gearbox_sim (empty: the installed six_speed.yaml)"))
         self.declare_parameter("keepalive_rate_hz", 50.0, ParameterDescriptor(
             description="pressure commands per simulated second when idle [Hz]"))
         self.declare_parameter("reply_every_state", False, ParameterDescriptor(
@@ -57,7 +57,8 @@ class ShiftControllerNode(Node):
         try:
             self.gearbox = load_gearbox(self.get_parameter("gearbox_config").value
                                         or str(default_gearbox_path()))
-            self.params = self._shift_params({})
+            self.params = ShiftParams(**{f.name: float(self.get_parameter(f.name).value)
+                                         for f in fields(ShiftParams)})
         except ConfigError as exc:
             raise SystemExit(f"shift_controller: {exc}") from None
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -65,7 +66,9 @@ class ShiftControllerNode(Node):
         self.meter = LiveShiftMeter(self.gearbox)
         self._last_keepalive = -math.inf
         self._phase = "idle"
-        self._t = None
+        # read on every state: kept here, updated when a change is accepted
+        self._reply_every_state = self.get_parameter("reply_every_state").value
+        self._keepalive_period = 1.0 / self.get_parameter("keepalive_rate_hz").value  # [s]
         self._names = list(self.gearbox.clutch_names)
         self.rejected_states = 0
         self._warned = {}   # field -> monotonic time of its last warning [s]
@@ -78,11 +81,6 @@ class ShiftControllerNode(Node):
         self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
                                f"{', '.join(gear_label(g) for g in sorted(self.gearbox.gears))}")
-
-    def _shift_params(self, changes):
-        values = {f.name: float(self.get_parameter(f.name).value) for f in fields(ShiftParams)}
-        values.update(changes)
-        return ShiftParams(**values)
 
     def _on_set_parameters(self, params):
         changes = {p.name: p.value for p in params if p.name in {f.name for f in fields(ShiftParams)}}
@@ -102,6 +100,11 @@ class ShiftControllerNode(Node):
             except ConfigError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.ctl.params = self.params  # from the next shift on
+        for p in params:
+            if p.name == "reply_every_state":
+                self._reply_every_state = bool(p.value)
+            elif p.name == "keepalive_rate_hz":
+                self._keepalive_period = 1.0 / p.value
         return SetParametersResult(successful=True)
 
     def _on_request(self, msg):
@@ -145,7 +148,6 @@ class ShiftControllerNode(Node):
                                           f"({self.rejected_states} ignored so far)")
             return
         t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self._t = t
         gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)
         w = msg.speed
         report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
@@ -166,8 +168,8 @@ class ShiftControllerNode(Node):
             self._publish_quality(report, t)
         if p is None:
             return
-        idle = self.ctl.phase == "idle" and not self.get_parameter("reply_every_state").value
-        if idle and t - self._last_keepalive < 1.0 / self.get_parameter("keepalive_rate_hz").value:
+        idle = self.ctl.phase == "idle" and not self._reply_every_state
+        if idle and t - self._last_keepalive < self._keepalive_period:
             return
         self._last_keepalive = t
         cmd = ClutchPressures(name=self._names, pressure=[float(v) for v in p])

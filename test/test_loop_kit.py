@@ -45,7 +45,8 @@ class Driver:
         n.create_subscription(GearboxState, "state", self.states.append, STATE_QOS)
         n.create_subscription(ClutchPressures, "clutch_pressures", self.commands.append,
                               COMMAND_QOS)
-        n.create_subscription(ShiftStatus, "shift_status", self.statuses.append, EVENT_QOS)
+        self.status_sub = n.create_subscription(ShiftStatus, "shift_status",
+                                                self.statuses.append, EVENT_QOS)
         n.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
         self.request_pub = n.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
         self.load_pub = n.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
@@ -71,7 +72,13 @@ class Driver:
         return fut.result()
 
     def step(self, ticks):
-        res = self.call(self.step_client, Step.Request(ticks=ticks))
+        end = time.monotonic() + 20.0
+        while True:   # "not started": gearbox_sim holds its clock for its subscribers
+            res = self.call(self.step_client, Step.Request(ticks=ticks))
+            if res.success or not res.message.startswith("not started") or \
+                    time.monotonic() > end:
+                break
+            self.wait_for(lambda: False, 0.05)
         assert res.success, res.message
         return res.sim_time
 
@@ -170,11 +177,15 @@ def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_fa
     procs.start("controller", *controller_args(ns))
     drv = driver_factory(ns)
     assert drv.wait_for(lambda: drv.node.count_publishers(f"{ns}/shift_status") >= 1, 30.0)
-    gb = procs.start("gearbox_sim", *gearbox_args(ns, **node_params))
+    # its clock waits for the controller and us: neither misses the first state
+    gb = procs.start("gearbox_sim", *gearbox_args(ns, start_after_subscribers=2, **node_params))
     assert drv.step_client.wait_for_service(timeout_sec=30.0), procs.log("gearbox_sim")
-    assert drv.wait_for(lambda: drv.node.count_subscribers(f"{ns}/state") >= 2, 10.0)
     lockstep_tick(drv)
     assert drv.states[-1].gear == 1
+    # requests and loads reach their nodes, statuses reach us (nothing lost to discovery)
+    assert drv.wait_for(lambda: drv.request_pub.get_subscription_count() >= 1 and
+                        drv.load_pub.get_subscription_count() >= 1 and
+                        drv.status_sub.get_publisher_count() >= 1, 20.0)
 
     # refused with a reason, and the gearbox stays in 1st
     refused = drv.request(-1)
@@ -183,6 +194,10 @@ def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_fa
     assert refused.event == "refused" and "not in the gear table" in refused.message
     lockstep_tick(drv)
     assert drv.states[-1].gear == 1
+    # requests and loads reach their nodes, statuses reach us (nothing lost to discovery)
+    assert drv.wait_for(lambda: drv.request_pub.get_subscription_count() >= 1 and
+                        drv.load_pub.get_subscription_count() >= 1 and
+                        drv.status_sub.get_publisher_count() >= 1, 20.0)
 
     runner = ScriptRunner(steps, dwell)
     seen = len(drv.statuses)
@@ -261,11 +276,13 @@ def test_recorder_writes_every_state_in_order(procs, driver_factory, tmp_path):
     bag = tmp_path / "bag"
     rec = procs.start("recorder", "pgbox_sim.record", "--namespace", ns, "--out", str(bag))
     drv = driver_factory(ns)
-    procs.start("gearbox_sim", *gearbox_args(ns, initial_gear=3, initial_input_speed=150.0))
+    # the clock waits for the driver and the recorder: the bag gets the run from its start
+    procs.start("gearbox_sim", *gearbox_args(ns, initial_gear=3, initial_input_speed=150.0,
+                                             start_after_subscribers=2))
     assert drv.step_client.wait_for_service(timeout_sec=30.0), procs.log("gearbox_sim")
-    assert drv.wait_for(lambda: drv.node.count_subscribers(f"{ns}/state") >= 2, 20.0), \
+    # commands reach the recorder too: our publisher has matched it (and gearbox_sim, and us)
+    assert drv.wait_for(lambda: drv.pressure_pub.get_subscription_count() >= 3, 20.0), \
         procs.log("recorder")
-    assert drv.wait_for(lambda: drv.node.count_subscribers(f"{ns}/clutch_pressures") >= 2, 20.0)
     ticks = 0
     for k in range(10):
         cmd = ClutchPressures(name=["F1"], pressure=[0.05e6 * k])

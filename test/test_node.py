@@ -32,7 +32,8 @@ class Controller:
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("test_controller", namespace=ns, context=self.ctx)
         self.states, self.diags = [], []
-        self.node.create_subscription(GearboxState, "state", self.states.append, STATE_QOS)
+        self.state_sub = self.node.create_subscription(GearboxState, "state", self.states.append,
+                                                       STATE_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
         self.pressures = self.node.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
         self.input_torque = self.node.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS)
@@ -54,6 +55,14 @@ class Controller:
             if predicate():
                 return True
         return False
+
+    def wait_matched(self, clock=False, timeout=20.0):
+        """Until DDS has matched us with the node: state to us, our commands (and /clock) to
+        it. Discovery here can take seconds; messages sent before it are lost."""
+        assert self.wait_for(lambda: self.state_sub.get_publisher_count() >= 1 and
+                             self.pressures.get_subscription_count() >= 1 and
+                             (not clock or self.clock.get_subscription_count() >= 1),
+                             timeout), "the node and the test did not discover each other"
 
     def command(self, names, values):
         msg = ClutchPressures(name=list(names), pressure=[float(v) for v in values])
@@ -82,6 +91,7 @@ def node_factory():
         procs.append(proc)
         client = Controller(ns)
         clients.append(client)
+        client.wait_matched()
         return proc, client
     yield make
     for c in clients:
@@ -165,6 +175,7 @@ def test_bad_commands_leave_node_publishing_and_state_unchanged(node_factory):
 def lockstep_drive(ctl, changes, ticks):
     """Command pressures before given ticks and step the node; returns the states."""
     assert ctl.step.wait_for_service(timeout_sec=10.0)
+    ctl.wait_matched()
     k = 0
     for tick, values in sorted(changes.items()) + [(ticks, None)]:
         if tick > k:
@@ -218,7 +229,7 @@ def test_lockstep_equals_offline_cli(node_factory):
 def test_sim_time_follows_clock(node_factory):
     proc, ctl = node_factory("/st", "clock_mode:=sim_time")
     t0 = 100.0
-    time.sleep(1.0)
+    ctl.wait_matched(clock=True)
     for k in range(0, 31):
         msg = Clock()
         t = t0 + 0.01 * k
@@ -297,3 +308,24 @@ def test_clock_held_until_enough_subscribers_match(node_factory):
         stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
         assert stamps[0] == pytest.approx(1e-3)
         assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6
+
+
+def test_lockstep_step_refused_until_enough_subscribers_match(node_factory):
+    proc, ctl = node_factory("/ls_hold", "clock_mode:=lockstep", "start_after_subscribers:=2")
+    assert ctl.step.wait_for_service(timeout_sec=10.0)
+    fut = ctl.step.call_async(Step.Request(ticks=5))
+    ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
+    res = fut.result()
+    assert not res.success and res.message.startswith("not started") and "of the 2" in res.message
+    assert res.sim_time == 0.0
+    second = []
+    ctl.node.create_subscription(GearboxState, "state", second.append, STATE_QOS)
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end:
+        fut = ctl.step.call_async(Step.Request(ticks=5))
+        ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
+        if fut.result().success:
+            break
+        ctl.spin(0.05)
+    assert fut.result().success and fut.result().sim_time == pytest.approx(5e-3)
+    assert ctl.wait_for(lambda: len(second) == 5 and len(ctl.states) == 5)
