@@ -91,7 +91,8 @@ class DemoClient:
         # only the newest state matters here (display and pacing): keep one, never a backlog
         self.node.create_subscription(GearboxState, "state", self._on_state,
                                       QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self.node.create_subscription(ShiftStatus, "shift_status", self.statuses.append, EVENT_QOS)
+        self._status_sub = self.node.create_subscription(ShiftStatus, "shift_status",
+                                                         self.statuses.append, EVENT_QOS)
         self.node.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
         self.commanded = False   # the controller has seen the gearbox and commands it
         self._command_sub = self.node.create_subscription(
@@ -102,6 +103,13 @@ class DemoClient:
 
     def _on_state(self, msg):
         self.latest = msg
+
+    def matched(self):
+        """DDS has matched what the script sends with its receivers (and the recorder), and
+        the controller's events with us: nothing the script does is lost to discovery."""
+        return (self.request_pub.get_subscription_count() >= 2 and
+                self.load_pub.get_subscription_count() >= 2 and
+                self._status_sub.get_publisher_count() >= 1)
 
     def _on_command(self, _msg):
         self.commanded = True
@@ -208,6 +216,7 @@ def main(argv=None):
         client.wait(lambda: client.commanded, "shift_controller does not command the gearbox",
                     deadline)
         node.destroy_subscription(client._command_sub)
+        client.wait(client.matched, "requests or loads not matched to their nodes", deadline)
         print(f"demo: gearbox_sim, shift_controller and pgbox-record running under {NAMESPACE}; "
               f"{len(steps)} steps", flush=True)
         runner = ScriptRunner(steps, dwell)
