@@ -62,15 +62,19 @@ def main(argv=None):
     rclpy.init()
     node = rclpy.create_node("bench_client", namespace="/bench")
     arrivals, stamps, latency, diags = [], [], [], []
+    received, latency_rx = [], []   # the same at the subscriber's DDS receive, before Python
     pending = {}
 
-    def on_state(msg):
+    def on_state(msg, info):
         now = time.time()
         arrivals.append(time.perf_counter())
+        received.append(info["received_timestamp"] * 1e-9)  # [s] DDS receive, system clock
         stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
         p6 = msg.clutch_pressure[5]
         if p6 in pending:
-            latency.append(now - pending.pop(p6))
+            sent = pending.pop(p6)
+            latency.append(now - sent)
+            latency_rx.append(received[-1] - sent)
 
     node.create_subscription(GearboxState, "state", on_state, STATE_QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics",
@@ -83,7 +87,7 @@ def main(argv=None):
     warm = time.monotonic() + 0.5  # keep spinning: states queued now must not count later
     while time.monotonic() < warm:
         rclpy.spin_once(node, timeout_sec=0.002)
-    arrivals.clear(), stamps.clear(), diags.clear()
+    arrivals.clear(), stamps.clear(), diags.clear(), received.clear()
     cpu0, rss0, t0 = _proc_cpu_s(node_proc.pid), _rss_mib(node_proc.pid), time.monotonic()
     k, next_cmd = 0, time.monotonic()
     while time.monotonic() - t0 < args.seconds:
@@ -106,6 +110,8 @@ def main(argv=None):
     rclpy.try_shutdown()
 
     period = np.diff(arrivals) * 1e3
+    period_rx = np.diff(received) * 1e3
+    lat_rx = np.array(latency_rx) * 1e3
     st = np.array(stamps)
     missing = int(np.sum(np.round(np.diff(st) / 1e-3) - 1))
     last = diags[-1] if diags else {}
@@ -129,6 +135,9 @@ def main(argv=None):
           f"{np.percentile(period, 99):.3f}  max {period.max():.3f}")
     print(f"command-to-state latency [ms]: p50 {np.percentile(lat, 50):.3f}  "
           f"p99 {np.percentile(lat, 99):.3f}  ({lat.size} commands)")
+    print(f"  at the subscriber's DDS receive (before its Python callback): period p50 "
+          f"{np.percentile(period_rx, 50):.3f} p99 {np.percentile(period_rx, 99):.3f} ms; "
+          f"latency p50 {np.percentile(lat_rx, 50):.3f} p99 {np.percentile(lat_rx, 99):.3f} ms")
     print(f"node CPU {cpu:.0f} %, RSS {rss0:.1f} -> {rss1:.1f} MiB")
     print(f"rate_pct={100.0 * len(st) / wall / 1000.0:.2f} missing={missing} "
           f"late_us_p99={run_late['p99']:.0f} "
