@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .stamps import seconds
+
 MSG_PACKAGE = "pgbox_msgs"
 GEAR_NONE = -128   # GearboxState.GEAR_NONE
 SOURCE_MSG_DIR = Path(__file__).resolve().parent.parent / "msg_defs" / "msg"
@@ -46,10 +48,6 @@ def quality_from_msg(msg):
                         dict(zip(msg.clutch_name, (float(e) for e in msg.clutch_energy))),
                         float(msg.output_torque_dev_peak), float(msg.output_torque_dev_rms),
                         float(msg.output_jerk_peak), float(msg.input_speed_flare))
-
-
-def _stamp(header):
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 def read_run(path, namespace=None):
@@ -94,7 +92,7 @@ def read_run(path, namespace=None):
                 if names is None:
                     names = list(msg.clutch_name)
                     n_w = len(msg.speed)
-                rows.append(np.concatenate([[_stamp(msg.header)], msg.speed, msg.clutch_slip,
+                rows.append(np.concatenate([[seconds(msg.header)], msg.speed, msg.clutch_slip,
                                             msg.clutch_torque, msg.clutch_locked.astype(float),
                                             [msg.shaft_torque, msg.input_torque, msg.load_torque],
                                             msg.clutch_pressure]))

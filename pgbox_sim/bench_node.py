@@ -54,6 +54,7 @@ def main(argv=None):
     from diagnostic_msgs.msg import DiagnosticArray
     from pgbox_msgs.msg import ClutchPressures, GearboxState
     from pgbox_sim.gearbox_node import COMMAND_QOS, STATE_QOS
+    from pgbox_sim.stamps import seconds, set_stamp
 
     node_proc = subprocess.Popen(
         [sys.executable, "-m", "pgbox_sim.gearbox_node", "--ros-args", "-r", "__ns:=/bench",
@@ -69,7 +70,7 @@ def main(argv=None):
         now = time.time()
         arrivals.append(time.perf_counter())
         received.append(info["received_timestamp"] * 1e-9)  # [s] DDS receive, system clock
-        stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+        stamps.append(seconds(msg.header))
         p6 = msg.clutch_pressure[5]
         if p6 in pending:
             sent = pending.pop(p6)
@@ -96,8 +97,8 @@ def main(argv=None):
             value = float(k)  # [Pa]: negligible friction on the open brake F6
             msg = ClutchPressures(name=["F6"], pressure=[value])
             now = time.time()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = int(now), int((now % 1) * 1e9)
-            pending[value] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            set_stamp(msg.header, now)
+            pending[value] = seconds(msg.header)
             pub.publish(msg)
             next_cmd += 0.05
         rclpy.spin_once(node, timeout_sec=0.002)

@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from .stamps import seconds
+
 NAMESPACE = "/pgbox"
 GEAR_NONE = -128       # GearboxState.GEAR_NONE
 STEP_TIMEOUT_S = 8.0   # [s] wall time a step may take before the demo gives up on it
@@ -56,15 +58,11 @@ class Processes:
         return [(n, p.returncode) for n, p, _ in self.procs if p.poll() is not None]
 
 
-def _stamp(header):
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
-
-
 def _status_line(msg, phase):
     from .gearbox import gear_label
     gear = "-" if msg.gear == GEAR_NONE else gear_label(msg.gear)
     locked = " ".join(c for c, v in zip(msg.clutch_name, msg.clutch_locked) if v)
-    return (f"t {_stamp(msg.header):6.2f} s  gear {gear:>1}  w_in {msg.speed[0]:6.1f}  "
+    return (f"t {seconds(msg.header):6.2f} s  gear {gear:>1}  w_in {msg.speed[0]:6.1f}  "
             f"w_out {msg.speed[-1]:6.1f} rad/s  locked {locked:<6}  {phase:<8}")
 
 
@@ -139,10 +137,10 @@ class DemoClient:
             if self.procs.dead():
                 raise RuntimeError(f"a process ended: {self.procs.dead()} (see {self.log_dir})")
             msg = self.latest
-            t = _stamp(msg.header)
+            t = seconds(msg.header)
             for st in self.statuses[seen:]:
                 if st.event in ("accepted", "refused", "done", "failed"):
-                    self.say(f"{_stamp(st.header):6.2f} s  {st.event:<8} {st.message}")
+                    self.say(f"{seconds(st.header):6.2f} s  {st.event:<8} {st.message}")
                 runner.on_status(st.event, st.to_gear, st.message)
             seen = len(self.statuses)
             for kind, value in runner.tick(t, msg.speed[0]):

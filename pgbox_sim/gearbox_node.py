@@ -38,6 +38,7 @@ from .gearbox import default_gearbox_path, load_gearbox
 from .integrator import GearboxSimulator
 from .loop_timing import LoopStats
 from .node_main import run_node
+from .stamps import seconds, set_stamp
 from .validate import ConfigError
 
 # State stream: reliable, so `ros2 bag record` and a reliable controller get every state, with
@@ -233,7 +234,7 @@ class GearboxSimNode(Node):
             with self._lock:
                 self._pressures = commands.clutch_pressures(
                     self.gearbox.clutch_names, msg.name, msg.pressure, self._pressures)
-                self._cmd_time["clutch_pressures"] = (time.monotonic(), _stamp(msg.header))
+                self._cmd_time["clutch_pressures"] = (time.monotonic(), seconds(msg.header))
         except commands.CommandError as exc:
             self._reject(exc.kind, str(exc))
 
@@ -258,7 +259,7 @@ class GearboxSimNode(Node):
                 self._input_cmd = value
             else:
                 self._load = value
-            self._cmd_time[topic] = (time.monotonic(), _stamp(msg.header))
+            self._cmd_time[topic] = (time.monotonic(), seconds(msg.header))
         return value
 
     def _inputs(self):
@@ -377,9 +378,7 @@ class GearboxSimNode(Node):
 
     def _fill_state(self, sim):
         msg = GearboxState()
-        t = sim.t + (self._time_offset or 0.0)
-        msg.header.stamp.sec = int(math.floor(t))
-        msg.header.stamp.nanosec = int(round((t - math.floor(t)) * 1e9)) % 1000000000
+        set_stamp(msg.header, sim.t + (self._time_offset or 0.0))
         msg.header.frame_id = self._msg.header.frame_id
         msg.inertia_name = self._msg.inertia_name
         msg.clutch_name = self._msg.clutch_name
@@ -452,10 +451,6 @@ def _set_timer_slack(ns):
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
     except (OSError, AttributeError):
         pass
-
-
-def _stamp(header):
-    return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
 def main(args=None):

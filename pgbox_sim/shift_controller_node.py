@@ -27,6 +27,7 @@ from .node_main import run_node
 from .shift_control import ShiftController, ShiftEvent
 from .shift_plan import ShiftParams
 from .shift_quality import LiveShiftMeter
+from .stamps import seconds, set_stamp
 from .validate import ConfigError
 
 # Events and reports: reliable and deep, so a recorder or a test gets every one.
@@ -147,7 +148,7 @@ class ShiftControllerNode(Node):
                 self.get_logger().warning(f"state ignored: {why} "
                                           f"({self.rejected_states} ignored so far)")
             return
-        t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        t = seconds(msg.header)
         gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)
         w = msg.speed
         report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
@@ -196,7 +197,7 @@ class ShiftControllerNode(Node):
         msg.from_gear = GearboxState.GEAR_NONE if ev.from_gear is None else int(ev.from_gear)
         msg.to_gear = max(-128, min(127, int(ev.to_gear)))
         msg.request_time = float(ev.request_time) if ev.request_time is not None else math.nan
-        msg.header.stamp = _to_stamp(ev.t)
+        set_stamp(msg.header, ev.t)
         self.status_pub.publish(msg)
 
     def _publish_quality(self, q, t):
@@ -210,18 +211,12 @@ class ShiftControllerNode(Node):
                            output_jerk_peak=q.jerk_peak, input_speed_flare=q.flare)
         msg.from_gear = GearboxState.GEAR_NONE if q.from_gear is None else int(q.from_gear)
         msg.to_gear = int(q.to_gear)
-        msg.header.stamp = _to_stamp(t)
+        set_stamp(msg.header, t)
         self.quality_pub.publish(msg)
         self.get_logger().info(
             f"shift {q.label}: {q.shift_time:.3f} s, energy "
             f"{sum(q.clutch_energy.values()):.0f} J, torque dev peak {q.torque_dev_peak:.0f} N*m, "
             f"flare {q.flare:.1f} rad/s")
-
-
-def _to_stamp(t):
-    from builtin_interfaces.msg import Time
-    sec, nanosec = divmod(int(round(t * 1e9)), 1000000000)
-    return Time(sec=sec, nanosec=nanosec)
 
 
 def main(args=None):
