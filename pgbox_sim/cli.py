@@ -74,7 +74,8 @@ def _load_run(path, namespace=None):
 def _plot(args):
     from .gearbox import default_gearbox_path, load_gearbox, shift_label
     from .plotting import plot_run
-    from .shift_quality import clutch_names, find_shifts
+    from .scoring import clutch_names
+    from .shift_quality import find_shifts
     run = _load_run(args.run, args.namespace)
     title = Path(args.run).name + (f" ({run['topic']})" if run["topic"] else "")
     shifts = run["requests"]
@@ -89,13 +90,13 @@ def _plot(args):
 
 
 def _quality(args):
-    from .gearbox import load_gearbox, default_gearbox_path
+    from .gearbox import default_gearbox_path, load_gearbox
+    from .scoring import clutch_names
     from .shift_quality import format_table, shift_reports
     gearbox = load_gearbox(args.gearbox or default_gearbox_path())
     run = _load_run(args.run, args.namespace)
     stream = run["stream"]
-    missing = [c for c in stream if c.startswith("locked_")
-               and c[len("locked_"):] not in gearbox.clutch_names]
+    missing = [c for c in clutch_names(stream) if c not in gearbox.clutch_names]
     if missing:
         raise ConfigError(f"{args.run}: clutches {missing} are not in the gearbox config "
                           f"{args.gearbox or default_gearbox_path()}; pass --gearbox")

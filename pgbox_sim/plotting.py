@@ -1,6 +1,8 @@
 """Plots of a run: speeds, slips, clutch torques, pressures and lock states on one time axis."""
 import numpy as np
 
+from .scoring import clutch_names
+
 # legends right of the panels: the curves stay visible
 LEGEND = dict(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
 
@@ -30,7 +32,7 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
     if pressures is None:
         pressures = {c[len("pressure_"):]: v for c, v in columns.items()
                      if c.startswith("pressure_")}
-    clutches = [c[len("locked_"):] for c in columns if c.startswith("locked_")]
+    clutches = clutch_names(columns)
     speeds = [c for c in columns if c.startswith("omega_")]
     panels = 5 if pressures else 4
     fig, axes = plt.subplots(panels, 1, sharex=True, figsize=(11, 2.3 * panels + 1),

@@ -26,6 +26,11 @@ GUARD_SAMPLES = 2
 RATED_PEAK_NM = 1.0  # clutches whose reference torque never exceeds this are not rated
 
 
+def clutch_names(columns):
+    """Clutch names of a run's columns (``locked_<clutch>``), in column order."""
+    return [c[len("locked_"):] for c in columns if c.startswith("locked_")]
+
+
 def read_run_csv(path):
     """Read a run CSV into ``{column: array}``; raise ValueError on a malformed file."""
     with open(path) as f:
@@ -107,7 +112,7 @@ def score(ref, sim, clutches=None):
     Score
     """
     if clutches is None:
-        clutches = [c[len("locked_"):] for c in ref if c.startswith("locked_")]
+        clutches = clutch_names(ref)
     t_ref, t_sim = ref["t"], sim["t"]
     same = t_ref.size == t_sim.size and np.max(np.abs(t_ref - t_sim)) < 1e-9
     inside = np.ones(t_ref.size, bool) if same else (

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .gearbox import shift_label
+from .scoring import clutch_names
 
 SETTLE_S = 0.2   # [s] window after the end of a shift: the shaft's ringing belongs to it
 MEAN_S = 0.05    # [s] averaging span of the output torque before and after
@@ -52,11 +53,6 @@ class ShiftQuality:
     @property
     def label(self):
         return shift_label(self.from_gear, self.to_gear)
-
-
-def clutch_names(stream):
-    """Element names of a stream, in column order."""
-    return [c[len("locked_"):] for c in stream if c.startswith("locked_")]
 
 
 def gear_series(stream, gearbox):
