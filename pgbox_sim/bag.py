@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .run import run_columns
 from .stamps import seconds
 
 MSG_PACKAGE = "pgbox_msgs"
@@ -106,8 +107,6 @@ def read_run(path, namespace=None):
     if not rows:
         raise ValueError(f"{path}: {topic} holds no messages")
     data = np.array(rows)
-    cols = (["t"] + [f"omega_{i}" for i in range(1, n_w + 1)] + [f"slip_{c}" for c in names]
-            + [f"torque_{c}" for c in names] + [f"locked_{c}" for c in names]
-            + ["shaft_torque", "input_torque", "load_torque"] + [f"pressure_{c}" for c in names])
+    cols = run_columns(n_w, names) + [f"pressure_{c}" for c in names]
     stream = {c: data[:, k] for k, c in enumerate(cols)}
     return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic)

@@ -72,7 +72,7 @@ def _load_run(path, namespace=None):
 
 
 def _plot(args):
-    from .gearbox import default_gearbox_path, load_gearbox, shift_label
+    from .gearbox import default_gearbox_path, load_gearbox
     from .plotting import plot_run
     from .scoring import clutch_names
     from .shift_quality import find_shifts
@@ -83,8 +83,7 @@ def _plot(args):
         gearbox = load_gearbox(default_gearbox_path())   # clutches are the default gearbox's
         if clutch_names(run["stream"]) == list(gearbox.clutch_names):
             shifts = find_shifts(run["stream"], gearbox)
-    marks = [(t, shift_label(a, b)) for t, a, b in shifts]
-    _write(lambda p: plot_run(run["stream"], p, title=title, shifts=marks), args.out)
+    _write(lambda p: plot_run(run["stream"], p, title=title, shifts=shifts), args.out)
     print(f"wrote {args.out}")
     return 0
 

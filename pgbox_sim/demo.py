@@ -87,8 +87,8 @@ class DemoClient:
         self.executor.add_node(self.node)
         self.latest, self.statuses, self.reports = None, [], []
         # only the newest state matters here (display and pacing): keep one, never a backlog
-        self.node.create_subscription(GearboxState, "state", self._on_state,
-                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        newest = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(GearboxState, "state", self._on_state, newest)
         self._status_sub = self.node.create_subscription(ShiftStatus, "shift_status",
                                                          self.statuses.append, EVENT_QOS)
         self.node.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
@@ -240,7 +240,7 @@ def main(argv=None):
 def _report(out, bag_dir, png, reports, codes, ok):
     """Print the quality table, read the bag back, plot; the exit status."""
     from .bag import quality_from_msg, read_run
-    from .gearbox import default_gearbox_path, load_gearbox, shift_label
+    from .gearbox import default_gearbox_path, load_gearbox
     from .plotting import plot_run
     from .shift_quality import format_table
     print(f"processes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
@@ -255,9 +255,8 @@ def _report(out, bag_dir, png, reports, codes, ok):
     run = read_run(bag_dir)
     stream = run["stream"]
     t = stream["t"]
-    marks = [(t_r, shift_label(a, b)) for t_r, a, b in run["requests"]]
     plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s",
-             shifts=marks)
+             shifts=run["requests"])
     print(f"\nbag: {bag_dir} ({run['states']} states, {t[0]:.3f}..{t[-1]:.3f} s)")
     print(f"plot: {png}")
     print(f"logs: {out / 'logs'}")

@@ -70,7 +70,8 @@ class GearboxSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("gearbox_sim", **kwargs)
         p = self.declare_parameter
-        p("gearbox_config", str(default_gearbox_path()), _descriptor("gearbox YAML file (empty: the installed six_speed.yaml)"))
+        p("gearbox_config", str(default_gearbox_path()),
+          _descriptor("gearbox YAML file (empty: the installed six_speed.yaml)"))
         p("rate_hz", 1000.0, _descriptor("tick rate [Hz]", 1.0, 10000.0))
         p("substeps", 1, _descriptor("model steps per tick", 1, 100, integer=True))
         p("clock_mode", "realtime", _descriptor("realtime | sim_time | lockstep"))
@@ -99,8 +100,8 @@ class GearboxSimNode(Node):
             "lockstep: ~/step answers not started, sim_time: /clock is ignored until then; "
             "0: start at once", 0, 1000, integer=True))
         p("spin_wait_us", 0, _descriptor("realtime mode: sleep until this long before each "
-                                         "deadline, then spin (yielding the GIL) to it [us]; "
-                                         "0: sleep only. Trades a CPU core for wake-up jitter",
+                                         "deadline, then busy-wait to it [us]; 0: sleep only. "
+                                         "Trades a CPU core for wake-up jitter",
                                          0, 100000, integer=True))
         # parameters read on every tick, kept here (get_parameter costs microseconds)
         self._live = {n: self.get_parameter(n).value for n in LIVE_PARAMETERS}

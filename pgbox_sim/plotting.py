@@ -1,6 +1,7 @@
 """Plots of a run: speeds, slips, clutch torques, pressures and lock states on one time axis."""
 import numpy as np
 
+from .gearbox import shift_label
 from .scoring import clutch_names
 
 # legends right of the panels: the curves stay visible
@@ -21,8 +22,8 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
     pressures : dict, optional
         ``{clutch: array [Pa]}`` on the same time axis; drawn in their own panel. Default: the
         ``pressure_<clutch>`` columns, if any (a bag has them, a run CSV does not).
-    shifts : sequence of (float, str)
-        ``(time [s], label)`` of shift requests, marked on every panel.
+    shifts : sequence of (float, int or None, int)
+        ``(time [s], from_gear, to_gear)`` of shift requests, marked on every panel.
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -65,7 +66,8 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
     for j, c in enumerate(clutches):
         a.fill_between(t, j, j + 0.8 * columns[f"locked_{c}"], step="post", lw=0)
     a.set_yticks(np.arange(len(clutches)) + 0.4, clutches)
-    for t_s, label in shifts:
+    for t_s, from_gear, to_gear in shifts:
+        label = shift_label(from_gear, to_gear)
         for panel in axes:
             panel.axvline(t_s, color="0.5", lw=0.6, ls="--", zorder=0)
         axes[0].annotate(label, (t_s, 1.0), xycoords=("data", "axes fraction"),

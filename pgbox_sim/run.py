@@ -8,8 +8,11 @@ from .integrator import GearboxSimulator
 
 def csv_columns(gearbox):
     """Header of the run CSV: t, omega_*, slip_*, torque_*, locked_*, shaft/input/load torque."""
-    nw = len(gearbox.inertia_names)
-    cl = gearbox.clutch_names
+    return run_columns(len(gearbox.inertia_names), gearbox.clutch_names)
+
+
+def run_columns(nw, cl):
+    """The run CSV's columns for `nw` inertias and clutches named `cl`."""
     return (["t"] + [f"omega_{i}" for i in range(1, nw + 1)] + [f"slip_{c}" for c in cl]
             + [f"torque_{c}" for c in cl] + [f"locked_{c}" for c in cl]
             + ["shaft_torque", "input_torque", "load_torque"])

@@ -28,13 +28,17 @@ class ShiftController:
     ----------
     gearbox : Gearbox
     params : ShiftParams
+    on_event : callable, optional
+        Called with each :class:`ShiftEvent` as it happens; by default they are kept in
+        :attr:`events` (a long-running user passes a callback instead).
     """
 
-    def __init__(self, gearbox, params):
+    def __init__(self, gearbox, params, on_event=None):
         self.gearbox, self.params = gearbox, params
-        self.shift = None
+        self.shift = None         # the shift in progress
         self.gear = None          # gear the controller holds when idle
-        self.events = []          # ShiftEvent, in order (a long-running user may clear it)
+        self.events = []          # ShiftEvent, in order, when there is no on_event
+        self._on_event = on_event if on_event is not None else self.events.append
         self.counts = dict(accepted=0, refused=0, done=0, failed=0)
         self._last = None         # (t, gear, w_in, w_out) of the newest state
         self._commanded = None    # the pressures [Pa] returned last
@@ -47,7 +51,7 @@ class ShiftController:
         if self._last is None:
             return self._event(0.0, "refused", None, target, "no gearbox state received yet")
         t, gear, w_in, w_out = self._last
-        busy = self.shift.label if self.shift is not None and not self.shift.finished else None
+        busy = self.shift.label if self.shift is not None else None
         current = gear if gear is not None else (self.gear if busy else None)
         why = refusal(self.gearbox, current, target, w_in, w_out, self.params, busy)
         if why is not None:
@@ -71,6 +75,9 @@ class ShiftController:
         p = self._commanded = self.shift.update(t, slips, locked)
         if self.shift.finished:
             s = self.shift
+            # idle from here on (the event reports phase idle), then from the next state:
+            # hold the gear the gearbox is in
+            self.shift, self.gear = None, s.to_gear
             took = s.end_time - s.t0
             if s.phase == "done":
                 locked_after = s.lock_time - s.t0
@@ -83,21 +90,19 @@ class ShiftController:
                             f"{s.label} not done after {took:.3f} s (not locked: "
                             f"{', '.join(stuck) or 'none'}); on-coming put at holding pressure",
                             request_time=s.t0)
-            self.gear = s.to_gear
-            self.shift = None  # idle from the next state on: hold the gear the gearbox is in
         return p
 
     @property
     def phase(self):
         """``idle`` or the phase of the shift in progress."""
-        if self.shift is None or self.shift.finished:
+        if self.shift is None:
             return "idle"
         return self.shift.phase
 
     def _event(self, t, kind, from_gear, to_gear, message, request_time=None):
         ev = ShiftEvent(t, kind, from_gear, to_gear, message, request_time)
-        self.events.append(ev)
         self.counts[kind] += 1
+        self._on_event(ev)
         return ev
 
 

@@ -5,8 +5,9 @@ Subscribes ``state`` (GearboxState) and ``gear_request`` (GearRequest); publishe
 ``keepalive_rate_hz`` of simulated time when idle, holding the current gear), ``shift_status``
 (ShiftStatus: accepted / refused with the reason / phase / done / failed) and ``shift_quality``
 (ShiftQuality, one per shift). With ``reply_every_state`` it answers every state (lockstep
-co-simulation: step, wait for the answer stamped with that state's time, step again). It reacts to each state as it arrives, so it works the same
-with gearbox_sim in realtime, sim_time or lockstep mode. The shift logic is
+co-simulation: step, wait for the answer stamped with that state's time, step again). It
+reacts to each state as it arrives, so it works the same with gearbox_sim in realtime,
+sim_time or lockstep mode. The shift logic is
 :mod:`pgbox_sim.shift_plan`; every :class:`~pgbox_sim.shift_plan.ShiftParams` field is a
 parameter (changes apply from the next request on).
 """
@@ -63,7 +64,7 @@ class ShiftControllerNode(Node):
         except ConfigError as exc:
             raise SystemExit(f"shift_controller: {exc}") from None
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.ctl = ShiftController(self.gearbox, self.params)
+        self.ctl = ShiftController(self.gearbox, self.params, on_event=self._on_event)
         self.meter = LiveShiftMeter(self.gearbox)
         self._last_keepalive = -math.inf
         self._phase = "idle"
@@ -84,14 +85,15 @@ class ShiftControllerNode(Node):
                                f"{', '.join(gear_label(g) for g in sorted(self.gearbox.gears))}")
 
     def _on_set_parameters(self, params):
-        changes = {p.name: p.value for p in params if p.name in {f.name for f in fields(ShiftParams)}}
+        names = {f.name for f in fields(ShiftParams)}
+        changes = {p.name: p.value for p in params if p.name in names}
         for p in params:
             if p.name == "gearbox_config":
-                return SetParametersResult(successful=False,
-                                           reason="gearbox_config is fixed at start; restart the node")
+                return SetParametersResult(
+                    successful=False, reason="gearbox_config is fixed at start; restart the node")
             if p.name == "keepalive_rate_hz" and not (isinstance(p.value, float) and p.value > 0):
-                return SetParametersResult(successful=False,
-                                           reason=f"keepalive_rate_hz: expected > 0, got {p.value!r}")
+                return SetParametersResult(
+                    successful=False, reason=f"keepalive_rate_hz: expected > 0, got {p.value!r}")
         if changes:
             try:
                 if any(not isinstance(v, (int, float)) or isinstance(v, bool)
@@ -109,15 +111,23 @@ class ShiftControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_request(self, msg):
-        ev = self.ctl.request(int(msg.gear))
+        self.ctl.request(int(msg.gear))
+
+    def _on_event(self, ev):
+        """Each controller event: logged, published on shift_status; an accepted shift opens
+        the quality meter's window."""
         if ev.kind == "refused":
-            self.get_logger().warning(f"gear request {gear_label(ev.to_gear)} refused: {ev.message}")
+            self.get_logger().warning(
+                f"gear request {gear_label(ev.to_gear)} refused: {ev.message}")
+        elif ev.kind == "failed":
+            self.get_logger().warning(ev.message)
         else:
             self.get_logger().info(ev.message)
-            done = self.meter.request(ev.t, ev.from_gear, ev.to_gear)
-            if done is not None:
-                self._publish_quality(done, ev.t)
-        self._publish_status(ev.kind, ev)
+        if ev.kind == "accepted":
+            unfinished = self.meter.request(ev.t, ev.from_gear, ev.to_gear)
+            if unfinished is not None:
+                self._publish_quality(unfinished, ev.t)
+        self._publish_status(ev)
 
     def _state_problem(self, msg):
         """Why a state message cannot be used (another gearbox, bad values), or None."""
@@ -153,18 +163,14 @@ class ShiftControllerNode(Node):
         w = msg.speed
         report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
                                 msg.load_torque, gear)
-        self.ctl.events.clear()   # published as they come; only the counts are kept
         p = self.ctl.on_state(t, gear, w[self.gearbox.input_index],
                               w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked)
-        for ev in list(self.ctl.events):
-            (self.get_logger().info if ev.kind == "done" else self.get_logger().warning)(ev.message)
-            self._publish_status(ev.kind, ev)
         if self.ctl.phase != self._phase:
             self._phase = self.ctl.phase
             if self._phase != "idle":
                 s = self.ctl.shift
-                self._publish_status("phase", ShiftEvent(t, "phase", s.from_gear, s.to_gear,
-                                                         f"{s.label}: {self._phase} phase", s.t0))
+                self._publish_status(ShiftEvent(t, "phase", s.from_gear, s.to_gear,
+                                                f"{s.label}: {self._phase} phase", s.t0))
         if report is not None:
             self._publish_quality(report, t)
         if p is None:
@@ -192,8 +198,8 @@ class ShiftControllerNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
 
-    def _publish_status(self, kind, ev):
-        msg = ShiftStatus(event=kind, phase=self.ctl.phase, message=ev.message)
+    def _publish_status(self, ev):
+        msg = ShiftStatus(event=ev.kind, phase=self.ctl.phase, message=ev.message)
         msg.from_gear = GearboxState.GEAR_NONE if ev.from_gear is None else int(ev.from_gear)
         msg.to_gear = max(-128, min(127, int(ev.to_gear)))
         msg.request_time = float(ev.request_time) if ev.request_time is not None else math.nan

@@ -7,7 +7,8 @@ F4 in), neutral (nothing on-coming) and engagement from neutral (nothing off-goi
 
 Phases, with times from the request:
 
-``fill``     on-coming elements are filled to ``fill_pressure``; off-going drop to ``off_going_level``.
+``fill``     on-coming elements are filled to ``fill_pressure``; off-going drop to
+             ``off_going_level``.
 ``torque``   over ``torque_phase_time`` the off-going ramp to 0 Pa and the on-coming ramp to
              ``torque_phase_pressure``: the torque moves from one path to the other.
 ``inertia``  each on-coming element still slipping is closed-loop controlled on its measured
