@@ -329,3 +329,12 @@ def test_lockstep_step_refused_until_enough_subscribers_match(node_factory):
         ctl.spin(0.05)
     assert fut.result().success and fut.result().sim_time == pytest.approx(5e-3)
     assert ctl.wait_for(lambda: len(second) == 5 and len(ctl.states) == 5)
+
+
+def test_tick_benchmark_runs_and_reports_every_part():
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.bench_tick", "--ticks", "20"],
+                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = {line[:14].strip(): line.split()[-4:] for line in proc.stdout.splitlines()[1:]}
+    assert set(rows) == {"model step", "state message", "publish", "whole tick"}
+    assert all(float(v) > 0 for values in rows.values() for v in values)
