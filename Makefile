@@ -63,7 +63,7 @@ test: setup
 
 # The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes.
 demo: setup
-	$(PY) -m pgbox_sim.demo --out $(OUT)/demo
+	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo
 
 # The model core alone: one scenario offline, CSV + plot + located events.
 offline: setup
@@ -73,8 +73,8 @@ offline: setup
 
 bench: setup
 	$(VENV)/bin/pgbox-sim bench
-	$(PY) -m pgbox_sim.bench_tick
-	$(PY) -m pgbox_sim.bench_node --seconds $${BENCH_NODE_SECONDS:-60}
+	$(PY) -m pgbox_sim.tools.bench_tick
+	$(PY) -m pgbox_sim.tools.bench_node --seconds $${BENCH_NODE_SECONDS:-60}
 
 clean:
 	rm -rf $(VENV) build $(OUT) *.egg-info

@@ -27,10 +27,10 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "pgbox-sim = pgbox_sim.cli:main",
-            "gearbox_sim = pgbox_sim.gearbox_node:main",
-            "shift_controller = pgbox_sim.shift_controller_node:main",
-            "pgbox-record = pgbox_sim.record:main",
+            "pgbox-sim = pgbox_sim.tools.cli:main",
+            "gearbox_sim = pgbox_sim.ros.gearbox_node:main",
+            "shift_controller = pgbox_sim.ros.shift_controller_node:main",
+            "pgbox-record = pgbox_sim.ros.record:main",
         ],
     },
 )

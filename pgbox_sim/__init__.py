@@ -1,0 +1,1 @@
+"""pgbox_sim: real-time simulation of planetary automatic transmissions for controller testing over ROS 2."""

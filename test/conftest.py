@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pgbox_sim.gearbox import load_gearbox
+from pgbox_sim.model.gearbox_file import load_gearbox
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "test" / "data"

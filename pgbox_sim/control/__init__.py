@@ -1,0 +1,1 @@
+"""Transmission control without ROS: the shift logic, the example controller, shift-quality metrics and the demo script runner."""

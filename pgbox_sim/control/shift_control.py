@@ -1,0 +1,152 @@
+"""The example transmission controller, without ROS: gear requests in, clutch pressures out.
+
+:class:`ShiftController` is what the ``shift_controller`` node runs on every state message;
+:func:`run_closed_loop` runs it against the model directly (offline, faster than real time),
+for tests and for tuning the :class:`~pgbox_sim.control.shift_plan.ShiftParams`.
+"""
+from dataclasses import dataclass
+
+from .shift_plan import ClutchToClutchShift, refusal
+
+
+@dataclass
+class ShiftEvent:
+    """What happened to a request: ``accepted``, ``refused``, ``done`` or ``failed``."""
+
+    t: float               # [s] time of the event (state time)
+    kind: str
+    from_gear: object      # gear id or None
+    to_gear: int
+    message: str
+    request_time: float = None  # [s]
+
+
+class ShiftController:
+    """Clutch-to-clutch shift controller for any gearbox of the config format.
+
+    Parameters
+    ----------
+    gearbox : Gearbox
+    params : ShiftParams
+    on_event : callable, optional
+        Called with each :class:`ShiftEvent` as it happens; by default they are kept in
+        :attr:`events` (a long-running user passes a callback instead).
+    """
+
+    def __init__(self, gearbox, params, on_event=None):
+        self.gearbox, self.params = gearbox, params
+        self.shift = None         # the shift in progress
+        self.gear = None          # gear the controller holds when idle
+        self.events = []          # ShiftEvent, in order, when there is no on_event
+        self._on_event = on_event if on_event is not None else self.events.append
+        self.counts = dict(accepted=0, refused=0, done=0, failed=0)
+        self._last = None         # (t, gear, w_in, w_out) of the newest state
+        self._commanded = None    # the pressures [Pa] returned last
+
+    def request(self, target):
+        """Ask for gear `target`; returns the :class:`ShiftEvent` (accepted or refused).
+
+        The shift starts at the newest state seen; with no state yet the request is refused.
+        """
+        if self._last is None:
+            return self._event(0.0, "refused", None, target, "no gearbox state received yet")
+        t, gear, w_in, w_out = self._last
+        busy = self.shift.label if self.shift is not None else None
+        current = gear if gear is not None else (self.gear if busy else None)
+        why = refusal(self.gearbox, current, target, w_in, w_out, self.params, busy)
+        if why is not None:
+            return self._event(t, "refused", current, target, why)
+        self.shift = ClutchToClutchShift(self.gearbox, current, target, t, self.params,
+                                         start_pressures=self._commanded)
+        return self._event(t, "accepted", current, target, self.shift.label, request_time=t)
+
+    def on_state(self, t, gear, input_speed, output_speed, slips, locked):
+        """Pressures [Pa] to command after the state at `t` [s], or None when idle with no
+        gear of its own to hold (nothing to command yet)."""
+        self._last = (t, gear, input_speed, output_speed)
+        if self.shift is None:
+            if gear is None:
+                return None
+            self.gear = gear
+            closed = self.gearbox.gears[gear]
+            self._commanded = [self.params.holding_pressure if i in closed else 0.0
+                               for i in range(self.gearbox.n_clutches)]
+            return self._commanded
+        p = self._commanded = self.shift.update(t, slips, locked)
+        if self.shift.finished:
+            s = self.shift
+            # idle from here on (the event reports phase idle), then from the next state:
+            # hold the gear the gearbox is in
+            self.shift, self.gear = None, s.to_gear
+            took = s.end_time - s.t0
+            if s.phase == "done":
+                locked_after = s.lock_time - s.t0
+                self._event(t, "done", s.from_gear, s.to_gear,
+                            f"{s.label}: locked after {locked_after:.3f} s, "
+                            f"at holding pressure after {took:.3f} s", request_time=s.t0)
+            else:
+                stuck = [self.gearbox.clutch_names[i] for i in s.on_coming if not locked[i]]
+                self._event(t, "failed", s.from_gear, s.to_gear,
+                            f"{s.label} not done after {took:.3f} s (not locked: "
+                            f"{', '.join(stuck) or 'none'}); on-coming put at holding pressure",
+                            request_time=s.t0)
+        return p
+
+    @property
+    def phase(self):
+        """``idle`` or the phase of the shift in progress."""
+        if self.shift is None:
+            return "idle"
+        return self.shift.phase
+
+    def _event(self, t, kind, from_gear, to_gear, message, request_time=None):
+        ev = ShiftEvent(t, kind, from_gear, to_gear, message, request_time)
+        self.counts[kind] += 1
+        self._on_event(ev)
+        return ev
+
+
+def run_closed_loop(sim, controller, requests, duration, load_torque=None):
+    """Run `controller` against simulator `sim` (already reset), one model step per state.
+
+    Parameters
+    ----------
+    sim : GearboxSimulator
+    controller : ShiftController
+    requests : list of (float, int) or (float, int, float)
+        ``(time [s], gear)``, or ``(time, gear, load_torque [N*m])`` to also change the load
+        from then on. A request is made at the first state at or after its time.
+    duration : float
+        [s] simulated time.
+    load_torque : float, optional
+        [N*m] load until a request changes it (default: the simulator's).
+
+    Returns
+    -------
+    list of list
+        One row per step: ``[t, gear, *speeds, *slips, *torques, *locked, *pressures]``.
+    """
+    pending = sorted(requests, key=lambda r: r[0])
+    load = sim.load_torque if load_torque is None else load_torque
+    rows = []
+    gb = sim.gearbox
+    i_in, i_out = gb.input_index, gb.output_index
+    pressures = sim.pressures
+    n = int(round(duration / sim.dt))
+    for _ in range(n):
+        w, slips, locked, gear = sim.speeds, sim.slips, sim.locked, sim.gear
+        p = controller.on_state(sim.t, gear, w[i_in], w[i_out], slips, locked)
+        if pending and pending[0][0] <= sim.t + 1e-12:
+            while pending and pending[0][0] <= sim.t + 1e-12:
+                req = pending.pop(0)
+                if len(req) > 2:
+                    load = req[2]
+                controller.request(req[1])
+            p = controller.on_state(sim.t, gear, w[i_in], w[i_out], slips, locked)
+        if p is not None:
+            pressures = p
+        sim.step(pressures, None, load)
+        rows.append([sim.t, sim.gear] + sim.speeds + sim.slips + sim.torques +
+                    [float(v) for v in sim.locked] + list(sim.pressures))
+    return rows
+

@@ -1,0 +1,264 @@
+"""Shift-quality metrics from the state stream (no ROS): offline on a CSV or bag, and live.
+
+A *stream* is a mapping of column name to array with the names of the run CSV (docs/model.md
+sec. 6): ``t``, ``omega_1..n``, ``slip_<clutch>``, ``torque_<clutch>``, ``locked_<clutch>``,
+``load_torque``, and optionally ``pressure_<clutch>`` [Pa].
+
+For each shift (from a request at time t_r to the gear B):
+
+* ``shift_time`` [s]: t_r to the first sample whose locked set is gear B (the lock of the
+  on-coming element; for a shift to neutral the release of the off-going one).
+* ``clutch_energy`` [J]: per element, the integral of |torque * slip| over the window.
+* output torque T_out = J_out * d(w_out)/dt + T_load [N*m], the torque the gearbox delivers
+  to the output member (what the vehicle feels). Its deviation from a straight line between
+  its mean over 50 ms before t_r and its mean over the last 50 ms of the window: ``torque_dev_peak``
+  and ``torque_dev_rms`` [N*m].
+* ``jerk_peak`` [rad/s^3]: the largest |d^2 w_out/dt^2| in the window.
+* ``flare`` [rad/s]: how far the input speed rises above the higher of the two synchronous
+  speeds r_A*w_out and r_B*w_out (0 if it never does).
+
+The window runs from t_r to ``settle`` seconds after the shift ended (0.2 s by default), or to
+the next request, or to the end of the data, whichever comes first.
+"""
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..model.gearbox import shift_label
+from ..model.run_csv import clutch_names
+
+SETTLE_S = 0.2   # [s] window after the end of a shift: the shaft's ringing belongs to it
+MEAN_S = 0.05    # [s] averaging span of the output torque before and after
+
+
+@dataclass
+class ShiftQuality:
+    """Metrics of one shift; units in the field comments."""
+
+    from_gear: object            # gear id (None: unknown)
+    to_gear: int
+    request_time: float          # [s]
+    shift_time: float            # [s] request to the target gear's locked set (nan: never)
+    clutch_energy: dict = field(default_factory=dict)  # clutch -> [J]
+    torque_dev_peak: float = float("nan")  # [N*m]
+    torque_dev_rms: float = float("nan")   # [N*m]
+    jerk_peak: float = float("nan")        # [rad/s^3]
+    flare: float = float("nan")            # [rad/s]
+
+    @property
+    def completed(self):
+        return bool(np.isfinite(self.shift_time))
+
+    @property
+    def label(self):
+        return shift_label(self.from_gear, self.to_gear)
+
+
+def gear_series(stream, gearbox):
+    """Gear id implied by the locked set at each sample (None where it is no gear)."""
+    names = clutch_names(stream)
+    idx = [gearbox.clutch_index(c) for c in names]
+    locked = np.column_stack([np.asarray(stream[f"locked_{c}"]) > 0.5 for c in names])
+    return [gearbox.gear_of(idx[j] for j in np.flatnonzero(row)) for row in locked]
+
+
+def output_torque(stream, gearbox):
+    """T_out = J_out * d(w_out)/dt + T_load [N*m] at each sample."""
+    t = np.asarray(stream["t"], float)
+    w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
+    j_out = gearbox.inertia[gearbox.output_index]
+    return j_out * np.gradient(w_out, t) + np.asarray(stream["load_torque"], float)
+
+
+def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=None,
+                  settle=SETTLE_S):
+    """Metrics of the shift requested at `request_time` [s]; see the module docstring.
+
+    Parameters
+    ----------
+    stream : mapping of str to array
+    gearbox : Gearbox
+    request_time : float
+        [s]
+    from_gear, to_gear : int
+        Gear ids (from_gear may be None if unknown).
+    window_end : float, optional
+        [s] hard end of the window (the next request).
+    settle : float
+        [s] window after the shift ended.
+
+    Returns
+    -------
+    ShiftQuality
+    """
+    t = np.asarray(stream["t"], float)
+    gears = gear_series(stream, gearbox)
+    hard_end = t[-1] if window_end is None else min(window_end, t[-1])
+    i0 = int(np.searchsorted(t, request_time - 1e-12))
+    i_hard = int(np.searchsorted(t, hard_end + 1e-12))
+    lock_i = next((i for i in range(i0, i_hard) if gears[i] == to_gear), None)
+    q = ShiftQuality(from_gear, to_gear, float(request_time), float("nan"))
+    if lock_i is not None:
+        q.shift_time = float(t[lock_i] - request_time)
+        end = min(t[lock_i] + settle, hard_end)
+    else:
+        end = hard_end
+    i1 = int(np.searchsorted(t, end + 1e-12))
+    if i1 - i0 < 3:
+        return q
+    win = slice(i0, i1)
+    tw = t[win]
+    for c in clutch_names(stream):
+        power = np.abs(np.asarray(stream[f"torque_{c}"], float)[win] *
+                       np.asarray(stream[f"slip_{c}"], float)[win])  # [W]
+        q.clutch_energy[c] = float(np.trapezoid(power, tw))
+    t_out = output_torque(stream, gearbox)
+    before = (t >= request_time - MEAN_S) & (t <= request_time)
+    after = (t >= end - MEAN_S) & (t <= end)
+    level0 = t_out[before].mean() if before.any() else t_out[i0]
+    level1 = t_out[after].mean()
+    ref = level0 + (level1 - level0) * (tw - tw[0]) / (tw[-1] - tw[0])
+    dev = t_out[win] - ref
+    q.torque_dev_peak = float(np.max(np.abs(dev)))
+    q.torque_dev_rms = float(np.sqrt(np.mean(dev ** 2)))
+    w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
+    jerk = np.gradient(np.gradient(w_out, t), t)
+    q.jerk_peak = float(np.max(np.abs(jerk[win])))
+    w_in = np.asarray(stream[f"omega_{gearbox.input_index + 1}"], float)[win]
+    syncs = [r * w_out[win] for r in (_ratio(gearbox, from_gear), _ratio(gearbox, to_gear))
+             if r is not None]
+    if syncs:
+        q.flare = float(max(0.0, np.max(w_in - np.maximum.reduce(syncs))))
+    return q
+
+
+def find_shifts(stream, gearbox):
+    """Shifts in a stream with no request records: ``[(start_time, from_gear, to_gear)]``.
+
+    A shift is a change between two gears of the table in the locked-set sequence. Its start
+    is the first sample after the previous gear was reached at which a pressure of an element
+    of the shift left its value there (with ``pressure_*`` columns, as in a bag), else the first
+    change of lock state (a CSV has no pressures: the torque phase before it is not counted).
+    """
+    t = np.asarray(stream["t"], float)
+    gears = gear_series(stream, gearbox)
+    names = clutch_names(stream)
+    have_p = all(f"pressure_{c}" in stream for c in names)
+    shifts, prev, prev_i = [], None, 0
+    for i, g in enumerate(gears):
+        if g is None or g == prev:
+            continue
+        if prev is not None:
+            moving = sorted(gearbox.gears[prev] ^ gearbox.gears[g])
+            start = None
+            if have_p:
+                for j in moving:
+                    p = np.asarray(stream[f"pressure_{gearbox.clutch_names[j]}"], float)
+                    changed = np.flatnonzero(np.abs(p[prev_i:i + 1] - p[prev_i]) > 1.0e3)
+                    if changed.size:
+                        k = prev_i + int(changed[0])
+                        start = k if start is None else min(start, k)
+            if start is None:
+                start = next(k for k in range(prev_i + 1, i + 1) if gears[k] != prev)
+            shifts.append((float(t[start]), prev, g))
+        prev, prev_i = g, i
+    return shifts
+
+
+def shift_reports(stream, gearbox, requests=None, settle=SETTLE_S):
+    """Metrics of every shift of a stream.
+
+    Parameters
+    ----------
+    requests : list of (float, int or None, int), optional
+        ``(request_time [s], from_gear, to_gear)`` as recorded by a controller; found from the
+        stream with :func:`find_shifts` when not given.
+
+    Returns
+    -------
+    list of ShiftQuality
+    """
+    requests = find_shifts(stream, gearbox) if requests is None else sorted(requests)
+    out = []
+    for k, (t_r, a, b) in enumerate(requests):
+        nxt = requests[k + 1][0] if k + 1 < len(requests) else None
+        out.append(shift_quality(stream, gearbox, t_r, a, b, window_end=nxt, settle=settle))
+    return out
+
+
+def format_table(reports, clutches):
+    """The shift-quality table as text lines."""
+    head = (f"{'shift':>6} {'t_req':>7} {'time':>6} " +
+            " ".join(f"{'E_' + c:>7}" for c in clutches) +
+            f" {'Tdev_pk':>8} {'Tdev_rms':>8} {'jerk_pk':>9} {'flare':>6}")
+    units = (f"{'':>6} {'[s]':>7} {'[s]':>6} " + " ".join(f"{'[J]':>7}" for _ in clutches) +
+             f" {'[N*m]':>8} {'[N*m]':>8} {'[rad/s3]':>9} {'[r/s]':>6}")
+    lines = [head, units]
+    for q in reports:
+        took = f"{q.shift_time:6.3f}" if q.completed else f"{'FAIL':>6}"
+        lines.append(f"{q.label:>6} {q.request_time:7.3f} {took} " +
+                     " ".join(f"{q.clutch_energy.get(c, float('nan')):7.0f}" for c in clutches) +
+                     f" {q.torque_dev_peak:8.0f} {q.torque_dev_rms:8.0f} {q.jerk_peak:9.0f}"
+                     f" {q.flare:6.1f}")
+    return lines
+
+
+class LiveShiftMeter:
+    """Shift quality from a live state stream, one sample at a time.
+
+    Keeps the samples from shortly before the newest request (bounded: at most
+    ``max_window`` seconds), and reports a shift when its window has passed.
+
+    Parameters
+    ----------
+    gearbox : Gearbox
+    max_window : float
+        [s] longest window kept; a shift not ended by then is reported as not completed.
+    """
+
+    def __init__(self, gearbox, max_window=5.0, settle=SETTLE_S):
+        self.gearbox, self.max_window, self.settle = gearbox, max_window, settle
+        self._cols = (["t"] + [f"omega_{i + 1}" for i in range(len(gearbox.inertia_names))] +
+                      [f"{k}_{c}" for k in ("slip", "torque", "locked")
+                       for c in gearbox.clutch_names] + ["load_torque"])
+        self._rows = deque()
+        self._request = None   # (t, from, to)
+        self._ended_at = None  # [s] time the target gear was first seen
+
+    def request(self, t, from_gear, to_gear):
+        """A shift was requested at `t` [s]; returns the report of an unfinished previous one."""
+        done = self._report(window_end=t) if self._request is not None else None
+        self._request, self._ended_at = (t, from_gear, to_gear), None
+        return done
+
+    def add(self, t, speeds, slips, torques, locked, load_torque, gear):
+        """One state sample; returns a :class:`ShiftQuality` when a shift's window ends."""
+        self._rows.append([t, *speeds, *slips, *torques, *(float(v) for v in locked),
+                           load_torque])
+        keep_from = (self._request[0] if self._request else t) - MEAN_S - 1e-9
+        while self._rows and self._rows[0][0] < keep_from:
+            self._rows.popleft()
+        if self._request is None:
+            return None
+        if self._ended_at is None and gear == self._request[2]:
+            self._ended_at = t
+        if (self._ended_at is not None and t >= self._ended_at + self.settle) or \
+                t - self._request[0] >= self.max_window:
+            return self._report()
+        return None
+
+    def _report(self, window_end=None):
+        t_r, a, b = self._request
+        self._request = None
+        data = np.array(self._rows, float)
+        stream = {c: data[:, k] for k, c in enumerate(self._cols)}
+        return shift_quality(stream, self.gearbox, t_r, a, b, window_end=window_end,
+                             settle=self.settle)
+
+
+def _ratio(gearbox, gear):
+    if gear is None or gear not in gearbox.gears:
+        return None
+    r = gearbox.ratio(gear)
+    return None if r is None or not np.isfinite(r) else r

@@ -1,0 +1,208 @@
+"""Clutch lock and unlock: which clutches are locked, which way the slipping ones rub, where
+inside a step the locked set changes, and what it changes to (docs/model.md section 3).
+
+:class:`ClutchLocks` keeps the discrete state of the friction elements (the locked set as a
+bitmask, the friction direction of each slipping clutch, whether it may lock) and does the two
+jobs of the event logic:
+
+* :meth:`ClutchLocks.locate`: from the start and the trial end of a step, the earliest fraction
+  of the step at which a slip reaches zero (a lock candidate) or a reaction reaches the static
+  capacity (a breakaway), by linear interpolation;
+* :meth:`ClutchLocks.resolve`: at one instant, make the locked set consistent: unlock the most
+  overloaded clutch first, then test lock candidates in clutch order with the speeds projected
+  M-orthogonally onto the enlarged constraint set, and repeat until nothing changes.
+
+The continuous state (speeds, shaft torque) and the torques belong to the simulator, which
+hands :meth:`resolve` a function that evaluates the reactions of a state in a mode.
+"""
+import math
+
+DIRECTION_DEADBAND = 1e-9  # |slip| [rad/s] below which the friction direction is kept
+CAPACITY_MARGIN = 1e-9  # relative slack on |T| <= Ms, against round-off at the boundary
+SAME_INSTANT = 1e-9  # events whose step fractions differ by less are simultaneous
+
+
+class ClutchLocks:
+    """Discrete state of the friction elements and the lock/unlock logic.
+
+    Parameters
+    ----------
+    gearbox : Gearbox
+        Clutch names, c_F [m^3], friction law (mu_s, slip threshold eps).
+    modes : ModeTable
+        Per-mode matrices (the M-orthogonal projection of each locked set).
+
+    Attributes
+    ----------
+    mask : int
+        The locked set (bit i: clutch i locked).
+    mode : Mode
+        Matrices of the locked set.
+    direction : list of float
+        Per clutch friction direction (+1/-1) used while it slips; updated in place (the
+        simulator's friction reads the same list).
+    armed : list of bool
+        Per clutch: may it lock when its slip reaches zero (False right after breakaway, until
+        its slip has left the eps band).
+    events : list of tuple
+        ``(t [s], clutch, 'lock'|'unlock', torque [N*m], capacity [N*m])`` in order.
+    """
+
+    def __init__(self, gearbox, modes):
+        self.modes = modes
+        self.names = gearbox.clutch_names
+        self.nc = gearbox.n_clutches
+        fr = gearbox.friction
+        self.eps = fr.slip_threshold
+        self._cap_per_pa = [c * fr.mu_static for c in gearbox.c_F.tolist()]  # [N*m/Pa]
+        self.direction = [1.0] * self.nc
+        self.armed = [True] * self.nc
+        self.events = []
+        self.set_mode(0)
+
+    def reset(self, mask, slips):
+        """Start in locked set `mask`; friction directions from `slips` [rad/s] (+1 at zero)."""
+        self.direction[:] = [-1.0 if s < -DIRECTION_DEADBAND else 1.0 for s in slips]
+        self.armed[:] = [True] * self.nc
+        self.events = []
+        self.set_mode(mask)
+
+    def set_mode(self, mask):
+        """Make `mask` the locked set."""
+        self.mask = mask
+        self.mode = self.modes.mode(mask)
+
+    def capacity(self, i, pressure):
+        """Static capacity c_F*mu_s*p [N*m] of clutch `i` at `pressure` [Pa]."""
+        return self._cap_per_pa[i] * pressure
+
+    # ---- within a step -------------------------------------------------------------------
+    def locate(self, s0, T0, p0, s1, T1, p1):
+        """Earliest event of a trial step, as a fraction of the step, and the clutches in it.
+
+        Parameters
+        ----------
+        s0, T0, p0 : sequence of float
+            Slips [rad/s], torques [N*m] and pressures [Pa] at the start of the step.
+        s1, T1, p1 : sequence of float
+            The same at the trial end of the step, in the current locked set.
+
+        Returns
+        -------
+        theta : float
+            Fraction of the step in [0, 1] at the event; 1.0 when nothing happens.
+        candidates : set of int
+            Open clutches whose slip reaches zero then: to test for locking.
+        breakaway : set of int
+            Locked clutches whose reaction reaches the capacity then (or lose pressure).
+        """
+        mask, armed, d, eps, cap = self.mask, self.armed, self.direction, self.eps, self._cap_per_pa
+        theta, cand, brk = 1.0, set(), set()
+        for i in range(self.nc):
+            if mask >> i & 1:  # unlock: the reaction reaches the capacity (or no pressure)
+                m1 = abs(T1[i]) - cap[i] * p1[i] * (1.0 + CAPACITY_MARGIN)
+                if m1 <= 0.0 and p1[i] > 0.0:
+                    continue
+                m0 = abs(T0[i]) - cap[i] * p0[i]
+                th = m0 / (m0 - m1) if m0 < 0.0 < m1 else 0.0
+                is_lock = False
+            else:  # lock: an armed clutch with pressure whose slip reaches zero
+                if not armed[i] or (p1[i] <= 0.0 and p0[i] <= 0.0):
+                    continue
+                a0, a1 = d[i] * s0[i], d[i] * s1[i]
+                if a1 <= 0.0 < a0:  # the slip crossed zero inside the step
+                    th = a0 / (a0 - a1)
+                elif abs(a1) < eps and (abs(a1) < abs(a0) or p0[i] <= 0.0):
+                    th = 1.0  # approaching zero within eps, or pressure rising at zero slip
+                else:
+                    continue
+                is_lock = True
+            if th < theta - SAME_INSTANT:
+                theta, cand, brk = th, set(), set()
+            if th <= theta + SAME_INSTANT:
+                theta = min(theta, th)
+                (cand if is_lock else brk).add(i)
+        return theta, cand, brk
+
+    def follow_slips(self, slips):
+        """After an accepted (sub)step: re-arm clutches whose slip left the eps band and take
+        the friction direction of every slipping clutch from its slip [rad/s]."""
+        eps, armed, d = self.eps, self.armed, self.direction
+        for i in self.mode.free:
+            s = slips[i]
+            if abs(s) >= eps:
+                armed[i] = True
+            if abs(s) > DIRECTION_DEADBAND:
+                d[i] = 1.0 if s > 0.0 else -1.0
+
+    # ---- at an instant -------------------------------------------------------------------
+    def resolve(self, t, x, pressures, reactions, candidates, breakaway=()):
+        """Make the locked set consistent at instant `t` (docs/model.md section 3).
+
+        Parameters
+        ----------
+        t : float
+            The instant [s] (for the event records).
+        x : list of float
+            State (q, Mc) [rad/s, N*m] now.
+        pressures : sequence of float
+            Pressures now [Pa].
+        reactions : callable
+            ``reactions(x, mode)``: clutch torques [N*m] of state `x` in `mode` (reactions of
+            the locked clutches; friction for the others), with the friction directions of
+            :attr:`direction`.
+        candidates : iterable of int
+            Open clutches to test for locking.
+        breakaway : iterable of int
+            Locked clutches whose reaction was located at their capacity now: unlocked even if
+            round-off leaves |T| a hair below it.
+
+        Returns
+        -------
+        x : list of float
+            The state after the changes (projected onto the constraints of each lock).
+        changed : bool
+            True if the locked set changed.
+        """
+        candidates, breakaway = set(candidates), set(breakaway)
+        changed_any = False
+        for _ in range(4 * self.nc + 4):
+            mask = self.mask
+            T = reactions(x, self.mode)
+            worst, worst_ratio = None, 1.0 + CAPACITY_MARGIN
+            for i in self.mode.locked:
+                cap = self.capacity(i, pressures[i])
+                ratio = math.inf if cap <= 0.0 else abs(T[i]) / cap
+                if i in breakaway:
+                    ratio = max(ratio, worst_ratio * (1.0 + 1e-12))
+                if ratio > worst_ratio:
+                    worst, worst_ratio = i, ratio
+            if worst is not None:
+                breakaway.discard(worst)
+                self.set_mode(mask & ~(1 << worst))
+                self.direction[worst] = -1.0 if T[worst] < 0.0 else 1.0
+                self.armed[worst] = False
+                self.events.append((t, self.names[worst], "unlock", T[worst],
+                                    self.capacity(worst, pressures[worst])))
+                changed_any = True
+                continue
+            locked_one = False
+            for i in sorted(candidates):
+                candidates.discard(i)
+                if mask >> i & 1 or pressures[i] <= 0.0:
+                    continue
+                trial = self.modes.mode(mask | 1 << i)
+                x_try = (trial.projection @ x[:-1]).tolist() + [x[-1]]
+                T_try = reactions(x_try, trial)
+                if abs(T_try[i]) <= self.capacity(i, pressures[i]) * (1.0 + CAPACITY_MARGIN):
+                    x = x_try
+                    self.set_mode(trial.mask)
+                    self.events.append((t, self.names[i], "lock", T_try[i],
+                                        self.capacity(i, pressures[i])))
+                    locked_one = changed_any = True
+                    break
+                self.direction[i] = -1.0 if T_try[i] < 0.0 else 1.0
+                self.armed[i] = False
+            if not locked_one:
+                break
+        return x, changed_any

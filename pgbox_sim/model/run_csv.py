@@ -1,0 +1,37 @@
+"""The run CSV contract: one row per step, ``t, omega_1..n, slip_*, torque_*, locked_*,
+shaft_torque, input_torque, load_torque`` (docs/model.md, "Scenario files and the run CSV").
+
+The columns follow the gearbox (its inertias and clutches), so a run of any box has its own
+header; readers take the clutch names from the ``locked_<clutch>`` columns.
+"""
+import numpy as np
+
+
+def csv_columns(gearbox):
+    """Header of the run CSV: t, omega_*, slip_*, torque_*, locked_*, shaft/input/load torque."""
+    return run_columns(len(gearbox.inertia_names), gearbox.clutch_names)
+
+
+def run_columns(nw, cl):
+    """The run CSV's columns for `nw` inertias and clutches named `cl`."""
+    return (["t"] + [f"omega_{i}" for i in range(1, nw + 1)] + [f"slip_{c}" for c in cl]
+            + [f"torque_{c}" for c in cl] + [f"locked_{c}" for c in cl]
+            + ["shaft_torque", "input_torque", "load_torque"])
+
+
+def clutch_names(columns):
+    """Clutch names of a run's columns (``locked_<clutch>``), in column order."""
+    return [c[len("locked_"):] for c in columns if c.startswith("locked_")]
+
+
+def read_run_csv(path):
+    """Read a run CSV into ``{column: array}``; raise ValueError on a malformed file."""
+    with open(path) as f:
+        header = [h.strip() for h in f.readline().split(",")]
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.shape[1] != len(header):
+        raise ValueError(f"{path}: {len(header)} header fields but {data.shape[1]} data columns")
+    cols = {h: data[:, i] for i, h in enumerate(header)}
+    if np.any(np.diff(cols["t"]) <= 0):
+        raise ValueError(f"{path}: time column not strictly increasing")
+    return cols

@@ -1,0 +1,145 @@
+"""Scenario files (docs/model.md section 6): what to simulate offline, checked field by field."""
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .gearbox import gear_id
+from .gearbox_file import default_gearbox_path, load_gearbox
+from .validate import ConfigError, load_yaml_file, mapping, non_negative, number, positive, sequence
+
+TOP_KEYS_REQUIRED = ("duration", "dt", "initial", "input_torque", "load_torque")
+TOP_KEYS_OPTIONAL = ("pressures", "gearbox")
+
+
+@dataclass(frozen=True)
+class PressureSchedule:
+    """Piecewise-linear pressure tables [Pa] per clutch, held outside; unlisted clutches 0."""
+
+    tables: tuple  # per clutch: (times [s] array, pressures [Pa] array) or None
+
+    def at(self, times):
+        """Pressures at `times` [s], shape (len(times), nc)."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        out = np.zeros((times.size, len(self.tables)))
+        for i, table in enumerate(self.tables):
+            if table is not None:
+                out[:, i] = np.interp(times, table[0], table[1])
+        return out
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario; see :func:`load_scenario`."""
+
+    duration: float  # [s]
+    dt: float  # [s]
+    gear: int
+    input_speed: float  # [rad/s]
+    output_speed: object  # float [rad/s] or None
+    shaft_torque: object  # float [N*m] or None (static preload)
+    input_torque: object  # float [N*m] (constant) or None (characteristic)
+    load_torque: float  # [N*m]
+    pressures: PressureSchedule
+    gearbox: object  # Gearbox
+
+    @property
+    def n_steps(self):
+        """Number of fixed steps (rows of output minus one)."""
+        return int(np.floor(self.duration / self.dt + 1e-9))
+
+
+def load_scenario(path, gearbox=None):
+    """Load and check a scenario YAML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file.
+    gearbox : Gearbox, optional
+        Use this gearbox; by default the file's ``gearbox:`` (relative to the scenario file) or
+        the bundled ``config/six_speed.yaml``.
+
+    Raises
+    ------
+    ConfigError
+        On any invalid field; the message names the file, the field and the value.
+    """
+    path = Path(path)
+    return load_yaml_file(path, "scenario",
+                          lambda data: scenario_from_dict(data, base_dir=path.parent,
+                                                          gearbox=gearbox))
+
+
+def scenario_from_dict(data, base_dir=".", gearbox=None):
+    """Build a :class:`Scenario` from a loaded mapping (see :func:`load_scenario`)."""
+    mapping(data, "scenario", required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL)
+    if gearbox is None:
+        if data.get("gearbox") is not None:
+            gb_path = Path(data["gearbox"])
+            if not gb_path.is_absolute():
+                gb_path = Path(base_dir) / gb_path
+            gearbox = load_gearbox(gb_path)
+        else:
+            gearbox = load_gearbox(default_gearbox_path())
+    duration = positive(data["duration"], "duration")
+    dt = positive(data["dt"], "dt")
+    if dt > duration:
+        raise ConfigError(f"dt: {data['dt']!r} s is longer than duration {data['duration']!r} s")
+
+    init = mapping(data["initial"], "initial", required=("gear", "input_speed"),
+                   optional=("output_speed", "shaft_torque"))
+    gear = gear_id(init["gear"], "initial.gear")
+    if gear not in gearbox.gears:
+        raise ConfigError(f"initial.gear: {init['gear']!r} is not in the gear table of "
+                          f"{gearbox.name}")
+    input_speed = number(init["input_speed"], "initial.input_speed")
+    output_speed = (None if init.get("output_speed") is None
+                    else number(init["output_speed"], "initial.output_speed"))
+    shaft_torque = (None if init.get("shaft_torque") is None
+                    else number(init["shaft_torque"], "initial.shaft_torque"))
+
+    tq = mapping(data["input_torque"], "input_torque", required=("type",), optional=("value",))
+    if tq["type"] == "characteristic":
+        if "value" in tq:
+            raise ConfigError("input_torque.value: not used with type 'characteristic'")
+        input_torque = None
+    elif tq["type"] == "constant":
+        if "value" not in tq:
+            raise ConfigError("input_torque: missing key 'value' for type 'constant'")
+        input_torque = number(tq["value"], "input_torque.value")
+    else:
+        raise ConfigError(f"input_torque.type: expected 'characteristic' or 'constant', "
+                          f"got {tq['type']!r}")
+    load_torque = number(data["load_torque"], "load_torque")
+
+    pressures = _pressures(data.get("pressures") or {}, gearbox)
+    scenario = Scenario(duration=duration, dt=dt, gear=gear, input_speed=input_speed,
+                        output_speed=output_speed, shaft_torque=shaft_torque,
+                        input_torque=input_torque, load_torque=load_torque,
+                        pressures=pressures, gearbox=gearbox)
+    return scenario
+
+
+def _pressures(data, gearbox):
+    mapping(data, "pressures", optional=data.keys() if isinstance(data, dict) else ())
+    tables = [None] * gearbox.n_clutches
+    for clutch, table in data.items():
+        field = f"pressures.{clutch}"
+        if clutch not in gearbox.clutch_names:
+            raise ConfigError(f"{field}: unknown clutch {clutch!r} "
+                              f"(known: {', '.join(gearbox.clutch_names)})")
+        sequence(table, field, min_len=1)
+        times, values = [], []
+        for j, point in enumerate(table):
+            if not isinstance(point, (list, tuple)) or len(point) != 2:
+                raise ConfigError(f"{field}[{j}]: expected a [t, p] pair, got {point!r}")
+            t = number(point[0], f"{field}[{j}] time")
+            p = non_negative(point[1], f"{field}[{j}] pressure")
+            if times and t <= times[-1]:
+                raise ConfigError(f"{field}[{j}]: times must be strictly increasing, "
+                                  f"got {point[0]!r} after {times[-1]!r}")
+            times.append(t)
+            values.append(p)
+        tables[gearbox.clutch_index(clutch)] = (np.array(times), np.array(values))
+    return PressureSchedule(tuple(tables))

@@ -1,0 +1,475 @@
+"""Fixed-step simulation of the gearbox with exact clutch lock/unlock (docs/model.md sections 2-5).
+
+Integration: the trapezoidal rule (A-stable, second order) on the stiff linear part (the elastic
+shaft, through the mode's constrained compliance) with the non-stiff torques ``u`` (input torque,
+friction) averaged between the ends of the step; the end value of ``u`` comes from a predictor
+(``u`` evaluated with the speeds at the start and the pressures at the end) and one corrector.
+Pressures and torque commands ramp linearly over a step from their previous to their new value.
+
+Events: after a trial step the slips and reactions are checked; the earliest lock (slip reaching
+zero) or unlock (reaction reaching the static capacity) is located inside the step by linear
+interpolation, the model is integrated to it, the mode is resolved there and the rest of the
+step is taken. The location and the resolution (unlock the most overloaded first, test lock
+candidates in clutch order with an M-orthogonal projection, repeat) are
+:class:`~pgbox_sim.model.lock_logic.ClutchLocks`; this module does the stepping.
+"""
+import math
+
+import numpy as np
+
+from .gearbox import gear_label
+from .lock_logic import DIRECTION_DEADBAND, ClutchLocks
+from .modes import ModeTable
+from .validate import ConfigError
+
+MAX_EVENTS_PER_STEP = 8  # mode changes located within one step before the rest is accepted
+
+
+class GearboxSimulator:
+    """The gearbox model integrated with a fixed step.
+
+    Parameters
+    ----------
+    gearbox : Gearbox
+        Topology and parameters.
+    dt : float
+        Fixed step [s].
+
+    Notes
+    -----
+    Call :meth:`reset` before :meth:`step`. After every step the attributes :attr:`t`,
+    :attr:`speeds`, :attr:`slips`, :attr:`torques`, :attr:`locked`, :attr:`shaft_torque`,
+    :attr:`input_torque`, :attr:`load_torque` describe the state at the end of the step (in the
+    mode after any event at that instant).
+    """
+
+    def __init__(self, gearbox, dt, modes=None):
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ConfigError(f"dt: must be a finite step > 0 s, got {dt!r}")
+        self.gearbox = gearbox
+        self.dt = float(dt)
+        # per-mode matrices; pass a table built for the same gearbox and dt to share it
+        self.modes = modes if modes is not None else ModeTable(gearbox, self.dt)
+        fr = gearbox.friction
+        self._mu_a, self._mu_b, self._mu_decay = fr.a, fr.b, fr.decay
+        self._cF = gearbox.c_F.tolist()
+        self._char = gearbox.input_characteristic
+        self._nc = gearbox.n_clutches
+        self._m = self.modes.m
+        self._in_obs = self._m + self._nc + 1 + gearbox.input_index  # index of w_input in a trial
+        self.locks = ClutchLocks(gearbox, self.modes)
+        self._dir = self.locks.direction  # the same list: friction reads the lock logic's directions
+        self._x = None
+
+    # ---- set-up -------------------------------------------------------------------------
+    def reset(self, gear, input_speed, output_speed=None, shaft_torque=None, pressures=None,
+              input_torque=None, load_torque=0.0, t=0.0):
+        """Put the model in `gear` at rest on its constraints.
+
+        Parameters
+        ----------
+        gear : int
+            Gear id of the gear table (0 neutral, -1 reverse).
+        input_speed : float
+            w_input [rad/s].
+        output_speed : float, optional
+            w_output [rad/s]; required where the gear leaves it free (neutral).
+        shaft_torque : float, optional
+            Initial elastic torque Mc [N*m]; None sets the static preload of a rigid shaft.
+        pressures : sequence of float, optional
+            Clutch pressures at `t` [Pa], config order; default all zero.
+        input_torque : float, optional
+            Commanded input torque [N*m]; None follows the gearbox characteristic.
+        load_torque : float
+            Load torque against the output [N*m].
+        t : float
+            Start time [s].
+
+        Raises
+        ------
+        ConfigError
+            If the gear is unknown or the speeds do not fit the gear.
+        """
+        gb = self.gearbox
+        if gear not in gb.gears:
+            raise ConfigError(f"initial.gear: {gear_label(gear) if isinstance(gear, int) else gear!r}"
+                              f" is not in the gear table ({', '.join(gear_label(g) for g in sorted(gb.gears))})")
+        closed = sorted(gb.gears[gear])
+        p = [0.0] * self._nc if pressures is None else [float(v) for v in pressures]
+        q = self._initial_speeds(closed, input_speed, output_speed)
+        self._p = p
+        self._input_cmd = None if input_torque is None else float(input_torque)
+        self._load = float(load_torque)
+        slips = gb.G @ q
+        mask = sum(1 << i for i in closed)
+        self.locks.reset(mask, slips)
+        if shaft_torque is None:
+            shaft_torque = self._static_preload(q, closed)
+        self._x = np.append(q, float(shaft_torque)).tolist()
+        self._set_mode(mask)
+        self._history = False
+        self.t = float(t)
+        self._t_start, self._n = float(t), 0
+        self._evaluate_state()
+        eps = gb.friction.slip_threshold
+        self._resolve({i for i in range(self._nc)
+                       if not mask >> i & 1 and abs(self._obs[i]) < eps and p[i] > 0})
+
+    def _initial_speeds(self, closed, input_speed, output_speed):
+        gb = self.gearbox
+        rows = [gb.G[i] for i in closed]
+        rhs = [0.0] * len(rows)
+        if gb.shaft_names:
+            rows.append(gb.shaft_row)
+            rhs.append(0.0)
+        rows.append(gb.input_row)
+        rhs.append(float(input_speed))
+        if output_speed is not None:
+            rows.append(gb.output_row)
+            rhs.append(float(output_speed))
+        A, b = np.vstack(rows), np.array(rhs)
+        q, *_ = np.linalg.lstsq(A, b, rcond=None)
+        if np.linalg.matrix_rank(A) < gb.n_speeds:
+            raise ConfigError("initial.output_speed: required, the gear leaves the output speed "
+                              "free (give initial.output_speed in rad/s)")
+        scale = max(1.0, float(np.max(np.abs(b))))
+        if np.max(np.abs(A @ q - b)) > 1e-9 * scale:
+            raise ConfigError(f"initial: input_speed {input_speed!r} and output_speed "
+                              f"{output_speed!r} violate the gear's kinematics")
+        return q
+
+    def _static_preload(self, q, closed):
+        """Shaft torque of a rigid shaft at t0: KKT with the gear's locks and w_from = w_to."""
+        gb = self.gearbox
+        if not gb.shaft_names:
+            return 0.0
+        slips = (gb.G @ q).tolist()
+        w_in = float(gb.input_row @ q)
+        u = self._forcing(slips, w_in, self._p, self._input_cmd, self._load,
+                          self.modes.mode(sum(1 << i for i in closed)), None)
+        f = self.modes.B @ np.array(u)
+        Gx = np.vstack([gb.G[closed], gb.shaft_row]) if closed else gb.shaft_row[None, :]
+        Minv = self.modes.M_inv
+        lam = np.linalg.pinv(Gx @ Minv @ Gx.T, rcond=1e-10) @ (Gx @ Minv @ f)
+        return float(lam[-1])
+
+    # ---- forcing --------------------------------------------------------------------------
+    def _forcing(self, slips, w_in, p, input_cmd, load, mode, mu_out):
+        """Non-stiff torques u = (Min, Mload, T_1..T_nc) [N*m]; friction only where slipping.
+
+        `mu_out`, when a list, receives mu_d of each slipping clutch with pressure.
+        """
+        u = [self._char(w_in) if input_cmd is None else input_cmd, load] + [0.0] * self._nc
+        a, b, decay, cF, d = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir
+        for i in mode.free:
+            if p[i] > 0.0:
+                mu = a + b * math.exp(-decay * abs(slips[i]))
+                if mu_out is not None:
+                    mu_out[i] = mu
+                u[2 + i] = cF[i] * p[i] * mu * d[i]
+        return u
+
+    def _predict(self, p_end, in_end, load_end, extrapolate):
+        """u at the end of a step from the inputs at the end and the speed-dependent factors
+        (mu_d, the input characteristic) at the start, or, with `extrapolate`, linearly
+        extrapolated from the last two steps (second order, like Adams-Bashforth 2)."""
+        u0, mu0 = self._u, self._mu
+        if in_end is not None:
+            min_end = in_end
+        elif extrapolate:
+            min_end = 2.0 * u0[0] - self._min_prev
+        else:
+            min_end = u0[0]
+        u = [min_end, load_end] + [0.0] * self._nc
+        a, b, decay, cF, d = self._mu_a, self._mu_b, self._mu_decay, self._cF, self._dir
+        mu_prev = self._mu_prev if extrapolate else None
+        for i in self._mode.free:
+            if p_end[i] > 0.0:
+                mu = mu0[i]
+                if mu is None:
+                    mu = a + b * math.exp(-decay * abs(self._obs[i]))
+                elif extrapolate and mu_prev[i] is not None:
+                    mu = 2.0 * mu - mu_prev[i]
+                u[2 + i] = cF[i] * p_end[i] * mu * d[i]
+        return u
+
+    # ---- one step -------------------------------------------------------------------------
+    def step(self, pressures, input_torque=None, load_torque=None):
+        """Advance the model by one fixed step `dt`.
+
+        Parameters
+        ----------
+        pressures : sequence of float
+            Clutch pressures [Pa] at the end of the step, config order (ramped linearly from the
+            previous values over the step). Not checked here: callers validate commands.
+        input_torque : float, optional
+            Commanded input torque at the end of the step [N*m]; None: the characteristic.
+        load_torque : float, optional
+            Load torque at the end of the step [N*m]; None keeps the previous value.
+        """
+        p_end = list(pressures)
+        load_end = self._load if load_torque is None else float(load_torque)
+        t_end = self._t_start + (self._n + 1) * self.dt
+        mode = self._mode
+        if self._history:
+            res = self._trial_fast(mode, p_end, input_torque, load_end)
+        else:
+            res = self._trial(mode.step, mode, p_end, input_torque, load_end)
+        theta, cand, brk = self._detect(res, p_end)
+        events = 0
+        while theta < 1.0 - 1e-9 and events < MAX_EVENTS_PER_STEP:
+            events += 1
+            remaining = t_end - self.t
+            if theta > 1e-12:  # integrate to the event, then resolve there
+                p_ev, in_ev, load_ev = self._inputs_at(theta, p_end, input_torque, load_end)
+                h_ev = theta * remaining
+                res = self._trial(mode.step_matrix(h_ev), mode, p_ev, in_ev, load_ev)
+                _, more, _ = self._detect(res, p_ev)
+                self._accept(res, p_ev, in_ev, load_ev, self.t + h_ev)
+                cand |= more
+            self._resolve(cand, brk)
+            mode = self._mode
+            res = self._trial(mode.step_matrix(t_end - self.t), mode, p_end, input_torque,
+                              load_end)
+            theta, cand, brk = self._detect(res, p_end)
+        self._accept(res, p_end, input_torque, load_end, t_end)
+        self._history = events == 0
+        if (cand or brk) and self._resolve(cand, brk):
+            self._history = False
+        self._n += 1
+        self.t = t_end
+
+    def _inputs_at(self, theta, p_end, in_end, load_end):
+        """Inputs a fraction `theta` of the way from now to the step's end values."""
+        p_ev = [p0 + theta * (p1 - p0) for p0, p1 in zip(self._p, p_end)]
+        in_ev = None if in_end is None else (self._u[0] + theta * (in_end - self._u[0])
+                                             if self._input_cmd is not None else in_end)
+        return p_ev, in_ev, self._load + theta * (load_end - self._load)
+
+    def _trial(self, step_matrix, mode, p_end, in_end, load_end):
+        """Predictor and corrector over one (sub)step in `mode`; the state is not changed.
+
+        Returns (observation list [x1, slips, My, speeds], u1, reactions list).
+        """
+        x0, u0, m, nc = self._x, self._u, self._m, self._nc
+        u1 = self._predict(p_end, in_end, load_end, False)
+        obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
+        mu1 = [None] * nc
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, None)
+        obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1)
+        if mode.mask:
+            reactions = (mode.react @ np.array(u1 + [obs[m + nc]])).tolist()
+        else:
+            reactions = [0.0] * nc
+        return obs, u1, reactions, mu1
+
+    def _trial_fast(self, mode, p_end, in_end, load_end):
+        """The nominal step with extrapolated u: one matrix product gives the new state, its
+        observation and the reactions; the reactions are then corrected for u's true value."""
+        m, nc = self._m, self._nc
+        up = self._predict(p_end, in_end, load_end, True)
+        z = self._x + [a + b for a, b in zip(self._u, up)] + up
+        out = (mode.fast @ np.array(z)).tolist()
+        nk = len(out) - nc
+        obs = out[:nk]
+        mu1 = [None] * nc
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1)
+        T = out[nk:]
+        for i, row in mode.react_u:
+            T[i] += sum([r * (a - b) for r, a, b in zip(row, u1, up)])
+        return obs, u1, T, mu1
+
+    def _accept(self, res, p, in_cmd, load, t):
+        obs, u, T, mu = res
+        m, nc = self._m, self._nc
+        self._mu_prev, self._min_prev = self._mu, self._u[0]
+        self._x = obs[:m]
+        self._obs = obs[m:]
+        self._u, self._T, self._mu = u, T, mu
+        self._p = p
+        self._input_cmd = in_cmd
+        self._load = load
+        self.t = t
+        self.locks.follow_slips(self._obs)
+
+    # ---- mode logic ----------------------------------------------------------------------
+    def _set_mode(self, mask):
+        self.locks.set_mode(mask)
+        self._mask = mask
+        self._mode = self.locks.mode
+
+    def _detect(self, res, p_end):
+        """Earliest event of the trial `res`: (theta, lock candidates, breakaway candidates)."""
+        obs, T1, m, nc = res[0], res[2], self._m, self._nc
+        return self.locks.locate(self._obs, self._T, self._p, obs[m:m + nc], T1, p_end)
+
+    def _resolve(self, candidates, breakaway=()):
+        """Make the locked set consistent now (:meth:`ClutchLocks.resolve`); True if it changed."""
+        x, changed = self.locks.resolve(self.t, self._x, self._p, self._reactions, candidates,
+                                        breakaway)
+        self._mask, self._mode = self.locks.mask, self.locks.mode
+        self._x = x
+        self._evaluate_state()
+        return changed
+
+    def _reactions(self, x, mode):
+        return self._evaluate(x, mode)[2]
+
+    def _evaluate_state(self):
+        """Observation, forcing and reactions of the current state in the current mode."""
+        self._obs, self._u, self._T, self._mu = self._evaluate(self._x, self._mode)
+
+    def _evaluate(self, x, mode):
+        m, nc = self._m, self._nc
+        obs = (self.modes.kin @ np.array(x)).tolist()
+        mu = [None] * nc
+        u = self._forcing(obs[:nc], obs[nc + 1 + self.gearbox.input_index], self._p,
+                          self._input_cmd, self._load, mode, mu)
+        if mode.mask:
+            T = (mode.react @ np.array(u + [obs[nc]])).tolist()
+        else:
+            T = [0.0] * nc
+        return obs, u, T, mu
+
+    # ---- event-driven use (a variable-step solver drives the same mode logic) ------------
+    def derivative(self, x, pressures):
+        """dx/dt [rad/s^2, N*m/s] of state `x` (q, Mc) in the current mode and directions."""
+        mode = self._mode
+        obs = self.modes.kin @ x
+        u = self._forcing(obs[:self._nc], obs[self._nc + 1 + self.gearbox.input_index],
+                          pressures, self._input_cmd, self._load, mode, None)
+        return mode.A @ x + mode.Bu @ np.array(u)
+
+    def reactions(self, x, pressures):
+        """Torques [N*m] the locked clutches carry at state `x` (zeros for open clutches)."""
+        self._p = list(pressures)
+        return self._evaluate(list(x), self._mode)[2]
+
+    def set_state(self, t, x, pressures):
+        """Set time [s], state `x` (q, Mc) and pressures [Pa] in the current mode, unresolved."""
+        self.t = float(t)
+        self._x = [float(v) for v in x]
+        self._p = list(pressures)
+        self._evaluate_state()
+        self._history = False
+
+    def jump_to(self, t, x, pressures, candidates=(), arm=(), breakaway=()):
+        """Set the state at instant `t` (after a located event) and resolve the mode there.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        x : array_like
+            State (q, Mc) [rad/s, N*m].
+        pressures : sequence of float
+            Pressures at `t` [Pa].
+        candidates : iterable of int
+            Clutches whose slip reached zero: tested for locking.
+        arm : iterable of int
+            Clutches whose slip has moved away from zero: armed for lock tests again.
+        breakaway : iterable of int
+            Locked clutches whose reaction reached their capacity: unlocked.
+
+        Returns
+        -------
+        bool
+            True if the locked set changed.
+        """
+        self.set_state(t, x, pressures)
+        armed = self.locks.armed
+        for i in arm:
+            armed[i] = True
+        for i in self._mode.free:
+            if abs(self._obs[i]) > DIRECTION_DEADBAND:
+                self._dir[i] = 1.0 if self._obs[i] > 0.0 else -1.0
+        changed = self._resolve(set(candidates), breakaway)
+        for i in set(candidates) - set(self._mode.locked):
+            if armed[i]:  # crossed zero without pressure: friction reverses
+                self._dir[i] = -self._dir[i]
+        self._history = False
+        return changed
+
+    @property
+    def events(self):
+        """Located lock/unlock events ``(t [s], clutch, 'lock'|'unlock', torque [N*m],
+        capacity [N*m])`` since the last :meth:`reset`."""
+        return self.locks.events
+
+    @property
+    def armed(self):
+        """Per clutch: may it lock when its slip reaches zero (False right after breakaway)."""
+        return list(self.locks.armed)
+
+    @property
+    def directions(self):
+        """Per clutch friction direction (+1/-1) used while slipping."""
+        return list(self._dir)
+
+    @property
+    def mode(self):
+        """The current :class:`pgbox_sim.model.modes.Mode`."""
+        return self._mode
+
+    # ---- outputs --------------------------------------------------------------------------
+    @property
+    def speeds(self):
+        """Inertia speeds w_1..w_nw [rad/s]."""
+        return self._obs[self._nc + 1:]
+
+    @property
+    def slips(self):
+        """Clutch slips s_i [rad/s]."""
+        return self._obs[:self._nc]
+
+    @property
+    def torques(self):
+        """Clutch torques [N*m], opposing positive slip: reaction if locked, else friction."""
+        u, T, mask = self._u, self._T, self._mask
+        return [T[i] if mask >> i & 1 else u[2 + i] for i in range(self._nc)]
+
+    @property
+    def locked(self):
+        """Lock state of each clutch (list of bool)."""
+        return [bool(self._mask >> i & 1) for i in range(self._nc)]
+
+    @property
+    def locked_mask(self):
+        """Locked set as a bitmask (bit i: clutch i)."""
+        return self._mask
+
+    @property
+    def capacities(self):
+        """Static capacities c_F*mu_s*p [N*m] at the current pressures."""
+        return [self.locks.capacity(i, p) for i, p in enumerate(self._p)]
+
+    @property
+    def pressures(self):
+        """Applied clutch pressures [Pa]."""
+        return list(self._p)
+
+    @property
+    def shaft_torque(self):
+        """Shaft torque My = Mc + mu*(w_from - w_to) [N*m]."""
+        return self._obs[self._nc]
+
+    @property
+    def input_torque(self):
+        """Input torque [N*m] acting now."""
+        return self._u[0]
+
+    @property
+    def load_torque(self):
+        """Load torque [N*m] acting now."""
+        return self._u[1]
+
+    @property
+    def state(self):
+        """State vector x = (q, Mc): generalized speeds [rad/s] and elastic torque [N*m]."""
+        return np.array(self._x)
+
+    @property
+    def gear(self):
+        """Gear id implied by the locked set, or None (in a shift)."""
+        return self.gearbox.gear_of(i for i in range(self._nc) if self._mask >> i & 1)

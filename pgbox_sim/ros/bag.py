@@ -1,0 +1,113 @@
+"""rosbag2 files of gearbox runs, with the rosbags library (no ROS needed to read them).
+
+:func:`typestore` knows the standard Jazzy types and pgbox_msgs (from the installed .msg files,
+or the source tree's msg_defs/); :func:`read_run` turns a bag into the same columns as the run
+CSV plus pressures, the recorded shift requests and the live shift-quality reports.
+"""
+from pathlib import Path
+
+import numpy as np
+
+from ..model.config_files import SOURCE_TREE
+from ..model.run_csv import run_columns
+from .stamps import seconds
+
+MSG_PACKAGE = "pgbox_msgs"
+GEAR_NONE = -128   # GearboxState.GEAR_NONE
+SOURCE_MSG_DIR = SOURCE_TREE / "msg_defs" / "msg"
+
+
+def msg_dir():
+    """Directory of the pgbox_msgs .msg files: the installed package share, else the source."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        installed = Path(get_package_share_directory(MSG_PACKAGE)) / "msg"
+        if installed.is_dir():
+            return installed
+    except Exception:  # noqa: BLE001 - not installed / no ament index: use the source tree
+        pass
+    return SOURCE_MSG_DIR
+
+
+def typestore():
+    """A rosbags typestore of ROS 2 Jazzy plus the pgbox_msgs messages."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = {}
+    for path in sorted(msg_dir().glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"{MSG_PACKAGE}/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+def quality_from_msg(msg):
+    """A :class:`~pgbox_sim.control.shift_quality.ShiftQuality` from a pgbox_msgs/ShiftQuality message
+    (of rclpy or of rosbags)."""
+    from ..control.shift_quality import ShiftQuality
+    return ShiftQuality(None if msg.from_gear == GEAR_NONE else int(msg.from_gear),
+                        int(msg.to_gear), float(msg.request_time),
+                        float(msg.shift_time) if msg.completed else float("nan"),
+                        dict(zip(msg.clutch_name, (float(e) for e in msg.clutch_energy))),
+                        float(msg.output_torque_dev_peak), float(msg.output_torque_dev_rms),
+                        float(msg.output_jerk_peak), float(msg.input_speed_flare))
+
+
+def read_run(path, namespace=None):
+    """Read a bag of a gearbox run.
+
+    Parameters
+    ----------
+    path : str or Path
+        rosbag2 directory.
+    namespace : str, optional
+        Namespace of the gearbox topics (default: that of the first GearboxState topic).
+
+    Returns
+    -------
+    dict
+        ``stream``: columns as the run CSV (time from the state stamps) plus ``pressure_<clutch>``;
+        ``requests``: ``[(request_time, from_gear, to_gear)]`` of accepted shift requests;
+        ``quality``: the recorded ShiftQuality messages; ``states``: number of states;
+        ``topic``: the state topic read.
+    """
+    from rosbags.highlevel import AnyReader
+    path = Path(path)
+    if not (path / "metadata.yaml").is_file():
+        raise ValueError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
+    with AnyReader([path], default_typestore=typestore()) as reader:
+        state_topics = [c.topic for c in reader.connections
+                        if c.msgtype == f"{MSG_PACKAGE}/msg/GearboxState"]
+        if namespace is not None:
+            want = namespace.rstrip("/") + "/state"
+            state_topics = [t for t in state_topics if t == want]
+        if not state_topics:
+            raise ValueError(f"{path}: no {MSG_PACKAGE}/msg/GearboxState topic"
+                             + (f" under namespace {namespace!r}" if namespace else ""))
+        topic = state_topics[0]
+        ns = topic[: -len("state")]
+        conns = [c for c in reader.connections if c.topic in
+                 (topic, ns + "shift_status", ns + "shift_quality")]
+        rows, names, requests, quality = [], None, [], []
+        for conn, _, raw in reader.messages(connections=conns):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == topic:
+                if names is None:
+                    names = list(msg.clutch_name)
+                    n_w = len(msg.speed)
+                rows.append(np.concatenate([[seconds(msg.header)], msg.speed, msg.clutch_slip,
+                                            msg.clutch_torque, msg.clutch_locked.astype(float),
+                                            [msg.shaft_torque, msg.input_torque, msg.load_torque],
+                                            msg.clutch_pressure]))
+            elif conn.topic.endswith("shift_status"):
+                if msg.event == "accepted":
+                    requests.append((float(msg.request_time),
+                                     None if msg.from_gear == GEAR_NONE else int(msg.from_gear),
+                                     int(msg.to_gear)))
+            else:
+                quality.append(msg)
+    if not rows:
+        raise ValueError(f"{path}: {topic} holds no messages")
+    data = np.array(rows)
+    cols = run_columns(n_w, names) + [f"pressure_{c}" for c in names]
+    stream = {c: data[:, k] for k, c in enumerate(cols)}
+    return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic)

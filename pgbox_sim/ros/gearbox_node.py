@@ -1,0 +1,327 @@
+"""``gearbox_sim``: the gearbox model as a ROS 2 node.
+
+Clock modes (parameter ``clock_mode``):
+
+* ``realtime`` (default): a loop thread on absolute wall-clock deadlines, one tick per
+  1/rate_hz; each tick advances the model by exactly 1/rate_hz in ``substeps`` fixed steps and
+  publishes the state. A late tick is counted as an overrun and run at once; model time is
+  never stretched.
+* ``sim_time``: follow /clock (a vehicle simulation owns time); on each clock message the model
+  advances by the elapsed sim time in whole ticks, publishing after each.
+* ``lockstep``: the model advances only when the ``~/step`` service asks (deterministic
+  co-simulation); the answer comes after the ticks are published.
+
+Topics (relative to the node's namespace): subscribes ``clutch_pressures``, ``input_torque``,
+``load_torque``; publishes ``state`` every tick and ``/diagnostics`` at about 1 Hz.
+"""
+import math
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from pgbox_msgs.msg import ClutchPressures, GearboxState, TorqueCommand
+from pgbox_msgs.srv import SetGear, Step
+
+from . import commands, gearbox_params
+from ..model.gearbox_file import default_gearbox_path, load_gearbox
+from ..model.simulator import GearboxSimulator
+from ..model.validate import ConfigError
+from .loop_timing import LoopStats
+from .node_main import run_node
+from .qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
+from .realtime_loop import RealtimeLoop
+from .stamps import seconds
+from .state_message import StateMessages
+
+WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
+GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
+
+
+class GearboxSimNode(Node):
+    """The node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("gearbox_sim", **kwargs)
+        self._loop = None   # the realtime clock's thread (clock_mode realtime)
+        gearbox_params.declare(self)
+        # parameters read on every tick, kept here (get_parameter costs microseconds)
+        self._live = {n: self.get_parameter(n).value for n in gearbox_params.LIVE}
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        config = self.get_parameter("gearbox_config").value or str(default_gearbox_path())
+        try:
+            self.gearbox = load_gearbox(config)
+        except ConfigError as exc:
+            raise SystemExit(f"gearbox_sim: {exc}") from None
+        self.rate_hz = self.get_parameter("rate_hz").value
+        self.substeps = self.get_parameter("substeps").value
+        self.period = 1.0 / self.rate_hz
+        self.sim = GearboxSimulator(self.gearbox, self.period / self.substeps)
+        self._lock = threading.Lock()
+        self._rejected = {}
+        self._last_warn = {}
+        self._cmd_time = {"clutch_pressures": None, "input_torque": None, "load_torque": None}
+        self._stats = LoopStats()
+        self.clock_mode = self.get_parameter("clock_mode").value
+        self._reset_model(self.get_parameter("initial_gear").value,
+                          self.get_parameter("initial_input_speed").value,
+                          self.get_parameter("initial_output_speed").value)
+
+        self.state_pub = self.create_publisher(GearboxState, "state", STATE_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(ClutchPressures, "clutch_pressures", self._on_pressures,
+                                 COMMAND_QOS)
+        self.create_subscription(TorqueCommand, "input_torque", self._on_input_torque,
+                                 COMMAND_QOS)
+        self.create_subscription(TorqueCommand, "load_torque", self._on_load_torque, COMMAND_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetGear, "~/set_gear", self._on_set_gear)
+        self._messages = StateMessages(self.gearbox)
+        mode = self.clock_mode
+        held = self.get_parameter("start_after_subscribers").value
+        self._held = held if held > 0 else None   # subscriptions to wait for, None: none
+        if self._held:
+            self.get_logger().info(f"clock held until {held} subscriptions of state match")
+        if mode == "realtime":
+            self._loop = RealtimeLoop(
+                self.period, self._tick, self._stats, ready=self._subscribers_ready,
+                alive=rclpy.ok, logger=self.get_logger(),
+                priority=self.get_parameter("realtime_priority").value,
+                spin_wait_s=self.get_parameter("spin_wait_us").value * 1e-6)
+            self._loop.start()
+        elif mode == "sim_time":
+            self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        elif mode == "lockstep":
+            self.create_service(Step, "~/step", self._on_step)
+        else:
+            raise SystemExit(f"gearbox_sim: clock_mode: expected realtime, sim_time or "
+                             f"lockstep, got {mode!r}")
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f"{self.gearbox.name}: {self.rate_hz:g} Hz x {self.substeps} substeps, "
+            f"clock {mode}, gear {self.sim.gear}, config {config}")
+
+    # ---- parameters ------------------------------------------------------------------------
+    def _on_set_parameters(self, params):
+        for prm in params:
+            reason = gearbox_params.refusal(prm.name, prm.value, hasattr(self, "sim"))
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        for prm in params:   # all accepted: the loop sees the new values from its next tick
+            if prm.name in gearbox_params.LIVE:
+                self._live[prm.name] = prm.value
+        return SetParametersResult(successful=True)
+
+    # ---- model state -----------------------------------------------------------------------
+    def _reset_model(self, gear, input_speed, output_speed):
+        """(Re)start the model in `gear`; raises ConfigError if it does not fit."""
+        hold = self.get_parameter("holding_pressure").value
+        closed = self.gearbox.gears.get(gear)
+        if closed is None:
+            raise ConfigError(f"gear {gear} is not in the gear table")
+        pressures = [hold if i in closed else 0.0 for i in range(self.gearbox.n_clutches)]
+        free_output = self.gearbox.rigid_speed_basis(closed).shape[1] > 1
+        sim = GearboxSimulator(self.gearbox, self.sim.dt, modes=self.sim.modes)
+        sim.reset(gear, input_speed, output_speed=output_speed if free_output else None,
+                  pressures=pressures, load_torque=self.get_parameter("load_torque").value)
+        with self._lock:
+            self.sim = sim
+            self._time_offset = None if self.clock_mode == "sim_time" else 0.0
+            self._pressures = pressures
+            self._input_cmd = None
+            self._load = self.get_parameter("load_torque").value
+            self._ticks = 0
+
+    def _on_reset(self, request, response):
+        try:
+            self._reset_model(self.get_parameter("initial_gear").value,
+                              self.get_parameter("initial_input_speed").value,
+                              self.get_parameter("initial_output_speed").value)
+            response.success, response.message = True, f"reset to gear {self.sim.gear}"
+        except ConfigError as exc:
+            response.success, response.message = False, str(exc)
+        return response
+
+    def _on_set_gear(self, request, response):
+        try:
+            if not all(map(math.isfinite, (request.input_speed, request.output_speed))):
+                raise ConfigError(f"input_speed {request.input_speed!r} / output_speed "
+                                  f"{request.output_speed!r}: must be finite")
+            self._reset_model(int(request.gear), request.input_speed, request.output_speed)
+            response.success, response.message = True, f"gear {request.gear}"
+        except ConfigError as exc:
+            self._reject("set_gear", str(exc))
+            response.success, response.message = False, str(exc)
+        return response
+
+    # ---- commands --------------------------------------------------------------------------
+    def _reject(self, kind, message):
+        self._rejected[kind] = self._rejected.get(kind, 0) + 1
+        now = time.monotonic()
+        if now - self._last_warn.get(kind, -math.inf) >= WARN_THROTTLE_S:
+            self._last_warn[kind] = now
+            self.get_logger().warning(f"rejected command ({kind}, {self._rejected[kind]} so far): "
+                                      f"{message}; keeping the last valid command")
+
+    def _on_pressures(self, msg):
+        try:
+            with self._lock:
+                self._pressures = commands.clutch_pressures(
+                    self.gearbox.clutch_names, msg.name, msg.pressure, self._pressures)
+                self._cmd_time["clutch_pressures"] = (time.monotonic(), seconds(msg.header))
+        except commands.CommandError as exc:
+            self._reject(exc.kind, str(exc))
+
+    def _on_input_torque(self, msg):
+        self._checked_torque("input_torque", msg)
+
+    def _on_load_torque(self, msg):
+        self._checked_torque("load_torque", msg)
+
+    def _checked_torque(self, topic, msg):
+        """Check a torque command and apply it (input or load); None if rejected."""
+        try:
+            value = commands.torque(topic, msg.torque)
+        except commands.CommandError as exc:
+            self._reject(exc.kind, str(exc))
+            return None
+        if topic == "input_torque" and \
+                self.get_parameter("input_torque_mode").value == "characteristic":
+            return value  # checked, but the characteristic is selected
+        with self._lock:
+            if topic == "input_torque":
+                self._input_cmd = value
+            else:
+                self._load = value
+            self._cmd_time[topic] = (time.monotonic(), seconds(msg.header))
+        return value
+
+    def _inputs(self):
+        """Pressures, input and load torque for the next tick, after the stale-command policy."""
+        pressures = self._pressures
+        stamp = self._cmd_time["clutch_pressures"]
+        live = self._live
+        if stamp is not None and live["stale_command_policy"] == "release":
+            if time.monotonic() - stamp[0] > live["command_timeout"]:
+                pressures = [0.0] * len(pressures)
+        in_cmd = self._input_cmd
+        if live["input_torque_mode"] == "command" and in_cmd is None:
+            in_cmd = 0.0
+        return pressures, in_cmd, self._load
+
+    # ---- ticking ---------------------------------------------------------------------------
+    def _tick(self):
+        """Advance one period in fixed steps and publish; returns the compute time [s]."""
+        t0 = time.perf_counter()
+        with self._lock:
+            pressures, in_cmd, load = self._inputs()
+            sim = self.sim
+            for _ in range(self.substeps):
+                sim.step(pressures, in_cmd, load)
+            self._ticks += 1
+            msg = self._messages.fill(sim, sim.t + (self._time_offset or 0.0))
+        self.state_pub.publish(msg)
+        return time.perf_counter() - t0
+
+    def _subscribers_ready(self):
+        """Whether the clock may run: `state` has start_after_subscribers matched
+        subscriptions (checked until it first has; from then on the clock runs)."""
+        if self._held is None:
+            return True
+        have = self.state_pub.get_subscription_count()
+        if have < self._held:
+            return False
+        self.get_logger().info(f"{have} subscriptions of state matched: clock started")
+        self._held = None
+        return True
+
+    def _on_clock(self, msg):
+        if not self._subscribers_ready():
+            return   # the first clock message after the hold sets the time offset
+        target = msg.clock.sec + msg.clock.nanosec * 1e-9
+        if self._time_offset is None:  # the first clock message after start or reset
+            self._time_offset = target - self.sim.t
+        # whole ticks up to the clock (a tick never straddles a clock message)
+        n = int(math.floor((target - self._time_offset - self.sim.t) / self.period + 1e-9))
+        for _ in range(max(0, n)):
+            self._tick()
+
+    def _on_step(self, request, response):
+        if request.ticks < 1:
+            response.success, response.message = False, f"ticks: {request.ticks} must be >= 1"
+            self._reject("step", response.message)
+        elif not self._subscribers_ready():
+            response.success = False
+            response.message = (f"not started: state has {self.state_pub.get_subscription_count()}"
+                                f" of the {self._held} matched subscriptions that "
+                                f"start_after_subscribers asks for; call again")
+        else:
+            for _ in range(request.ticks):
+                self._tick()
+            response.success, response.message = True, ""
+        response.sim_time = self.sim.t + (self._time_offset or 0.0)
+        return response
+
+    # ---- messages --------------------------------------------------------------------------
+    def _publish_diagnostics(self):
+        st = DiagnosticStatus(name="gearbox_sim: loop", hardware_id=self.gearbox.name)
+        s = self._stats.snapshot()
+        now = time.monotonic()
+        ages = {k: (now - v[0]) for k, v in self._cmd_time.items() if v is not None}
+        timeout = self.get_parameter("command_timeout").value
+        stale = [k for k, a in ages.items() if a > timeout]
+        st.level = DiagnosticStatus.OK
+        msgs = []
+        if s["overruns"]:
+            st.level = DiagnosticStatus.WARN
+            msgs.append(f"{s['overruns']} deadline overruns")
+        if stale:
+            st.level = DiagnosticStatus.WARN
+            msgs.append("stale commands: " + ", ".join(stale))
+        if self._rejected:
+            msgs.append(f"{sum(self._rejected.values())} commands rejected")
+        st.message = "; ".join(msgs) or "ok"
+        values = {"clock_mode": self.clock_mode, "sim_time_s": f"{self.sim.t:.6f}",
+                  "ticks": str(self._ticks), "gear": str(self.sim.gear),
+                  "achieved_rate_hz": f"{s['rate']:.2f}",
+                  "step_compute_us_mean": f"{s['compute_mean'] * 1e6:.1f}",
+                  "step_compute_us_max": f"{s['compute_max'] * 1e6:.1f}",
+                  "period_jitter_us_p50": f"{s['late_p50'] * 1e6:.1f}",
+                  "period_jitter_us_p99": f"{s['late_p99'] * 1e6:.1f}",
+                  "wake_late_us_max": f"{s['late_max'] * 1e6:.1f}",
+                  "publish_lateness_us_p50_run": f"{s['run_p50'] * 1e6:.0f}",
+                  "publish_lateness_us_p99_run": f"{s['run_p99'] * 1e6:.0f}",
+                  "publish_lateness_us_max_run": f"{s['run_max'] * 1e6:.0f}",
+                  "wake_lateness_us_p99_run": f"{s['run_wake_p99'] * 1e6:.0f}",
+                  "tick_compute_us_p50_run": f"{s['run_compute_p50'] * 1e6:.0f}",
+                  "tick_compute_us_p99_run": f"{s['run_compute_p99'] * 1e6:.0f}",
+                  "deadline_overruns": str(s["overruns"]),
+                  "rejected_commands": str(sum(self._rejected.values()))}
+        values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
+        values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+
+    def destroy_node(self):
+        if self._loop is not None:
+            self._loop.stop()
+        return super().destroy_node()
+
+
+def main(args=None):
+    """Entry point of ``gearbox_sim``."""
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    run_node(GearboxSimNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""The parameters of ``gearbox_sim``: names, defaults, units and ranges in one table, and the
+checks of a change made while the node runs (config/params/gearbox_sim.yaml lists the same)."""
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+from ..model.gearbox_file import default_gearbox_path
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One parameter: default value (its type is the parameter's), description, range."""
+
+    name: str
+    default: object
+    description: str
+    lo: object = None
+    hi: object = None
+
+    def descriptor(self):
+        """The ROS ``ParameterDescriptor`` (with the range, where there is one)."""
+        d = ParameterDescriptor(description=self.description)
+        if self.lo is not None and isinstance(self.default, int):
+            d.integer_range = [IntegerRange(from_value=self.lo, to_value=self.hi, step=1)]
+        elif self.lo is not None:
+            d.floating_point_range = [FloatingPointRange(from_value=self.lo, to_value=self.hi,
+                                                         step=0.0)]
+        return d
+
+
+PARAMETERS = (
+    Parameter("gearbox_config", str(default_gearbox_path()),
+              "gearbox YAML file (empty: the installed six_speed.yaml)"),
+    Parameter("rate_hz", 1000.0, "tick rate [Hz]", 1.0, 10000.0),
+    Parameter("substeps", 1, "model steps per tick", 1, 100),
+    Parameter("clock_mode", "realtime", "realtime | sim_time | lockstep"),
+    Parameter("initial_gear", 3, "gear at start/reset: 1..6, 0 neutral, -1 reverse", -1, 20),
+    Parameter("initial_input_speed", 150.0, "input speed at start [rad/s]", -1000.0, 1000.0),
+    Parameter("initial_output_speed", 0.0, "output speed at start where the gear leaves it free "
+              "(neutral) [rad/s]", -1000.0, 1000.0),
+    Parameter("holding_pressure", 1.0e6, "pressure of the gear's clutches at start/reset/"
+              "set_gear [Pa]", 0.0, 1.0e8),
+    Parameter("load_torque", 4000.0, "load torque until commanded [N*m]", -1e6, 1e6),
+    Parameter("input_torque_mode", "auto", "auto: characteristic until an input_torque command "
+              "arrives; characteristic; command"),
+    Parameter("command_timeout", 0.5, "age after which a command is stale [s]", 0.001, 3600.0),
+    Parameter("stale_command_policy", "hold", "hold: keep the last commands when stale "
+              "(flagged in diagnostics); release: drain every clutch to 0 Pa"),
+    Parameter("realtime_priority", 0, "SCHED_FIFO priority of the loop thread (0: normal "
+              "scheduling)", 0, 99),
+    Parameter("start_after_subscribers", 0, "hold the clock at its start until `state` has this "
+              "many matched subscriptions (a recorder, the controller), so that they get the run "
+              "from its first state; lockstep: ~/step answers not started, sim_time: /clock is "
+              "ignored until then; 0: start at once", 0, 1000),
+    Parameter("spin_wait_us", 0, "realtime mode: sleep until this long before each deadline, "
+              "then busy-wait to it [us]; 0: sleep only. Trades a CPU core for wake-up jitter",
+              0, 100000),
+)
+
+#: Fixed at start: a change needs a restart of the node.
+FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode")
+#: Read on every tick: the node keeps their values in a cache updated on accepted changes.
+LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")
+#: Parameters with a fixed set of values.
+CHOICES = {
+    "clock_mode": ("realtime", "sim_time", "lockstep"),
+    "input_torque_mode": ("auto", "characteristic", "command"),
+    "stale_command_policy": ("hold", "release"),
+}
+
+
+def declare(node):
+    """Declare every parameter of :data:`PARAMETERS` on `node`."""
+    for prm in PARAMETERS:
+        node.declare_parameter(prm.name, prm.default, prm.descriptor())
+
+
+def refusal(name, value, started):
+    """Why setting parameter `name` to `value` is refused, or None if it may be set.
+
+    Parameters
+    ----------
+    name : str
+    value : object
+    started : bool
+        Whether the node has started (fixed parameters may be set only before).
+    """
+    if name in FIXED and started:
+        return f"{name} is fixed at start; restart the node"
+    choices = CHOICES.get(name)
+    if choices is not None and value not in choices:
+        return f"{name}: expected {', '.join(choices[:-1])} or {choices[-1]}, got {value!r}"
+    return None

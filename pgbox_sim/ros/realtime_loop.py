@@ -1,0 +1,112 @@
+"""The real-time clock of ``gearbox_sim``: a thread that runs one tick per period on absolute
+deadlines and records how late each one was (:class:`~pgbox_sim.ros.loop_timing.LoopStats`).
+
+A late tick is counted and run at once; time is never stretched. The thread lowers its timer
+slack to 1 ns, freezes the long-lived objects out of the collector's way, and asks for
+SCHED_FIFO where a priority is given (a warning and normal scheduling where the OS refuses).
+"""
+import ctypes
+import gc
+import os
+import threading
+import time
+
+PR_SET_TIMERSLACK = 29  # prctl(2): the thread's sleeps end on time, not up to 50 us late
+HOLD_POLL_S = 0.01      # [s] between checks of the start condition while the clock is held
+
+
+class RealtimeLoop:
+    """Call `tick` once per `period_s` on absolute deadlines, in a thread of its own.
+
+    Parameters
+    ----------
+    period_s : float
+        Tick period [s].
+    tick : callable
+        ``tick() -> compute time [s]``: one period of work (step the model, publish).
+    stats : LoopStats
+        Receives the lateness and compute time of every tick.
+    ready : callable, optional
+        ``ready() -> bool``; the clock starts when it first returns True (a held start).
+    alive : callable, optional
+        ``alive() -> bool``; the loop ends when it returns False (e.g. ``rclpy.ok``).
+    logger : object, optional
+        With ``info`` and ``warning`` methods (a ROS logger).
+    priority : int
+        SCHED_FIFO priority of the thread; 0 for normal scheduling.
+    spin_wait_s : float
+        Sleep until this long before each deadline, then busy-wait to it [s]; 0: sleep only.
+    """
+
+    def __init__(self, period_s, tick, stats, ready=lambda: True, alive=lambda: True,
+                 logger=None, priority=0, spin_wait_s=0.0):
+        self.period_s, self.tick, self.stats = period_s, tick, stats
+        self.ready, self.alive, self.logger = ready, alive, logger
+        self.priority, self.spin_wait_s = priority, spin_wait_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="realtime_loop", daemon=True)
+
+    def start(self):
+        """Start the thread."""
+        self._thread.start()
+
+    def stop(self, timeout=2.0):
+        """Ask the thread to end and wait for it (at most `timeout` [s])."""
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=timeout)
+
+    @property
+    def stopping(self):
+        """Whether :meth:`stop` has been called."""
+        return self._stop.is_set()
+
+    def _run(self):
+        self._set_priority()
+        set_timer_slack(1)
+        gc.collect()
+        gc.freeze()  # long-lived objects out of the collector's way
+        while not self.ready():
+            if self._stop.wait(HOLD_POLL_S) or not self.alive():
+                return
+        period, spin_s = self.period_s, self.spin_wait_s
+        start = time.perf_counter()
+        k = 0
+        while not self._stop.is_set() and self.alive():
+            k += 1
+            deadline = start + k * period
+            now = time.perf_counter()
+            if deadline - spin_s > now:  # sleep, releasing the GIL to the executor
+                time.sleep(deadline - spin_s - now)
+            while time.perf_counter() < deadline:  # spin_wait_s > 0: the last stretch,
+                pass  # busy (the core stays warm); the GIL still goes to the executor thread
+            try:
+                compute = self.tick()
+            except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
+                if self._stop.is_set() or not self.alive():
+                    return
+                raise
+            # lateness: publish time behind the deadline; compute: the tick's work
+            self.stats.record(time.perf_counter() - deadline, compute, period)
+
+    def _set_priority(self):
+        if self.priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            self._log("info", f"loop thread: SCHED_FIFO priority {self.priority}")
+        except (PermissionError, OSError, AttributeError) as exc:
+            self._log("warning", f"SCHED_FIFO priority {self.priority} refused ({exc}); "
+                                 "running with normal scheduling")
+
+    def _log(self, level, text):
+        if self.logger is not None:
+            getattr(self.logger, level)(text)
+
+
+def set_timer_slack(ns):
+    """Timer slack of the calling thread [ns] (Linux; elsewhere nothing happens)."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass

@@ -1,0 +1,144 @@
+"""``pgbox-record``: record the gearbox topics to a rosbag2 directory without ``ros2 bag``.
+
+    pgbox-record [--out DIR] [--namespace NS] [--storage mcap|sqlite3] [--duration S]
+                 [--topic NAME ...]
+
+A real rosbag2 (metadata.yaml plus MCAP storage with the message definitions embedded, so that
+``ros2 bag info/play`` and Foxglove open it), written with the rosbags library. Messages are
+taken serialized (no conversion) and stamped with their receive time on the node's clock (the
+wall clock, or /clock with ``--ros-args -p use_sim_time:=true``). Stops on Ctrl-C / SIGTERM or
+after ``--duration``, and always closes the bag so that it is complete.
+"""
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+
+# topic (relative to the namespace) -> (message type, QoS name in the publishers' modules)
+GEARBOX_TOPICS = {
+    "state": ("pgbox_msgs/msg/GearboxState", "state"),
+    "clutch_pressures": ("pgbox_msgs/msg/ClutchPressures", "command"),
+    "input_torque": ("pgbox_msgs/msg/TorqueCommand", "command"),
+    "load_torque": ("pgbox_msgs/msg/TorqueCommand", "command"),
+    "gear_request": ("pgbox_msgs/msg/GearRequest", "command"),
+    "shift_status": ("pgbox_msgs/msg/ShiftStatus", "event"),
+    "shift_quality": ("pgbox_msgs/msg/ShiftQuality", "event"),
+    "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "diagnostics"),
+}
+
+
+def _qos_profiles():
+    from rclpy.qos import QoSProfile
+
+    from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
+    return {"state": STATE_QOS, "command": COMMAND_QOS, "event": EVENT_QOS,
+            "diagnostics": QoSProfile(depth=10)}
+
+
+def _bag_qos(profile):
+    """The rosbags form of an rclpy QoS profile (what the publisher offers)."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    zero = QosTime(0, 0)
+    return Qos(QosHistory(int(profile.history)), profile.depth,
+               QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+               zero, zero, QosLiveliness(1), zero, False)
+
+
+def _message_class(msgtype):
+    """The Python class of ``pkg/msg/Name``."""
+    import importlib
+    pkg, kind, name = msgtype.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def _full_name(ns, topic):
+    if topic.startswith("/"):
+        return topic
+    return f"{ns.rstrip('/')}/{topic}" if ns not in ("", "/") else f"/{topic}"
+
+
+def main(argv=None):
+    """Entry point of ``pgbox-record``."""
+    ap = argparse.ArgumentParser(prog="pgbox-record", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default=None,
+                    help="bag directory to create (default: bags/pgbox_<date>_<time>)")
+    ap.add_argument("--namespace", default="/", help="namespace of gearbox_sim (default /)")
+    ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    ap.add_argument("--topic", action="append", default=None, metavar="NAME",
+                    help=f"record only these (default: {', '.join(GEARBOX_TOPICS)})")
+    args, ros_args = ap.parse_known_args(argv)
+    out = Path(args.out or time.strftime("bags/pgbox_%Y%m%d_%H%M%S"))
+    topics = args.topic or list(GEARBOX_TOPICS)
+    unknown = [t for t in topics if t not in GEARBOX_TOPICS]
+    if unknown:
+        print(f"pgbox-record: --topic {unknown[0]!r} is not a gearbox topic "
+              f"({', '.join(GEARBOX_TOPICS)})", file=sys.stderr)
+        return 2
+    if out.exists():
+        print(f"pgbox-record: --out {out}: exists already; give a new directory",
+              file=sys.stderr)
+        return 2
+    if args.duration is not None and not args.duration > 0:
+        print(f"pgbox-record: --duration {args.duration}: must be > 0", file=sys.stderr)
+        return 2
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from .bag import typestore
+
+    store = typestore()
+    qos = _qos_profiles()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    writer = Writer(out, version=9, storage_plugin=StoragePlugin[args.storage.upper()])
+    writer.open()
+    rclpy.init(args=["pgbox_record", *ros_args])
+    node = rclpy.create_node("pgbox_record", namespace=args.namespace)
+    counts = {}
+    stop = []
+
+    def handler(signum, _frame):
+        stop.append(signum)
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    clock = node.get_clock()
+    for rel in topics:
+        msgtype, qos_name = GEARBOX_TOPICS[rel]
+        name = _full_name(args.namespace, rel)
+        conn = writer.add_connection(name, msgtype, typestore=store,
+                                     offered_qos_profiles=[_bag_qos(qos[qos_name])])
+        counts[name] = 0
+
+        def on_message(raw, conn=conn, name=name):
+            writer.write(conn, clock.now().nanoseconds, raw)
+            counts[name] += 1
+
+        node.create_subscription(_message_class(msgtype), name, on_message, qos[qos_name], raw=True)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    print(f"pgbox-record: recording {len(topics)} topics to {out} ({args.storage})", flush=True)
+    end = None if args.duration is None else time.monotonic() + args.duration
+    try:
+        while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
+            executor.spin_once(timeout_sec=0.05)
+        # take what is already delivered, then close
+        drain = time.monotonic() + 0.2
+        while rclpy.ok() and time.monotonic() < drain:
+            executor.spin_once(timeout_sec=0.01)
+    finally:
+        writer.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    total = sum(counts.values())
+    print(f"pgbox-record: wrote {total} messages to {out}: " +
+          ", ".join(f"{k} {v}" for k, v in counts.items() if v), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,231 @@
+"""``shift_controller``: an example transmission controller for gearbox_sim, as a ROS 2 node.
+
+Subscribes ``state`` (GearboxState) and ``gear_request`` (GearRequest); publishes
+``clutch_pressures`` (ClutchPressures: on every state during a shift, at
+``keepalive_rate_hz`` of simulated time when idle, holding the current gear), ``shift_status``
+(ShiftStatus: accepted / refused with the reason / phase / done / failed) and ``shift_quality``
+(ShiftQuality, one per shift). With ``reply_every_state`` it answers every state (lockstep
+co-simulation: step, wait for the answer stamped with that state's time, step again). It
+reacts to each state as it arrives, so it works the same with gearbox_sim in realtime,
+sim_time or lockstep mode. The shift logic is
+:mod:`pgbox_sim.control.shift_plan`; every :class:`~pgbox_sim.control.shift_plan.ShiftParams` field is a
+parameter (changes apply from the next request on).
+"""
+import math
+import time
+from dataclasses import fields, replace
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+
+from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftQuality, ShiftStatus
+
+from ..control.shift_control import ShiftController, ShiftEvent
+from ..control.shift_plan import ShiftParams
+from ..control.shift_quality import LiveShiftMeter
+from ..model.gearbox import gear_label
+from ..model.gearbox_file import default_gearbox_path, load_gearbox
+from ..model.validate import ConfigError
+from .node_main import run_node
+from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
+from .stamps import seconds, set_stamp
+
+_UNITS = {"pressure": "Pa", "level": "Pa", "time": "s", "timeout": "s", "slip_gain": "Pa/(rad/s)",
+          "slip_integral_gain": "Pa/rad", "speed": "rad/s"}
+
+
+def _unit(name):
+    return next((u for k, u in _UNITS.items() if name.endswith(k) or k in name), "")
+
+
+class ShiftControllerNode(Node):
+    """The node; see the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("shift_controller", **kwargs)
+        self.declare_parameter("gearbox_config", str(default_gearbox_path()), ParameterDescriptor(
+            description="gearbox YAML file, as gearbox_sim (empty: the installed six_speed.yaml)"))
+        self.declare_parameter("keepalive_rate_hz", 50.0, ParameterDescriptor(
+            description="pressure commands per simulated second when idle [Hz]"))
+        self.declare_parameter("reply_every_state", False, ParameterDescriptor(
+            description="command after every state, also when idle (for lockstep co-simulation)"))
+        for f in fields(ShiftParams):
+            self.declare_parameter(f.name, float(f.default), ParameterDescriptor(
+                description=f"shift logic: {f.name} [{_unit(f.name)}]"))
+        try:
+            self.gearbox = load_gearbox(self.get_parameter("gearbox_config").value
+                                        or str(default_gearbox_path()))
+            self.params = ShiftParams(**{f.name: float(self.get_parameter(f.name).value)
+                                         for f in fields(ShiftParams)})
+        except ConfigError as exc:
+            raise SystemExit(f"shift_controller: {exc}") from None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.ctl = ShiftController(self.gearbox, self.params, on_event=self._on_event)
+        self.meter = LiveShiftMeter(self.gearbox)
+        self._last_keepalive = -math.inf
+        self._phase = "idle"
+        # read on every state: kept here, updated when a change is accepted
+        self._reply_every_state = self.get_parameter("reply_every_state").value
+        self._keepalive_period = 1.0 / self.get_parameter("keepalive_rate_hz").value  # [s]
+        self._names = list(self.gearbox.clutch_names)
+        self.rejected_states = 0
+        self._warned = {}   # field -> monotonic time of its last warning [s]
+        self.pressure_pub = self.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
+        self.status_pub = self.create_publisher(ShiftStatus, "shift_status", EVENT_QOS)
+        self.quality_pub = self.create_publisher(ShiftQuality, "shift_quality", EVENT_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
+        self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
+        self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
+                               f"{', '.join(gear_label(g) for g in sorted(self.gearbox.gears))}")
+
+    def _on_set_parameters(self, params):
+        names = {f.name for f in fields(ShiftParams)}
+        changes = {p.name: p.value for p in params if p.name in names}
+        for p in params:
+            if p.name == "gearbox_config":
+                return SetParametersResult(
+                    successful=False, reason="gearbox_config is fixed at start; restart the node")
+            if p.name == "keepalive_rate_hz" and not (isinstance(p.value, float) and p.value > 0):
+                return SetParametersResult(
+                    successful=False, reason=f"keepalive_rate_hz: expected > 0, got {p.value!r}")
+        if changes:
+            try:
+                if any(not isinstance(v, (int, float)) or isinstance(v, bool)
+                       for v in changes.values()):
+                    raise ConfigError(f"shift parameters must be numbers, got {changes!r}")
+                self.params = replace(self.params, **{k: float(v) for k, v in changes.items()})
+            except ConfigError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.ctl.params = self.params  # from the next shift on
+        for p in params:
+            if p.name == "reply_every_state":
+                self._reply_every_state = bool(p.value)
+            elif p.name == "keepalive_rate_hz":
+                self._keepalive_period = 1.0 / p.value
+        return SetParametersResult(successful=True)
+
+    def _on_request(self, msg):
+        self.ctl.request(int(msg.gear))
+
+    def _on_event(self, ev):
+        """Each controller event: logged, published on shift_status; an accepted shift opens
+        the quality meter's window."""
+        if ev.kind == "refused":
+            self.get_logger().warning(
+                f"gear request {gear_label(ev.to_gear)} refused: {ev.message}")
+        elif ev.kind == "failed":
+            self.get_logger().warning(ev.message)
+        else:
+            self.get_logger().info(ev.message)
+        if ev.kind == "accepted":
+            unfinished = self.meter.request(ev.t, ev.from_gear, ev.to_gear)
+            if unfinished is not None:
+                self._publish_quality(unfinished, ev.t)
+        self._publish_status(ev)
+
+    def _state_problem(self, msg):
+        """Why a state message cannot be used (another gearbox, bad values), or None."""
+        if list(msg.clutch_name) != self._names:
+            return (f"state.clutch_name {list(msg.clutch_name)} is not the config's "
+                    f"{self._names} (gearbox_config {self.gearbox.name})")
+        n_w, n_c = len(self.gearbox.inertia_names), len(self._names)
+        for field, n in (("speed", n_w), ("clutch_slip", n_c), ("clutch_torque", n_c),
+                         ("clutch_locked", n_c)):
+            if len(getattr(msg, field)) != n:
+                return f"state.{field} has {len(getattr(msg, field))} values, expected {n}"
+        for field in ("speed", "clutch_slip", "clutch_torque"):
+            bad = [v for v in getattr(msg, field) if not math.isfinite(v)]
+            if bad:
+                return f"state.{field} holds {bad[0]}"
+        if not math.isfinite(msg.load_torque):
+            return f"state.load_torque is {msg.load_torque}"
+        return None
+
+    def _on_state(self, msg):
+        why = self._state_problem(msg)
+        if why is not None:
+            self.rejected_states += 1
+            field = why.split()[0]   # one warning per second and field, each field heard
+            now = time.monotonic()
+            if now - self._warned.get(field, -math.inf) >= 1.0:
+                self._warned[field] = now
+                self.get_logger().warning(f"state ignored: {why} "
+                                          f"({self.rejected_states} ignored so far)")
+            return
+        t = seconds(msg.header)
+        gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)
+        w = msg.speed
+        report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
+                                msg.load_torque, gear)
+        p = self.ctl.on_state(t, gear, w[self.gearbox.input_index],
+                              w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked)
+        if self.ctl.phase != self._phase:
+            self._phase = self.ctl.phase
+            if self._phase != "idle":
+                s = self.ctl.shift
+                self._publish_status(ShiftEvent(t, "phase", s.from_gear, s.to_gear,
+                                                f"{s.label}: {self._phase} phase", s.t0))
+        if report is not None:
+            self._publish_quality(report, t)
+        if p is None:
+            return
+        idle = self.ctl.phase == "idle" and not self._reply_every_state
+        if idle and t - self._last_keepalive < self._keepalive_period:
+            return
+        self._last_keepalive = t
+        cmd = ClutchPressures(name=self._names, pressure=[float(v) for v in p])
+        cmd.header.stamp = msg.header.stamp  # the state this command answers
+        self.pressure_pub.publish(cmd)
+
+    def _publish_diagnostics(self):
+        counts = self.ctl.counts
+        st = DiagnosticStatus(name="shift_controller", hardware_id=self.gearbox.name)
+        st.level = DiagnosticStatus.WARN if self.rejected_states or counts["failed"] else \
+            DiagnosticStatus.OK
+        st.message = (f"{self.rejected_states} states ignored" if self.rejected_states
+                      else f"{counts['failed']} shifts failed" if counts["failed"] else "ok")
+        values = dict(phase=self.ctl.phase, gear=str(self.ctl.gear),
+                      rejected_states=str(self.rejected_states),
+                      **{f"requests_{k}": str(v) for k, v in counts.items()})
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr = DiagnosticArray(status=[st])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(arr)
+
+    def _publish_status(self, ev):
+        msg = ShiftStatus(event=ev.kind, phase=self.ctl.phase, message=ev.message)
+        msg.from_gear = GearboxState.GEAR_NONE if ev.from_gear is None else int(ev.from_gear)
+        msg.to_gear = max(-128, min(127, int(ev.to_gear)))
+        msg.request_time = float(ev.request_time) if ev.request_time is not None else math.nan
+        set_stamp(msg.header, ev.t)
+        self.status_pub.publish(msg)
+
+    def _publish_quality(self, q, t):
+        msg = ShiftQuality(completed=q.completed, shift_time=q.shift_time,
+                           request_time=q.request_time,
+                           clutch_name=self._names,
+                           clutch_energy=[float(q.clutch_energy.get(c, math.nan))
+                                          for c in self._names],
+                           output_torque_dev_peak=q.torque_dev_peak,
+                           output_torque_dev_rms=q.torque_dev_rms,
+                           output_jerk_peak=q.jerk_peak, input_speed_flare=q.flare)
+        msg.from_gear = GearboxState.GEAR_NONE if q.from_gear is None else int(q.from_gear)
+        msg.to_gear = int(q.to_gear)
+        set_stamp(msg.header, t)
+        self.quality_pub.publish(msg)
+        self.get_logger().info(
+            f"shift {q.label}: {q.shift_time:.3f} s, energy "
+            f"{sum(q.clutch_energy.values()):.0f} J, torque dev peak {q.torque_dev_peak:.0f} N*m, "
+            f"flare {q.flare:.1f} rad/s")
+
+
+def main(args=None):
+    """Entry point of ``shift_controller``."""
+    run_node(ShiftControllerNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""``pgbox-sim``: offline runs, plots, scoring and the benchmark.
+
+    pgbox-sim run SCENARIO.yaml --out RUN.csv [--plot RUN.png] [--events EVENTS.csv]
+    pgbox-sim plot BAG_OR_CSV --out RUN.png
+    pgbox-sim quality BAG_OR_CSV [--gearbox GEARBOX.yaml]
+    pgbox-sim score REF.csv RUN.csv
+    pgbox-sim bench [--scenario S.yaml --ref REF.csv]
+
+Bad input exits with status 2 and one line naming the field and the value.
+"""
+import argparse
+import sys
+from pathlib import Path
+
+from ..model.config_files import SOURCE_TREE
+from ..model.validate import ConfigError
+
+DEFAULT_BENCH = SOURCE_TREE / "test" / "data" / "upshift_3_4.yaml"
+PROGRESS_MIN_STEPS = 20000  # runs at least this long report progress on stderr
+
+
+def _run(args):
+    from ..model.gearbox_file import load_gearbox
+    from ..model.run import run_scenario
+    from ..model.scenario import load_scenario
+    gearbox = load_gearbox(args.gearbox) if args.gearbox else None
+    scenario = load_scenario(args.scenario, gearbox=gearbox)
+    progress = None
+    if scenario.n_steps >= PROGRESS_MIN_STEPS:
+        def progress(done, total):
+            print(f"  {100 * done // total:3d}% ({done}/{total} steps)", file=sys.stderr)
+    result = run_scenario(scenario, progress=progress)
+    _write(result.write_csv, args.out)
+    if args.events:
+        _write(result.write_events, args.events)
+    if args.plot:
+        from .plotting import plot_run
+        pressures = {c: result.pressures[:, i] for i, c in enumerate(scenario.gearbox.clutch_names)
+                     if result.pressures[:, i].any()}
+        _write(lambda p: plot_run(result.as_columns(), p, title=Path(args.scenario).stem,
+                                  pressures=pressures), args.plot)
+    for t, clutch, kind, torque, cap in result.events:
+        print(f"  t={t:.6f} s  {clutch} {kind:6s} torque {torque:9.1f} N*m  capacity {cap:9.1f} N*m")
+    print(f"wrote {args.out}: {scenario.n_steps + 1} rows, {len(result.events)} lock/unlock events")
+    return 0
+
+
+def _write(writer, path):
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        writer(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def _load_run(path, namespace=None):
+    """A run from a rosbag2 directory or a run CSV: the bag reader's dict (``stream``, and for
+    a bag ``requests``, ``quality``, ``topic``)."""
+    path = Path(path)
+    if path.is_dir():
+        from ..ros.bag import read_run
+        try:
+            return read_run(path, namespace=namespace)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    from ..model.run_csv import read_run_csv
+    try:
+        return dict(stream=read_run_csv(path), requests=None, quality=[], topic=None)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ConfigError(f"{path}: neither a rosbag2 directory nor a run CSV ({exc})") from None
+
+
+def _plot(args):
+    from ..model.gearbox_file import default_gearbox_path, load_gearbox
+    from .plotting import plot_run
+    from ..model.run_csv import clutch_names
+    from ..control.shift_quality import find_shifts
+    run = _load_run(args.run, args.namespace)
+    title = Path(args.run).name + (f" ({run['topic']})" if run["topic"] else "")
+    shifts = run["requests"]
+    if not shifts:   # no recorded requests: the shifts seen in the lock states, if the
+        gearbox = load_gearbox(default_gearbox_path())   # clutches are the default gearbox's
+        if clutch_names(run["stream"]) == list(gearbox.clutch_names):
+            shifts = find_shifts(run["stream"], gearbox)
+    _write(lambda p: plot_run(run["stream"], p, title=title, shifts=shifts), args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _quality(args):
+    from ..model.gearbox_file import default_gearbox_path, load_gearbox
+    from ..model.run_csv import clutch_names
+    from ..control.shift_quality import format_table, shift_reports
+    gearbox = load_gearbox(args.gearbox or default_gearbox_path())
+    run = _load_run(args.run, args.namespace)
+    stream = run["stream"]
+    missing = [c for c in clutch_names(stream) if c not in gearbox.clutch_names]
+    if missing:
+        raise ConfigError(f"{args.run}: clutches {missing} are not in the gearbox config "
+                          f"{args.gearbox or default_gearbox_path()}; pass --gearbox")
+    clutches = list(gearbox.clutch_names)
+    source = "the recorded gear requests" if run["requests"] else "the lock-state changes"
+    reports = shift_reports(stream, gearbox, requests=run["requests"] or None)
+    print(f"shift quality of {args.run}, computed from the state stream (shifts from {source}):")
+    print("\n".join(format_table(reports, clutches)) if reports else "  no shifts found")
+    if run["quality"]:
+        from ..ros.bag import quality_from_msg
+        print(f"\nshift quality published live during the run ({len(run['quality'])} reports):")
+        print("\n".join(format_table([quality_from_msg(m) for m in run["quality"]], clutches)))
+    return 0
+
+
+def _score(args):
+    from ..model.run_csv import read_run_csv
+    from .scoring import score
+    try:
+        ref, sim = read_run_csv(args.ref), read_run_csv(args.run)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ConfigError(str(exc)) from None
+    result = score(ref, sim)
+    print(result.summary())
+    return 0 if result.passed else 1
+
+
+def _bench(args):
+    from .bench import run_bench
+    ref = args.ref or str(Path(args.scenario).with_suffix("")) + ".ref.csv"
+    if not Path(ref).is_file():
+        raise ConfigError(f"--ref: reference {ref} not found")
+    figures = run_bench(args.scenario, ref)
+    return 0 if figures["passed"] else 1
+
+
+def build_parser():
+    """The argparse parser of ``pgbox-sim``."""
+    ap = argparse.ArgumentParser(prog="pgbox-sim", description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="simulate a scenario offline and write the CSV")
+    r.add_argument("scenario", help="scenario YAML (docs/model.md section 6)")
+    r.add_argument("--out", required=True, help="CSV to write")
+    r.add_argument("--plot", help="PNG plot to write")
+    r.add_argument("--events", help="CSV of the located lock/unlock events")
+    r.add_argument("--gearbox", help="gearbox YAML (default: the scenario's or six_speed)")
+    r.set_defaults(func=_run)
+    p = sub.add_parser("plot", help="plot a run: speeds, slips, torques, pressures, locks")
+    p.add_argument("run", help="rosbag2 directory (pgbox-record, ros2 bag record) or run CSV")
+    p.add_argument("--out", required=True, help="PNG to write")
+    p.add_argument("--namespace", help="namespace of the gearbox topics in a bag "
+                                       "(default: the first GearboxState topic)")
+    p.set_defaults(func=_plot)
+    q = sub.add_parser("quality", help="shift-quality table of a run (bag or CSV)")
+    q.add_argument("run", help="rosbag2 directory or run CSV")
+    q.add_argument("--gearbox", help="gearbox YAML of the run (default: six_speed)")
+    q.add_argument("--namespace", help="namespace of the gearbox topics in a bag")
+    q.set_defaults(func=_quality)
+    s = sub.add_parser("score", help="score a run against a reference (compare.py limits)")
+    s.add_argument("ref")
+    s.add_argument("run")
+    s.set_defaults(func=_score)
+    b = sub.add_parser("bench", help="benchmark the model core")
+    b.add_argument("--scenario", default=str(DEFAULT_BENCH))
+    b.add_argument("--ref", help="reference CSV (default: SCENARIO with .ref.csv)")
+    b.set_defaults(func=_bench)
+    return ap
+
+
+def main(argv=None):
+    """Entry point; returns the exit status (2 on bad input)."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        print(f"pgbox-sim: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,81 @@
+"""Plots of a run: speeds, slips, clutch torques, pressures and lock states on one time axis."""
+import numpy as np
+
+from ..model.gearbox import shift_label
+from ..model.run_csv import clutch_names
+
+# legends right of the panels: the curves stay visible
+LEGEND = dict(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
+
+
+def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
+    """Write a PNG of a run.
+
+    Parameters
+    ----------
+    columns : dict
+        ``{column: array}`` of the CSV contract (see :func:`pgbox_sim.model.run_csv.read_run_csv`).
+    out_path : str or Path
+        PNG file to write.
+    title : str, optional
+        Figure title.
+    pressures : dict, optional
+        ``{clutch: array [Pa]}`` on the same time axis; drawn in their own panel. Default: the
+        ``pressure_<clutch>`` columns, if any (a bag has them, a run CSV does not).
+    shifts : sequence of (float, int or None, int)
+        ``(time [s], from_gear, to_gear)`` of shift requests, marked on every panel.
+    """
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = columns["t"]
+    if pressures is None:
+        pressures = {c[len("pressure_"):]: v for c, v in columns.items()
+                     if c.startswith("pressure_")}
+    clutches = clutch_names(columns)
+    speeds = [c for c in columns if c.startswith("omega_")]
+    panels = 5 if pressures else 4
+    fig, axes = plt.subplots(panels, 1, sharex=True, figsize=(11, 2.3 * panels + 1),
+                             constrained_layout=True)
+    ax = iter(axes)
+    a = next(ax)
+    for c in speeds:
+        a.plot(t, columns[c], lw=1, label=c.replace("omega_", "w"))
+    a.set_ylabel("speed [rad/s]")
+    a.legend(**LEGEND)
+    a = next(ax)
+    for c in clutches:
+        a.plot(t, columns[f"slip_{c}"], lw=1, label=c)
+    a.axhline(0.0, color="k", lw=0.5)
+    a.set_ylabel("slip [rad/s]")
+    a.legend(**LEGEND)
+    a = next(ax)
+    for c in clutches:
+        a.plot(t, columns[f"torque_{c}"], lw=1, label=c)
+    a.plot(t, columns["shaft_torque"], "k", lw=0.8, label="shaft My")
+    a.set_ylabel("torque [N*m]")
+    a.legend(**LEGEND)
+    if pressures:
+        a = next(ax)
+        for c, p in pressures.items():
+            a.plot(t, np.asarray(p) / 1e6, lw=1, label=c)
+        a.set_ylabel("pressure [MPa]")
+        a.legend(**LEGEND)
+    a = next(ax)
+    for j, c in enumerate(clutches):
+        a.fill_between(t, j, j + 0.8 * columns[f"locked_{c}"], step="post", lw=0)
+    a.set_yticks(np.arange(len(clutches)) + 0.4, clutches)
+    for t_s, from_gear, to_gear in shifts:
+        label = shift_label(from_gear, to_gear)
+        for panel in axes:
+            panel.axvline(t_s, color="0.5", lw=0.6, ls="--", zorder=0)
+        axes[0].annotate(label, (t_s, 1.0), xycoords=("data", "axes fraction"),
+                         xytext=(0, 2), textcoords="offset points", ha="center", va="bottom",
+                         fontsize=7, color="0.3")
+    a.set_ylabel("locked")
+    a.set_xlabel("t [s]")
+    if title:
+        fig.suptitle(title)
+    fig.savefig(out_path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,58 @@
+"""The demo script (no ROS): its file format and the runner's pacing."""
+import pytest
+
+from pgbox_sim.control.demo_script import RETRY_INTERVAL_S, ScriptRunner, Step, load_demo
+from pgbox_sim.model.validate import ConfigError
+
+
+def test_the_bundled_script_is_the_issue_sequence():
+    params, dwell, steps = load_demo()
+    assert params["initial_gear"] == 1 and dwell > 0
+    gears = [s.gear for s in steps if s.gear is not None]
+    assert gears == [2, 3, 4, 5, 6, 3, 4]
+    assert any(s.load_torque for s in steps)
+
+
+@pytest.mark.parametrize("text,needle", [
+    ("steps: [{gear: 2, load_torque: 5.0}]", "exactly one of gear, load_torque"),
+    ("steps: [{gear: 2, speed: 5.0}]", "unknown field 'speed'"),
+    ("steps: [{gear: two}]", "steps[0].gear: expected an integer, got 'two'"),
+    ("steps: [{gear: 2, at_input_speed: fast}]", "steps[0].at_input_speed: expected a number"),
+    ("gearbox_sim: {}", "expected a mapping with a list `steps`"),
+    ("steps: [", "demo.yaml"),
+])
+def test_bad_scripts_name_the_step_and_field(tmp_path, text, needle):
+    path = tmp_path / "demo.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as exc:
+        load_demo(path)
+    assert needle in str(exc.value)
+
+
+def test_runner_waits_for_the_shift_point_the_shift_and_the_dwell():
+    r = ScriptRunner([Step(gear=2, at_input_speed=200.0), Step(load_torque=10.0)], dwell=0.5)
+    assert r.tick(0.0, 150.0) == []                 # below the shift point
+    assert r.tick(0.1, 201.0) == [("request", 2)]
+    assert r.tick(0.2, 201.0) == []                 # waiting for the controller's answer
+    r.on_status("accepted", 2, "shift 1->2")
+    assert r.tick(0.3, 190.0) == []                 # the shift runs
+    r.on_status("done", 2, "done")
+    assert r.tick(0.6, 190.0) == []                 # dwell
+    assert r.tick(0.81, 190.0) == [("load", 10.0)]
+    assert r.finished and [o[1] for o in r.outcomes] == ["done", "load"]
+
+
+def test_runner_retries_a_refused_request_for_its_time_then_moves_on():
+    r = ScriptRunner([Step(gear=3, retry_for=1.0), Step(gear=4)], dwell=0.0)
+    assert r.tick(0.0) == [("request", 3)]
+    r.on_status("refused", 3, "too fast")
+    assert r.tick(0.1) == []
+    assert r.tick(RETRY_INTERVAL_S + 0.01) == [("request", 3)]
+    t = RETRY_INTERVAL_S + 0.01
+    while t < 2.0:   # refused again and again: after retry_for it gives up on this step
+        r.on_status("refused", 3, "too fast")
+        t += RETRY_INTERVAL_S + 0.01
+        actions = r.tick(t)
+        if ("request", 4) in actions:
+            break
+    assert ("request", 4) in actions and t < 1.0 + 2 * RETRY_INTERVAL_S + 0.1

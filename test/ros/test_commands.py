@@ -1,0 +1,34 @@
+"""Command checks (no ROS): every kind of bad command is rejected naming field and value."""
+import math
+
+import pytest
+
+from pgbox_sim.ros.commands import CommandError, clutch_pressures, torque
+
+NAMES = ("F1", "F2", "F3")
+
+
+def test_subset_changes_only_named_clutches():
+    assert clutch_pressures(NAMES, ["F2"], [5.0], [1.0, 2.0, 3.0]) == [1.0, 5.0, 3.0]
+    assert clutch_pressures(NAMES, [], [4.0, 5.0, 6.0], [1.0, 2.0, 3.0]) == [4.0, 5.0, 6.0]
+
+
+@pytest.mark.parametrize("names, values, kind, text", [
+    (["F1"], [math.nan], "non_finite", "nan"),
+    (["F1"], [math.inf], "non_finite", "inf"),
+    (["F3"], [-2.0], "negative_pressure", "-2.0"),
+    (["F7"], [1.0], "unknown_clutch", "F7"),
+    (["F1", "F1"], [1.0, 2.0], "repeated_clutch", "F1"),
+    (["F1", "F2"], [1.0], "length", "2 names but 1"),
+    ([], [1.0], "length", "expected 3"),
+])
+def test_bad_pressure_commands(names, values, kind, text):
+    with pytest.raises(CommandError, match="clutch_pressures") as err:
+        clutch_pressures(NAMES, names, values, [0.0, 0.0, 0.0])
+    assert err.value.kind == kind and text in str(err.value)
+
+
+def test_torque_must_be_finite():
+    assert torque("load_torque", 12.5) == 12.5
+    with pytest.raises(CommandError, match="load_torque.torque: nan"):
+        torque("load_torque", math.nan)

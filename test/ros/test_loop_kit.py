@@ -1,0 +1,391 @@
+"""The controller-in-the-loop kit through real processes: gearbox_sim in lockstep, the example
+shift_controller, pgbox-record; the bag read back with rosbags alone."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+
+from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,  # noqa: E402
+                            ShiftStatus, TorqueCommand)
+from pgbox_msgs.srv import Step  # noqa: E402
+from pgbox_sim.control.demo_script import ScriptRunner, load_demo  # noqa: E402
+from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
+TICKS_PER_STEP = 5    # lockstep: 5 ms of simulated time per round trip with the controller
+
+
+def stamp_s(header):
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+class Driver:
+    """The test's node: steps gearbox_sim, watches states, commands, statuses and reports."""
+
+    def __init__(self, ns):
+        self.ns = ns
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("test_driver", namespace=ns, context=self.ctx)
+        self.states, self.commands, self.statuses, self.reports = [], [], [], []
+        n = self.node
+        n.create_subscription(GearboxState, "state", self.states.append, STATE_QOS)
+        n.create_subscription(ClutchPressures, "clutch_pressures", self.commands.append,
+                              COMMAND_QOS)
+        self.status_sub = n.create_subscription(ShiftStatus, "shift_status",
+                                                self.statuses.append, EVENT_QOS)
+        n.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
+        self.request_pub = n.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
+        self.load_pub = n.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
+        self.pressure_pub = n.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
+        self.step_client = n.create_client(Step, "gearbox_sim/step")
+        self.params_client = n.create_client(SetParameters, "shift_controller/set_parameters")
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(n)
+
+    def wait_for(self, predicate, timeout=10.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.002)
+        return predicate()
+
+    def call(self, client, request, timeout=20.0):
+        assert client.wait_for_service(timeout_sec=20.0), f"no service {client.srv_name}"
+        fut = client.call_async(request)
+        self.executor.spin_until_future_complete(fut, timeout_sec=timeout)
+        assert fut.done(), f"{client.srv_name} did not answer"
+        return fut.result()
+
+    def step(self, ticks):
+        end = time.monotonic() + 20.0
+        while True:   # "not started": gearbox_sim holds its clock for its subscribers
+            res = self.call(self.step_client, Step.Request(ticks=ticks))
+            if res.success or not res.message.startswith("not started") or \
+                    time.monotonic() > end:
+                break
+            self.wait_for(lambda: False, 0.05)
+        assert res.success, res.message
+        return res.sim_time
+
+    def request(self, gear):
+        msg = GearRequest(gear=gear)
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        n = len(self.statuses)
+        self.request_pub.publish(msg)
+        assert self.wait_for(lambda: any(s.event in ("accepted", "refused") and s.to_gear == gear
+                                         for s in self.statuses[n:])), f"no answer to {gear}"
+        return next(s for s in self.statuses[n:] if s.event in ("accepted", "refused"))
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+class Processes:
+    def __init__(self, tmp_path):
+        self.tmp, self.procs = tmp_path, []
+
+    def start(self, name, *args):
+        log = open(self.tmp / f"{name}.log", "w")
+        proc = subprocess.Popen([sys.executable, "-m", *args], env=ENV, cwd=ROOT, stdout=log,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs.append((name, proc, log))
+        return proc
+
+    def stop(self, proc, timeout=10.0):
+        proc.send_signal(signal.SIGINT)
+        try:
+            return proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            return None
+
+    def log(self, name):
+        return (self.tmp / f"{name}.log").read_text()
+
+    def close(self):
+        for _, proc, log in self.procs:
+            if proc.poll() is None:
+                self.stop(proc)
+            log.close()
+
+
+@pytest.fixture
+def procs(tmp_path):
+    p = Processes(tmp_path)
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def driver_factory():
+    made = []
+
+    def make(ns):
+        d = Driver(ns)
+        made.append(d)
+        return d
+    yield make
+    for d in made:
+        d.close()
+
+
+PARAMS = ROOT / "config" / "params"
+
+
+def gearbox_args(ns, **params):
+    args = ["pgbox_sim.ros.gearbox_node", "--ros-args", "-r", f"__ns:={ns}",
+            "--params-file", str(PARAMS / "gearbox_sim.yaml"), "-p", "clock_mode:=lockstep"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+def controller_args(ns):
+    return ["pgbox_sim.ros.shift_controller_node", "--ros-args", "-r", f"__ns:={ns}",
+            "--params-file", str(PARAMS / "shift_controller.yaml"), "-p", "reply_every_state:=true"]
+
+
+def lockstep_tick(drv, ticks=TICKS_PER_STEP):
+    """Advance `ticks` and wait for the controller's answer to the newest state."""
+    t = drv.step(ticks)
+    assert drv.wait_for(lambda: drv.commands and abs(stamp_s(drv.commands[-1].header) - t) < 1e-9
+                        and drv.states and abs(stamp_s(drv.states[-1].header) - t) < 1e-9), \
+        f"no controller answer to the state at {t:.3f} s"
+    return t
+
+
+def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_factory):
+    ns = "/kit"
+    node_params, dwell, steps = load_demo()
+    procs.start("controller", *controller_args(ns))
+    drv = driver_factory(ns)
+    assert drv.wait_for(lambda: drv.node.count_publishers(f"{ns}/shift_status") >= 1, 30.0)
+    # its clock waits for the controller and us: neither misses the first state
+    gb = procs.start("gearbox_sim", *gearbox_args(ns, start_after_subscribers=2, **node_params))
+    assert drv.step_client.wait_for_service(timeout_sec=30.0), procs.log("gearbox_sim")
+    lockstep_tick(drv)
+    assert drv.states[-1].gear == 1
+    # requests and loads reach their nodes, statuses reach us (nothing lost to discovery)
+    assert drv.wait_for(lambda: drv.request_pub.get_subscription_count() >= 1 and
+                        drv.load_pub.get_subscription_count() >= 1 and
+                        drv.status_sub.get_publisher_count() >= 1, 20.0)
+
+    # refused with a reason, and the gearbox stays in 1st
+    refused = drv.request(-1)
+    assert refused.event == "refused" and "stop first" in refused.message, refused.message
+    refused = drv.request(9)
+    assert refused.event == "refused" and "not in the gear table" in refused.message
+    lockstep_tick(drv)
+    assert drv.states[-1].gear == 1
+    # requests and loads reach their nodes, statuses reach us (nothing lost to discovery)
+    assert drv.wait_for(lambda: drv.request_pub.get_subscription_count() >= 1 and
+                        drv.load_pub.get_subscription_count() >= 1 and
+                        drv.status_sub.get_publisher_count() >= 1, 20.0)
+
+    runner = ScriptRunner(steps, dwell)
+    seen = len(drv.statuses)
+    t_end = 60.0
+    while not runner.finished:
+        t = lockstep_tick(drv)
+        assert t < t_end, f"the script did not finish in {t_end} s of simulated time"
+        for st in drv.statuses[seen:]:
+            runner.on_status(st.event, st.to_gear, st.message)
+        seen = len(drv.statuses)
+        for kind, value in runner.tick(t, drv.states[-1].speed[0]):
+            if kind == "request":
+                ans = drv.request(int(value))
+                runner.on_status(ans.event, ans.to_gear, ans.message)
+                seen = len(drv.statuses)
+            else:
+                drv.load_pub.publish(TorqueCommand(torque=float(value)))
+                time.sleep(0.05)
+                drv.wait_for(lambda: False, 0.05)
+    for _ in range(60):  # the last shift's quality window closes
+        lockstep_tick(drv)
+    done = [(s.from_gear, s.to_gear) for s in drv.statuses if s.event == "done"]
+    assert done == [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 3), (3, 4)], \
+        [s.message for s in drv.statuses if s.event != "phase"]
+    assert not [s for s in drv.statuses if s.event == "failed"]
+    assert any(s.event == "refused" and s.to_gear == 3 and "would take the input" in s.message
+               for s in drv.statuses), "the kick-down was not refused at speed first"
+    gears = {s.gear for s in drv.states}
+    assert {1, 2, 3, 4, 5, 6} <= gears
+    assert drv.states[-1].gear == 4
+    # one shift-quality report per shift, completed, with energy on the on-coming elements
+    assert [(r.from_gear, r.to_gear) for r in drv.reports] == done
+    for r in drv.reports:
+        assert r.completed and 0.1 < r.shift_time < 1.0
+        assert sum(r.clutch_energy) > 1e3
+    # every state of the run is in the stream, in order, one tick apart
+    stamps = np.array([stamp_s(s.header) for s in drv.states])
+    np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
+    assert gb.poll() is None
+
+
+def set_param(drv, name, value):
+    p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                  double_value=value))
+    return drv.call(drv.params_client, SetParameters.Request(parameters=[p])).results[0]
+
+
+def test_controller_refuses_bad_parameters_and_keeps_running(procs, driver_factory):
+    ns = "/kitp"
+    proc = procs.start("controller", *controller_args(ns))
+    drv = driver_factory(ns)
+    res = set_param(drv, "fill_time", -0.1)
+    assert not res.successful and "fill_time" in res.reason and "-0.1" in res.reason
+    res = set_param(drv, "fill_time", math.nan)
+    assert not res.successful and "fill_time" in res.reason
+    res = set_param(drv, "fill_pressure", 2.0e6)
+    assert not res.successful and "max_shift_pressure" in res.reason
+    res = set_param(drv, "fill_time", 0.05)
+    assert res.successful
+    assert proc.poll() is None
+
+
+def read_bag_independently(path):
+    """Every message of the bag, with only rosbags and the definitions embedded in the bag."""
+    from rosbags.highlevel import AnyReader
+    with AnyReader([path]) as reader:
+        conns = {c.topic: c for c in reader.connections}
+        msgs = {}
+        for conn, t_log, raw in reader.messages():
+            msgs.setdefault(conn.topic, []).append((t_log, reader.deserialize(raw, conn.msgtype)))
+    return conns, msgs
+
+
+def test_recorder_writes_every_state_in_order(procs, driver_factory, tmp_path):
+    ns = "/rec"
+    bag = tmp_path / "bag"
+    rec = procs.start("recorder", "pgbox_sim.ros.record", "--namespace", ns, "--out", str(bag))
+    drv = driver_factory(ns)
+    # the clock waits for the driver and the recorder: the bag gets the run from its start
+    procs.start("gearbox_sim", *gearbox_args(ns, initial_gear=3, initial_input_speed=150.0,
+                                             start_after_subscribers=2))
+    assert drv.step_client.wait_for_service(timeout_sec=30.0), procs.log("gearbox_sim")
+    # commands reach the recorder too: our publisher has matched it (and gearbox_sim, and us)
+    assert drv.wait_for(lambda: drv.pressure_pub.get_subscription_count() >= 3, 20.0), \
+        procs.log("recorder")
+    ticks = 0
+    for k in range(10):
+        cmd = ClutchPressures(name=["F1"], pressure=[0.05e6 * k])
+        cmd.header.stamp = drv.node.get_clock().now().to_msg()
+        drv.pressure_pub.publish(cmd)
+        drv.wait_for(lambda: False, 0.02)
+        drv.step(100)
+        ticks += 100
+    assert drv.wait_for(lambda: len(drv.states) >= ticks, 10.0)
+    time.sleep(0.5)
+    assert procs.stop(rec) == 0, procs.log("recorder")
+    assert "wrote" in procs.log("recorder")
+
+    meta = (bag / "metadata.yaml").read_text()
+    assert "storage_identifier: mcap" in meta
+    conns, msgs = read_bag_independently(bag)
+    assert conns[f"{ns}/state"].msgtype == "pgbox_msgs/msg/GearboxState"
+    assert conns[f"{ns}/clutch_pressures"].msgtype == "pgbox_msgs/msg/ClutchPressures"
+    states = [m for _, m in msgs[f"{ns}/state"]]
+    assert len(states) == ticks
+    stamps = np.array([stamp_s(s.header) for s in states])
+    np.testing.assert_allclose(stamps, 1e-3 * np.arange(1, ticks + 1), atol=1e-9)
+    # the same content the live subscriber got
+    np.testing.assert_array_equal(np.array([s.speed for s in states]),
+                                  np.array([s.speed for s in drv.states[:ticks]]))
+    assert [s.gear for s in states] == [s.gear for s in drv.states[:ticks]]
+    log_times = [t for t, _ in msgs[f"{ns}/state"]]
+    assert log_times == sorted(log_times)
+    pressures = [m.pressure[0] for _, m in msgs[f"{ns}/clutch_pressures"]]
+    assert pressures == pytest.approx([0.05e6 * k for k in range(10)])
+    # type hashes in metadata are those of the built interfaces (what ros2 bag checks)
+    share = Path(sys.prefix) / "share" / "pgbox_msgs" / "msg"
+    for name in ("GearboxState", "ClutchPressures"):
+        want = json.loads((share / f"{name}.json").read_text())["type_hashes"][0]["hash_string"]
+        assert want in meta, name
+    # and the project's own reader gives the CSV columns plus pressures
+    from pgbox_sim.ros.bag import read_run
+    run = read_run(bag)
+    assert run["states"] == ticks and "pressure_F1" in run["stream"]
+    assert run["stream"]["pressure_F1"][-1] == pytest.approx(0.45e6)
+    # the tools on the bag: a plot with the pressure panel, the quality table
+    from pgbox_sim.tools.cli import main as cli_main
+    png = tmp_path / "bag.png"
+    assert cli_main(["plot", str(bag), "--out", str(png)]) == 0
+    assert png.stat().st_size > 10000 and png.read_bytes()[:4] == b"\x89PNG"
+    assert cli_main(["quality", str(bag)]) == 0
+
+
+def _processes_with(text):
+    """Pids of processes whose command line contains `text`."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if text in (d / "cmdline").read_bytes().replace(b"\0", b" ").decode():
+                    found.append(int(d.name))
+            except OSError:
+                pass
+    return found
+
+
+def test_make_demo_runs_the_loop_in_real_time_and_leaves_nothing_behind(tmp_path):
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.ros.demo", "--out", str(out)], env=ENV,
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    text = proc.stdout
+    for a, b in [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 3), (3, 4)]:
+        assert f"done     shift {a}->{b}" in text, text[-3000:]
+    assert "shift quality (live" in text and "t   " in text      # the table and status lines
+    assert "recorder exit 0, gearbox_sim exit 0, shift_controller exit 0" in text
+    assert (out / "bag" / "metadata.yaml").is_file() and (out / "demo.png").stat().st_size > 10000
+    # the bag holds the whole run: every state from the first, in order
+    conns, msgs = read_bag_independently(out / "bag")
+    stamps = np.array([stamp_s(m.header) for _, m in msgs["/pgbox/state"]])
+    assert stamps[0] == pytest.approx(1e-3)
+    np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
+    assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
+
+
+def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_factory):
+    from diagnostic_msgs.msg import DiagnosticArray
+    ns = "/kitbad"
+    proc = procs.start("controller", *controller_args(ns))
+    drv = driver_factory(ns)
+    diags = []
+    drv.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = drv.node.create_publisher(GearboxState, "state", STATE_QOS)
+    assert drv.wait_for(lambda: pub.get_subscription_count() >= 1, 20.0)
+    bad = [GearboxState(clutch_name=["A", "B"]),
+           GearboxState(clutch_name=[f"F{i}" for i in range(1, 7)], speed=[1.0] * 3),
+           GearboxState(clutch_name=[f"F{i}" for i in range(1, 7)], speed=[math.nan] * 8,
+                        clutch_slip=[0.0] * 6, clutch_torque=[0.0] * 6,
+                        clutch_locked=[False] * 6)]
+    def ignored():
+        mine = [d.status[0] for d in diags if d.status and d.status[0].name == "shift_controller"]
+        return mine and int({kv.key: kv.value for kv in mine[-1].values}["rejected_states"]) >= 3
+    end = time.monotonic() + 15.0   # repeat: the first ones may go before the match is complete
+    while not ignored() and time.monotonic() < end:
+        for msg in bad:
+            pub.publish(msg)
+        drv.wait_for(ignored, 0.3)
+    assert ignored(), procs.log("controller")
+    assert not drv.commands   # nothing commanded from a state it could not use
+    assert proc.poll() is None
+    log = procs.log("controller")
+    assert "state.clutch_name ['A', 'B']" in log and "state.speed has 3 values" in log

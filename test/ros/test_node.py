@@ -1,0 +1,340 @@
+"""gearbox_sim in its own process, driven from this process as a controller would."""
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+
+from pgbox_msgs.msg import ClutchPressures, GearboxState, TorqueCommand  # noqa: E402
+from pgbox_msgs.srv import Step  # noqa: E402
+from pgbox_sim.ros.qos import COMMAND_QOS, STATE_QOS  # noqa: E402
+from pgbox_sim.model.run import run_scenario  # noqa: E402
+from pgbox_sim.model.scenario import scenario_from_dict  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
+CLUTCHES = ["F1", "F2", "F3", "F4", "F5", "F6"]
+
+
+class Controller:
+    """A test client: publishes commands, records states and diagnostics of one namespace."""
+
+    def __init__(self, ns):
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("test_controller", namespace=ns, context=self.ctx)
+        self.states, self.diags = [], []
+        self.state_sub = self.node.create_subscription(GearboxState, "state", self.states.append,
+                                                       STATE_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
+        self.pressures = self.node.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
+        self.input_torque = self.node.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS)
+        self.load_torque = self.node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
+        self.clock = self.node.create_publisher(Clock, "/clock", 10)
+        self.step = self.node.create_client(Step, "gearbox_sim/step")
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def wait_for(self, predicate, timeout=10.0):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+            if predicate():
+                return True
+        return False
+
+    def wait_matched(self, clock=False, timeout=20.0):
+        """Until DDS has matched us with the node: state to us, our commands (and /clock) to
+        it. Discovery here can take seconds; messages sent before it are lost."""
+        assert self.wait_for(lambda: self.state_sub.get_publisher_count() >= 1 and
+                             self.pressures.get_subscription_count() >= 1 and
+                             (not clock or self.clock.get_subscription_count() >= 1),
+                             timeout), "the node and the test did not discover each other"
+
+    def command(self, names, values):
+        msg = ClutchPressures(name=list(names), pressure=[float(v) for v in values])
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        self.pressures.publish(msg)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+def start_node(ns, *params):
+    args = [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-r", f"__ns:={ns}"]
+    for p in params:
+        args += ["-p", p]
+    return subprocess.Popen(args, env=ENV, cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+@pytest.fixture
+def node_factory():
+    procs, clients = [], []
+
+    def make(ns, *params):
+        proc = start_node(ns, *params)
+        procs.append(proc)
+        client = Controller(ns)
+        clients.append(client)
+        client.wait_matched()
+        return proc, client
+    yield make
+    for c in clients:
+        c.close()
+    for p in procs:
+        p.send_signal(2)
+        try:
+            p.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def ratio(state):
+    return state.speed[0] / state.speed[7]
+
+
+def test_realtime_shift_3_to_4_through_topics(node_factory):
+    proc, ctl = node_factory("/rt_shift")
+    assert ctl.wait_for(lambda: len(ctl.states) > 200), "no state stream"
+    s = ctl.states[-1]
+    assert s.gear == 3 and list(s.clutch_locked) == [False, True, False, True, False, False]
+    assert ratio(s) == pytest.approx(2.4886, rel=1e-3)
+    # clutch-to-clutch: F2 drained, F1 filled, then F1 boosted (like the reference upshift)
+    t_start = time.monotonic()
+    def schedule(t):
+        f2 = np.interp(t, [0.0, 0.03, 0.15], [1.0e6, 0.10e6, 0.0])
+        f1 = np.interp(t, [0.0, 0.03, 0.12, 0.25, 0.35, 0.45, 0.65],
+                       [0.0, 0.12e6, 0.40e6, 0.40e6, 0.25e6, 0.25e6, 1.0e6])
+        return f1, f2
+    while time.monotonic() - t_start < 1.2:
+        f1, f2 = schedule(time.monotonic() - t_start)
+        ctl.command(["F1", "F2"], [f1, f2])
+        ctl.spin(0.005)
+    ctl.command(["F1", "F2"], schedule(10.0))   # the end of the schedule, whatever the stalls
+    assert ctl.wait_for(lambda: ctl.states[-1].gear == 4, timeout=5.0)
+    ctl.spin(0.1)
+    locked = np.array([m.clutch_locked for m in ctl.states])
+    assert locked[:, 1].any() and not locked[-1, 1], "F2 must release"
+    assert locked[-1, 0], "F1 must lock"
+    s = ctl.states[-1]
+    assert s.gear == 4
+    assert ratio(s) == pytest.approx(1.8302, rel=1e-3)
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in ctl.states])
+    assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6, "a state is missing from the stream"
+    assert proc.poll() is None
+
+
+BAD_PRESSURES = [
+    (["F1"], [math.nan]), (["F1"], [math.inf]), (["F2"], [-1.0e5]), (["F9"], [1.0e5]),
+    (["F1", "F2"], [1.0e5]), ([], [1.0e5, 2.0e5]),
+]
+
+
+def test_bad_commands_leave_node_publishing_and_state_unchanged(node_factory):
+    proc, ctl = node_factory("/rt_bad", "command_timeout:=100.0")
+    assert ctl.wait_for(lambda: len(ctl.states) > 100)
+    good = [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 0.0]
+    ctl.command(CLUTCHES, good)
+    assert ctl.wait_for(lambda: list(ctl.states[-1].clutch_pressure) == good)
+    before = list(ctl.states[-1].clutch_pressure)
+    n0 = len(ctl.states)
+    for names, values in BAD_PRESSURES:
+        ctl.command(names, values)
+        ctl.spin(0.02)
+    for pub in (ctl.input_torque, ctl.load_torque):
+        pub.publish(TorqueCommand(torque=math.nan))
+        pub.publish(TorqueCommand(torque=-math.inf))
+    # still publishing (waits rather than timing: this machine's host can stall it)
+    assert ctl.wait_for(lambda: len(ctl.states) - n0 > 250, timeout=10.0), "the node stopped"
+    assert proc.poll() is None
+    last = ctl.states[-1]
+    assert list(last.clutch_pressure) == before
+    assert last.gear == 3 and math.isfinite(last.input_torque) and last.load_torque == 4000.0
+    ctl.diags.clear()
+    assert ctl.wait_for(lambda: any(d.status[0].name == "gearbox_sim: loop" for d in ctl.diags))
+    values = {kv.key: kv.value for kv in ctl.diags[-1].status[0].values}
+    assert int(values["rejected_commands"]) == len(BAD_PRESSURES) + 4
+    assert float(values["achieved_rate_hz"]) > 100.0   # sanity only; rates: bench_node
+
+
+def lockstep_drive(ctl, changes, ticks):
+    """Command pressures before given ticks and step the node; returns the states."""
+    assert ctl.step.wait_for_service(timeout_sec=10.0)
+    ctl.wait_matched()
+    k = 0
+    for tick, values in sorted(changes.items()) + [(ticks, None)]:
+        if tick > k:
+            fut = ctl.step.call_async(Step.Request(ticks=tick - k))
+            ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
+            assert fut.result().success
+            k = tick
+        if values is not None:
+            ctl.command(CLUTCHES, values)
+            ctl.spin(0.05)  # delivered before the next step request
+    ctl.wait_for(lambda: len(ctl.states) >= ticks, timeout=10.0)
+    return ctl.states
+
+
+def offline_equivalent(changes, ticks, start):
+    """The same inputs as a scenario: each command ramps over the tick after it."""
+    tables = {c: [[0.0, start[i]]] for i, c in enumerate(CLUTCHES)}
+    for tick, values in sorted(changes.items()):
+        for i, c in enumerate(CLUTCHES):
+            tables[c].append([tick * 1e-3 + 1e-3, values[i]])
+            tables[c].insert(len(tables[c]) - 1, [tick * 1e-3, tables[c][-2][1]])
+    for c in CLUTCHES:  # drop repeated times (two points at the same instant)
+        pts, seen = [], set()
+        for t, p in tables[c]:
+            if round(t, 9) not in seen:
+                seen.add(round(t, 9))
+                pts.append([t, p])
+        tables[c] = pts
+    data = dict(duration=ticks * 1e-3, dt=1e-3, initial=dict(gear=3, input_speed=150.0),
+                input_torque=dict(type="characteristic"), load_torque=4000.0, pressures=tables)
+    return run_scenario(scenario_from_dict(data))
+
+
+def test_lockstep_equals_offline_cli(node_factory):
+    proc, ctl = node_factory("/ls", "clock_mode:=lockstep")
+    start = [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 0.0]
+    changes = {50: [0.15e6, 0.2e6, 0.0, 1.0e6, 0.0, 0.0], 120: [0.4e6, 0.0, 0.0, 1.0e6, 0.0, 0.0],
+               400: [1.0e6, 0.0, 0.0, 1.0e6, 0.0, 0.0]}
+    ticks = 600
+    states = lockstep_drive(ctl, changes, ticks)
+    assert len(states) == ticks
+    offline = offline_equivalent(changes, ticks, start)
+    w_node = np.array([s.speed for s in states])
+    w_off = np.column_stack([offline.column(f"omega_{i}") for i in range(1, 9)])[1:]
+    np.testing.assert_allclose(w_node, w_off, rtol=1e-9, atol=1e-9)
+    stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
+    np.testing.assert_allclose(stamps, offline.column("t")[1:], atol=1e-9)
+    assert states[-1].gear == 4
+
+
+def test_sim_time_follows_clock(node_factory):
+    proc, ctl = node_factory("/st", "clock_mode:=sim_time")
+    t0 = 100.0
+    ctl.wait_matched(clock=True)
+    for k in range(0, 31):
+        msg = Clock()
+        t = t0 + 0.01 * k
+        msg.clock.sec, msg.clock.nanosec = int(t), int(round((t - int(t)) * 1e9))
+        ctl.clock.publish(msg)
+        ctl.spin(0.03)
+    ctl.wait_for(lambda: len(ctl.states) >= 300, timeout=5.0)
+    stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in ctl.states])
+    assert len(stamps) == 300  # 0.3 s of /clock at 1 ms ticks, exactly
+    np.testing.assert_allclose(stamps, t0 + 1e-3 * np.arange(1, 301), atol=1e-6)
+    offline = offline_equivalent({}, 300, [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 0.0])
+    np.testing.assert_allclose(ctl.states[-1].speed, offline.data[-1, 1:9], rtol=1e-9)
+
+
+def test_broken_config_gives_one_clear_error(tmp_path):
+    bad = tmp_path / "box.yaml"
+    bad.write_text("inertias: [\n")
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-p",
+                           f"gearbox_config:={bad}"], env=ENV, cwd=ROOT, capture_output=True,
+                          text=True, timeout=30)
+    assert proc.returncode == 2
+    assert "box.yaml" in proc.stdout + proc.stderr and "Traceback" not in proc.stdout + proc.stderr
+
+
+def test_spin_wait_keeps_the_rate_and_takes_commands(node_factory):
+    proc, ctl = node_factory("/rt_spin", "spin_wait_us:=300")
+    assert ctl.wait_for(lambda: len(ctl.states) > 200), "no state stream"
+    ctl.command(["F6"], [1234.0])
+    n0 = len(ctl.states)
+    assert ctl.wait_for(lambda: len(ctl.states) - n0 > 800, timeout=10.0)
+    new = ctl.states[n0:]
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in new])
+    assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6, "a state is missing from the stream"
+    assert new[-1].clutch_pressure[5] == 1234.0
+
+
+def _set_string_param(ctl, name, value):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    client = ctl.node.create_client(SetParameters, "gearbox_sim/set_parameters")
+    assert client.wait_for_service(timeout_sec=10.0)
+    p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                  string_value=value))
+    fut = client.call_async(SetParameters.Request(parameters=[p]))
+    ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
+    return fut.result().results[0]
+
+
+def test_stale_commands_released_when_the_policy_is_switched_at_run_time(node_factory):
+    proc, ctl = node_factory("/rt_stale", "command_timeout:=0.2")
+    assert ctl.wait_for(lambda: len(ctl.states) > 100)
+    ctl.command(CLUTCHES, [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 5.0e4])
+    assert ctl.wait_for(lambda: ctl.states[-1].clutch_pressure[5] == 5.0e4)
+    res = _set_string_param(ctl, "stale_command_policy", "drop")
+    assert not res.successful and "stale_command_policy" in res.reason and "'drop'" in res.reason
+    ctl.spin(0.3)
+    assert ctl.states[-1].clutch_pressure[5] == 5.0e4   # hold: stale but kept
+    assert _set_string_param(ctl, "stale_command_policy", "release").successful
+    assert ctl.wait_for(lambda: not any(ctl.states[-1].clutch_pressure), timeout=2.0), \
+        list(ctl.states[-1].clutch_pressure)
+    ctl.diags.clear()
+    assert ctl.wait_for(lambda: any(d.status[0].name == "gearbox_sim: loop" for d in ctl.diags))
+    st = [d.status[0] for d in ctl.diags if d.status[0].name == "gearbox_sim: loop"][-1]
+    assert "stale commands: clutch_pressures" in st.message
+    assert proc.poll() is None
+
+
+def test_clock_held_until_enough_subscribers_match(node_factory):
+    proc, ctl = node_factory("/rt_hold", "start_after_subscribers:=2")
+    ctl.spin(1.5)
+    assert not ctl.states, "the clock ran with one subscriber of two"
+    second = []
+    ctl.node.create_subscription(GearboxState, "state", second.append, STATE_QOS)
+    assert ctl.wait_for(lambda: len(second) > 100 and len(ctl.states) > 100)
+    for states in (ctl.states, second):   # both get the run from its first state
+        stamps = np.array([s.header.stamp.sec + s.header.stamp.nanosec * 1e-9 for s in states])
+        assert stamps[0] == pytest.approx(1e-3)
+        assert np.max(np.abs(np.diff(stamps) - 1e-3)) < 1e-6
+
+
+def test_lockstep_step_refused_until_enough_subscribers_match(node_factory):
+    proc, ctl = node_factory("/ls_hold", "clock_mode:=lockstep", "start_after_subscribers:=2")
+    assert ctl.step.wait_for_service(timeout_sec=10.0)
+    fut = ctl.step.call_async(Step.Request(ticks=5))
+    ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
+    res = fut.result()
+    assert not res.success and res.message.startswith("not started") and "of the 2" in res.message
+    assert res.sim_time == 0.0
+    second = []
+    ctl.node.create_subscription(GearboxState, "state", second.append, STATE_QOS)
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end:
+        fut = ctl.step.call_async(Step.Request(ticks=5))
+        ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
+        if fut.result().success:
+            break
+        ctl.spin(0.05)
+    assert fut.result().success and fut.result().sim_time == pytest.approx(5e-3)
+    assert ctl.wait_for(lambda: len(second) == 5 and len(ctl.states) == 5)
+
+
+def test_tick_benchmark_runs_and_reports_every_part():
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.tools.bench_tick", "--ticks", "20"],
+                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = {line[:14].strip(): line.split()[-4:] for line in proc.stdout.splitlines()[1:]}
+    assert set(rows) == {"model step", "state message", "publish", "whole tick"}
+    assert all(float(v) > 0 for values in rows.values() for v in values)
