@@ -68,7 +68,7 @@ demo: setup
 # The model core alone: one scenario offline, CSV + plot + located events.
 offline: setup
 	@mkdir -p $(OUT)
-	$(VENV)/bin/pgbox-sim run config/scenarios/upshift_3_4.yaml --out $(OUT)/upshift_3_4.csv \
+	$(VENV)/bin/pgbox-sim run config/scenarios/six_speed/upshift_3_4.yaml --out $(OUT)/upshift_3_4.csv \
 	    --plot $(OUT)/upshift_3_4.png --events $(OUT)/upshift_3_4.events.csv
 
 bench: setup

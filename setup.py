@@ -1,9 +1,17 @@
 """ament_python package pgbox_sim: real-time simulation of a six-speed planetary gearbox."""
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 PACKAGE = "pgbox_sim"
+
+
+def config_files():
+    """config/ and every folder below it (gearboxes, scenarios per box, params) to share/."""
+    folders = sorted({str(Path(p).parent) for p in glob("config/**/*.yaml", recursive=True)})
+    return [(f"share/{PACKAGE}/{folder}", glob(f"{folder}/*.yaml")) for folder in folders]
+
 
 setup(
     name=PACKAGE,
@@ -12,9 +20,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
-        (f"share/{PACKAGE}/config/scenarios", glob("config/scenarios/*.yaml")),
-        (f"share/{PACKAGE}/config/params", glob("config/params/*.yaml")),
+        *config_files(),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools", "numpy", "scipy", "pyyaml"],

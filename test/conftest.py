@@ -7,6 +7,7 @@ imports rclpy; the processes the tests start inherit it.
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -22,12 +23,12 @@ os.environ.update(ROS_DOMAIN_ID=str(20 + os.getpid() % 80), ROS_AUTOMATIC_DISCOV
 
 @pytest.fixture(scope="session")
 def six_speed():
-    return load_gearbox(CONFIG / "six_speed.yaml")
+    return load_gearbox(CONFIG / "gearboxes" / "six_speed.yaml")
 
 
 @pytest.fixture(scope="session")
 def six_speed_dict():
-    return yaml.safe_load((CONFIG / "six_speed.yaml").read_text())
+    return yaml.safe_load((CONFIG / "gearboxes" / "six_speed.yaml").read_text())
 
 
 @pytest.fixture
@@ -43,3 +44,36 @@ def write_yaml(tmp_path):
 def upshift_dict():
     """The 3->4 upshift scenario as a mapping (to modify in tests)."""
     return yaml.safe_load((DATA / "upshift_3_4.yaml").read_text())
+
+
+def energy_terms(result):
+    """Integrals over the run [J]: input work, load work, clutch dissipation, damper loss, and
+    the changes of kinetic and spring energy (trapezoid on the 1 ms samples)."""
+    gb = result.gearbox
+    t = result.column("t")
+    w = np.column_stack([result.column(f"omega_{i + 1}") for i in range(len(gb.inertia_names))])
+    integrate = lambda y: np.trapezoid(y, t)  # noqa: E731
+    w_in, w_out = w[:, gb.input_index], w[:, gb.output_index]
+    input_work = integrate(result.column("input_torque") * w_in)
+    load_work = integrate(result.column("load_torque") * w_out)
+    dissipated = sum(integrate(result.column(f"torque_{c}") * result.column(f"slip_{c}"))
+                     for c in gb.clutch_names)
+    kinetic = 0.5 * (w ** 2) @ gb.inertia
+    terms = dict(input=input_work, load=load_work, clutch=dissipated, kinetic=kinetic[-1] - kinetic[0])
+    if gb.shaft_names:
+        a, b = (gb.inertia_names.index(n) for n in gb.shaft_names)
+        rel = w[:, a] - w[:, b]
+        terms["damper"] = integrate(gb.damping * rel ** 2)
+        # Mc = My - mu*rel; spring energy Mc^2 / (2c)
+        mc = result.column("shaft_torque") - gb.damping * rel
+        terms["spring"] = (mc[-1] ** 2 - mc[0] ** 2) / (2 * gb.stiffness)
+    return terms
+
+
+def energy_balance(result):
+    """Input work minus load work, kinetic and spring energy change, clutch and damper losses [J]
+    (0 for a run that conserves energy), and the input work for scale."""
+    e = energy_terms(result)
+    balance = e["input"] - e["load"] - (e["kinetic"] + e.get("spring", 0.0)
+                                        + e.get("damper", 0.0) + e["clutch"])
+    return balance, e

@@ -2,7 +2,7 @@
 # The values are the defaults; units in the comments. `ros2 param describe` gives the ranges.
 /**/gearbox_sim:
   ros__parameters:
-    gearbox_config: ""            # gearbox YAML; "" = the installed config/six_speed.yaml
+    gearbox_config: ""            # a gearbox file or a bundled box name (zf_8hp70); "" = six_speed
     rate_hz: 1000.0               # [Hz] ticks per second; each tick advances 1/rate_hz
     substeps: 1                   # model steps per tick
     clock_mode: realtime          # realtime | sim_time (follow /clock) | lockstep (~/step)

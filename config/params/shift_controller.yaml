@@ -2,7 +2,7 @@
 # The values are the defaults of pgbox_sim.shift_plan.ShiftParams; units in the comments.
 /**/shift_controller:
   ros__parameters:
-    gearbox_config: ""            # gearbox YAML (as gearbox_sim); "" = installed six_speed.yaml
+    gearbox_config: ""            # as gearbox_sim: a file or a bundled box name; "" = six_speed
     keepalive_rate_hz: 50.0       # [Hz] of simulated time: pressure commands when idle
     reply_every_state: false      # true: answer every state (lockstep co-simulation)
     holding_pressure: 1.0e+6       # [Pa] closed elements of a gear

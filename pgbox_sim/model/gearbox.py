@@ -23,34 +23,75 @@ from .validate import ConfigError
 #: Gear ids of the special gears of a gear table.
 GEAR_NEUTRAL = 0
 GEAR_REVERSE = -1
+#: Gear ids of variant gears (a second way to hold a forward gear, e.g. ``1E``, 1st with engine
+#: braking) are given by the gearbox file in table order from here on (64, 65, ...), so that
+#: every gear id fits the int8 of the messages.
+GEAR_VARIANT_BASE = 64
+MAX_FORWARD_GEARS = 30
+MAX_REVERSE_GEARS = 9
+
+#: The member name of the housing (speed 0) in planetary sets and elements.
+GROUND = "ground"
 
 RANK_TOL = 1e-9  # relative singular-value tolerance for rank decisions
 
 
 def gear_id(key, field):
-    """Map a gear-table key (``N``, ``R`` or an integer >= 1) to its integer id."""
+    """Map a standard gear-table key to its integer id: ``N`` 0, ``R`` (``R1``) -1, ``R2`` -2,
+    ``3`` 3. Variant keys such as ``1E`` are numbered by the gearbox file
+    (:data:`GEAR_VARIANT_BASE`); here they raise :class:`ConfigError`."""
     text = str(key).strip().upper()
     if text == "N":
         return GEAR_NEUTRAL
-    if text == "R":
+    if text in ("R", "R1"):
         return GEAR_REVERSE
+    if text[:1] == "R" and text[1:].isdigit():
+        k = int(text[1:])
+        if not 1 <= k <= MAX_REVERSE_GEARS:
+            raise ConfigError(f"{field}: reverse gears are R, R2 .. R{MAX_REVERSE_GEARS}, "
+                              f"got {key!r}")
+        return -k
     try:
         gid = int(text)
     except ValueError:
-        raise ConfigError(f"{field}: gear {key!r} is not N, R or a forward gear number") from None
-    if gid < 1:
-        raise ConfigError(f"{field}: forward gear numbers start at 1, got {key!r}")
+        raise ConfigError(f"{field}: gear {key!r} is not N, R, R2.., a forward gear number or "
+                          "a variant of one (such as 1E)") from None
+    if not 1 <= gid <= MAX_FORWARD_GEARS:
+        raise ConfigError(f"{field}: forward gear numbers run from 1 to {MAX_FORWARD_GEARS}, "
+                          f"got {key!r}")
     return gid
 
 
+def variant_of(key):
+    """The forward gear number of a variant key (``'1E'`` -> 1), or None if `key` is no
+    variant key (a digit run followed by letters)."""
+    text = str(key).strip().upper()
+    digits = text.rstrip("ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+    if digits and digits != text and digits.isdigit() and int(digits) >= 1:
+        return int(digits)
+    return None
+
+
 def gear_label(gid):
-    """Inverse of :func:`gear_id`: ``0 -> 'N'``, ``-1 -> 'R'``, ``3 -> '3'``."""
-    return {GEAR_NEUTRAL: "N", GEAR_REVERSE: "R"}.get(gid, str(gid))
+    """Inverse of :func:`gear_id` for the standard ids: ``0 -> 'N'``, ``-1 -> 'R'``,
+    ``-2 -> 'R2'``, ``3 -> '3'``; a variant id without its gearbox is ``'#64'``
+    (:meth:`Gearbox.label` knows its key)."""
+    if gid == GEAR_NEUTRAL:
+        return "N"
+    if gid == GEAR_REVERSE:
+        return "R"
+    if gid < 0:
+        return f"R{-gid}"
+    if gid >= GEAR_VARIANT_BASE:
+        return f"#{gid}"
+    return str(gid)
 
 
-def shift_label(from_gear, to_gear):
-    """``'3->4'``, ``'N->R'``; an unknown `from_gear` (None) is ``'?'``."""
-    return f"{'?' if from_gear is None else gear_label(from_gear)}->{gear_label(to_gear)}"
+def shift_label(from_gear, to_gear, gearbox=None):
+    """``'3->4'``, ``'N->R'``; an unknown `from_gear` (None) is ``'?'``. With `gearbox`,
+    variant gears by their keys (``'1E->2'``)."""
+    label = gear_label if gearbox is None else gearbox.label
+    return f"{'?' if from_gear is None else label(from_gear)}->{label(to_gear)}"
 
 
 @dataclass(frozen=True)
@@ -108,14 +149,17 @@ class Gearbox:
     inertia: np.ndarray  # (nw,) [kg*m^2]
     constraints: np.ndarray  # C, (nsets, nw): C w = 0
     set_names: tuple
+    set_members: tuple  # per set {'sun'|'ring'|'carrier': inertia index or None (housing)}
     generalized: tuple  # indices into the inertias of the generalized speeds q
     S: np.ndarray  # (nw, n): w = S q
     M: np.ndarray  # (n, n) [kg*m^2]
-    clutch_names: tuple
-    clutch_kinds: tuple  # 'clutch' or 'brake'
-    clutch_members: tuple  # ((a, b) or (a,)) inertia indices
-    c_F: np.ndarray  # (nc,) [m^3]
+    clutch_names: tuple  # every element: friction clutches and brakes, one-way clutches
+    clutch_kinds: tuple  # 'clutch', 'brake' or 'one_way'
+    clutch_members: tuple  # ((a, b) or (a,)) inertia indices (a brake's second is the housing)
+    c_F: np.ndarray  # (nc,) [m^3]; 0 for a one-way clutch (no pressure, no capacity)
+    free_direction: tuple  # per element: +1/-1 the slip a one-way clutch lets pass, 0 friction
     G: np.ndarray  # (nc, n): slip = G q
+    element_rows: np.ndarray  # D, (nc, nw): slip = D w (G = D S)
     shaft_names: tuple  # (from, to) inertia names, or () without a shaft
     shaft_row: np.ndarray  # h, (n,): w_from - w_to = h q (zeros without a shaft)
     stiffness: float  # c [N*m/rad]
@@ -123,9 +167,39 @@ class Gearbox:
     input_index: int
     output_index: int
     friction: FrictionLaw
-    gears: dict  # gear id -> frozenset of clutch indices
+    gears: dict  # gear id -> frozenset of element indices (closed in that gear)
     nominal_ratios: dict  # gear id -> ratio from the table (or None)
     input_characteristic: TorqueCharacteristic
+    gear_keys: dict = None  # gear id -> its key in the file (variants: '1E'); None: standard
+
+    @property
+    def one_way(self):
+        """Indices of the one-way clutches."""
+        return tuple(i for i, f in enumerate(self.free_direction) if f)
+
+    @property
+    def friction_elements(self):
+        """Indices of the friction clutches and brakes (the elements that take pressure)."""
+        return tuple(i for i, f in enumerate(self.free_direction) if not f)
+
+    def label(self, gid):
+        """The gear-table key of gear id `gid` (``'N'``, ``'R'``, ``'3'``, ``'1E'``)."""
+        if self.gear_keys and gid in self.gear_keys:
+            return self.gear_keys[gid]
+        return gear_label(gid)
+
+    def gear_by_label(self, key):
+        """Gear id of gear-table key `key` (``'1E'``, ``'R'``, ``3``), or None if no such gear."""
+        text = str(key).strip().upper()
+        for gid in self.gears:
+            if self.label(gid).upper() == text:
+                return gid
+        return None
+
+    @property
+    def forward_gears(self):
+        """Ids of the forward gears 1..n (no variants), ascending."""
+        return sorted(g for g in self.gears if 1 <= g < GEAR_VARIANT_BASE)
 
     @property
     def n_speeds(self):
@@ -156,12 +230,21 @@ class Gearbox:
                               f"{', '.join(self.clutch_names)})") from None
 
     def gear_of(self, locked):
-        """Gear id whose closed set equals the locked set `locked` (iterable of indices), or None."""
+        """Gear id engaged with the elements `locked` (iterable of indices) locked, or None.
+
+        A gear is engaged when all of its closed elements are locked and no friction element
+        outside them is: a one-way clutch locked beside them (1st with engine braking, carried
+        by the brake and the freewheel at once) does not change the gear. Where two gears
+        match, the one with more closed elements.
+        """
         key = frozenset(locked)
+        best, size = None, -1
+        free = self.free_direction
         for gid, closed in self.gears.items():
-            if closed == key:
-                return gid
-        return None
+            if closed <= key and len(closed) > size and \
+                    all(free[i] or i in closed for i in key):
+                best, size = gid, len(closed)
+        return best
 
     def rigid_speed_basis(self, locked):
         """Null-space basis (n, d) of the speeds with clutches `locked` closed and a rigid shaft."""

@@ -3,12 +3,43 @@
 Every failure raises :class:`~pgbox_sim.model.validate.ConfigError` naming the file, the field
 (a dotted path such as ``planetary_sets[2].k``) and the value.
 """
+from pathlib import Path
+
 import numpy as np
 
 from .config_files import config_path
-from .gearbox import RANK_TOL, FrictionLaw, Gearbox, TorqueCharacteristic, gear_id
+from .gearbox import (GEAR_NEUTRAL, GEAR_VARIANT_BASE, GROUND, RANK_TOL, FrictionLaw, Gearbox,
+                      TorqueCharacteristic, gear_id, variant_of)
 from .validate import (ConfigError, load_yaml_file, mapping, name, non_negative, number, positive,
                        sequence)
+
+
+TEETH_K_TOL = 5e-4  # relative agreement of a set's k with its tooth counts
+RATIO_TOL = 1e-3    # relative agreement of a gear's nominal ratio with the topology's
+
+
+def gearbox_path(spec, base_dir=None):
+    """The file of gearbox `spec`: a path (relative to `base_dir` if given and the path is
+    relative), or the name of a bundled box (``zf_8hp70``: ``config/gearboxes/zf_8hp70.yaml``).
+
+    A spec that is neither an existing file nor a bundled name is returned as the path it
+    names, so that reading it fails with that path in the message.
+    """
+    path = Path(spec)
+    if base_dir is not None and not path.is_absolute():
+        path = Path(base_dir) / path
+    if path.is_file():
+        return path
+    if path.suffix == "" and Path(spec).name == str(spec):
+        bundled = config_path("gearboxes", f"{spec}.yaml")
+        if bundled.is_file():
+            return bundled
+    return path
+
+
+def bundled_gearboxes():
+    """Names of the gearbox files in ``config/gearboxes/`` (``six_speed``, ``zf_8hp70``, ...)."""
+    return sorted(p.stem for p in config_path("gearboxes").glob("*.yaml"))
 
 
 def load_gearbox(path):
@@ -17,7 +48,8 @@ def load_gearbox(path):
     Parameters
     ----------
     path : str or Path
-        The gearbox file (schema: ``config/six_speed.yaml``).
+        The gearbox file (schema: docs/model.md section 7), or the name of a bundled box
+        (see :func:`gearbox_path`).
 
     Returns
     -------
@@ -29,6 +61,7 @@ def load_gearbox(path):
         If the file is missing, is not YAML, or describes an invalid or singular topology; the
         message names the file, the field and the value.
     """
+    path = gearbox_path(path)
     return load_yaml_file(path, "gearbox file", gearbox_from_dict)
 
 
@@ -41,12 +74,16 @@ def gearbox_from_dict(data):
     names, inertia = _inertias(data["inertias"])
     index = {n: i for i, n in enumerate(names)}
 
-    def member(value, field):
+    def member(value, field, housing=False):
+        """Index of inertia `value`; with `housing`, None for the housing ``ground``."""
+        if housing and value == GROUND:
+            return None
         if value not in index:
-            raise ConfigError(f"{field}: unknown inertia {value!r} (known: {', '.join(names)})")
+            known = ", ".join(names) + (f" or {GROUND}" if housing else "")
+            raise ConfigError(f"{field}: unknown member {value!r} (known: {known})")
         return index[value]
 
-    set_names, C = _planetary_sets(data["planetary_sets"], len(names), member)
+    set_names, set_members, C = _planetary_sets(data["planetary_sets"], len(names), member)
     nsets, nw = C.shape
     if nw - nsets < 1:
         raise ConfigError(f"planetary_sets: {nsets} constraints on {nw} inertias leave no freedom")
@@ -76,7 +113,7 @@ def gearbox_from_dict(data):
     S = _speed_map(C, generalized)
     M = S.T @ np.diag(inertia) @ S
 
-    clutch_names, kinds, members, c_F, D = _clutches(data["clutches"], nw, member)
+    clutch_names, kinds, members, c_F, free, D = _clutches(data["clutches"], nw, member)
     G = D @ S
     for i, row in enumerate(G):
         if np.max(np.abs(row)) < RANK_TOL:
@@ -90,17 +127,20 @@ def gearbox_from_dict(data):
         shaft_names = ()
 
     friction = _friction(data["friction"])
-    gears, ratios = _gears(data["gears"], clutch_names)
+    gears, ratios, keys = _gears(data["gears"], clutch_names)
     characteristic = _characteristic(data["input_torque_characteristic"])
-    for arr in (inertia, C, S, M, c_F, G, shaft_row):
+    for arr in (inertia, C, S, M, c_F, G, D, shaft_row):
         arr.setflags(write=False)
-    return Gearbox(
+    gearbox = Gearbox(
         name=str(data.get("name", "gearbox")), inertia_names=names, inertia=inertia,
-        constraints=C, set_names=set_names, generalized=tuple(generalized), S=S, M=M,
-        clutch_names=clutch_names, clutch_kinds=kinds, clutch_members=members, c_F=c_F, G=G,
+        constraints=C, set_names=set_names, set_members=set_members, generalized=tuple(generalized), S=S, M=M,
+        clutch_names=clutch_names, clutch_kinds=kinds, clutch_members=members, c_F=c_F,
+        free_direction=free, G=G, element_rows=D,
         shaft_names=shaft_names, shaft_row=shaft_row, stiffness=stiffness, damping=damping,
         input_index=input_index, output_index=output_index, friction=friction, gears=gears,
-        nominal_ratios=ratios, input_characteristic=characteristic)
+        nominal_ratios=ratios, input_characteristic=characteristic, gear_keys=keys)
+    _check_gears(gearbox)
+    return gearbox
 
 
 def _inertias(items):
@@ -111,6 +151,9 @@ def _inertias(items):
         nm = name(item["name"], f"inertias[{i}].name")
         if nm in names:
             raise ConfigError(f"inertias[{i}].name: duplicate inertia {nm!r}")
+        if nm == GROUND:
+            raise ConfigError(f"inertias[{i}].name: {GROUND!r} is the housing (speed 0), not an "
+                              "inertia; name the member otherwise")
         names.append(nm)
         values.append(positive(item["inertia"], f"inertias[{i}].inertia"))
     return tuple(names), np.array(values)
@@ -118,26 +161,66 @@ def _inertias(items):
 
 def _planetary_sets(items, nw, member):
     sequence(items, "planetary_sets")
-    rows, set_names = [], []
+    rows, set_names, members = [], [], []
     for i, item in enumerate(items):
         field = f"planetary_sets[{i}]"
-        mapping(item, field, required=("sun", "ring", "carrier", "k"), optional=("name",))
-        sun, ring, carrier = (member(item[r], f"{field}.{r}") for r in ("sun", "ring", "carrier"))
-        if len({sun, ring, carrier}) < 3:
-            raise ConfigError(f"{field}: sun, ring and carrier must be three different inertias")
-        k = number(item["k"], f"{field}.k")
-        if abs(k - 1.0) < 1e-12 or abs(k) < 1e-12:
-            raise ConfigError(f"{field}.k: k = {item['k']!r} makes the set degenerate "
-                              "(k = 1 ties sun to ring, k = 0 ties sun to carrier)")
+        mapping(item, field, required=("sun", "ring", "carrier"),
+                optional=("name", "k", "teeth", "pinions"))
+        roles = ("sun", "ring", "carrier")
+        named = [item[r] for r in roles]
+        for r in roles:
+            if not isinstance(item[r], str):
+                raise ConfigError(f"{field}.{r}: expected a member name, got {item[r]!r}")
+        twice = next((r for j, r in enumerate(roles) if named[j] in named[:j]), None)
+        if twice is not None:
+            raise ConfigError(f"{field}.{twice}: names member {item[twice]!r} twice; sun, ring "
+                              "and carrier are three different members")
+        sun, ring, carrier = (member(item[r], f"{field}.{r}", housing=True) for r in roles)
+        k = _set_ratio(item, field)
         row = np.zeros(nw)
-        row[sun] += 1.0
-        row[ring] -= k
-        row[carrier] -= 1.0 - k
+        for j, coef in ((sun, 1.0), (ring, -k), (carrier, -(1.0 - k))):
+            if j is not None:   # the housing's speed is 0: its term drops out
+                row[j] += coef
         rows.append(row)
         set_names.append(str(item.get("name", f"set{i + 1}")))
+        members.append(dict(sun=sun, ring=ring, carrier=carrier))
     if not rows:
-        return (), np.zeros((0, nw))
-    return tuple(set_names), np.vstack(rows)
+        return (), (), np.zeros((0, nw))
+    return tuple(set_names), tuple(members), np.vstack(rows)
+
+
+def _set_ratio(item, field):
+    """Willis k of a set: from ``teeth`` (single pinion -z_r/z_s, double +z_r/z_s) or ``k``;
+    where both are given they must agree to 5e-4 relative, and the teeth are used."""
+    if "teeth" not in item and "k" not in item:
+        raise ConfigError(f"{field}: give k or teeth: {{sun, ring}}")
+    k = number(item["k"], f"{field}.k") if "k" in item else None
+    if "teeth" in item:
+        teeth = mapping(item["teeth"], f"{field}.teeth", required=("sun", "ring"))
+        z = {}
+        for part in ("sun", "ring"):
+            value = teeth[part]
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{field}.teeth.{part}: expected a whole number of teeth >= 1, "
+                                  f"got {value!r}")
+            z[part] = value
+        pinions = item.get("pinions", "single")
+        if pinions not in ("single", "double"):
+            raise ConfigError(f"{field}.pinions: expected single or double, got {pinions!r}")
+        if pinions == "single" and z["ring"] <= z["sun"]:
+            raise ConfigError(f"{field}.teeth: ring {z['ring']} must have more teeth than sun "
+                              f"{z['sun']}")
+        from_teeth = (-1.0 if pinions == "single" else 1.0) * z["ring"] / z["sun"]
+        if k is not None and abs(k - from_teeth) > TEETH_K_TOL * abs(from_teeth):
+            raise ConfigError(f"{field}.k: k = {item['k']!r} disagrees with teeth "
+                              f"{z['ring']}/{z['sun']} ({pinions} pinion: k = {from_teeth:.6g})")
+        k = from_teeth
+    elif "pinions" in item:
+        raise ConfigError(f"{field}.pinions: only with teeth (k already carries the sign)")
+    if abs(k - 1.0) < 1e-12 or abs(k) < 1e-12:
+        raise ConfigError(f"{field}.k: k = {k!r} makes the set degenerate "
+                          "(k = 1 ties sun to ring, k = 0 ties sun to carrier)")
+    return k
 
 
 def _check_generalized(C, chosen):
@@ -176,36 +259,67 @@ def _speed_map(C, generalized):
 
 
 def _clutches(items, nw, member):
+    """Friction clutches and brakes, and one-way clutches: names, kinds, members, c_F [m^3],
+    free direction (+1/-1 one-way, 0 friction) and the slip rows over the inertia speeds."""
     sequence(items, "clutches", min_len=1)
-    names, kinds, members, c_F, rows = [], [], [], [], []
+    names, kinds, members, c_F, free, rows = [], [], [], [], [], []
     for i, item in enumerate(items):
         field = f"clutches[{i}]"
-        mapping(item, field, required=("name", "kind", "c_F"), optional=("inertias", "inertia"))
+        kind = item.get("kind") if isinstance(item, dict) else None
+        if kind == "one_way":
+            mapping(item, field, required=("name", "kind", "free"),
+                    optional=("inertias", "inertia"))
+        else:
+            mapping(item, field, required=("name", "kind", "c_F"),
+                    optional=("inertias", "inertia"))
         nm = name(item["name"], f"{field}.name")
         if nm in names:
             raise ConfigError(f"{field}.name: duplicate clutch {nm!r}")
+        if kind not in ("clutch", "brake", "one_way"):
+            raise ConfigError(f"{field}.kind: expected 'clutch', 'brake' or 'one_way', "
+                              f"got {kind!r}")
         row = np.zeros(nw)
-        if item["kind"] == "clutch":
-            pair = sequence(item.get("inertias"), f"{field}.inertias", min_len=2)
+        if ("inertias" in item) == ("inertia" in item):
+            raise ConfigError(f"{field}: give inertias: [a, b] (between two members) or "
+                              "inertia: a (to the housing), not both")
+        if "inertias" in item:
+            pair = sequence(item["inertias"], f"{field}.inertias", min_len=2)
             if len(pair) != 2:
-                raise ConfigError(f"{field}.inertias: a clutch joins exactly 2 inertias, got {pair!r}")
-            a, b = (member(v, f"{field}.inertias[{j}]") for j, v in enumerate(pair))
-            if a == b:
-                raise ConfigError(f"{field}.inertias: clutch {nm!r} joins inertia {pair[0]!r} "
-                                  "to itself")
-            row[a], row[b] = 1.0, -1.0
-            members.append((a, b))
-        elif item["kind"] == "brake":
-            a = member(item.get("inertia"), f"{field}.inertia")
-            row[a] = 1.0
-            members.append((a,))
+                raise ConfigError(f"{field}.inertias: an element joins exactly 2 members, "
+                                  f"got {pair!r}")
+            if pair[0] == pair[1]:
+                raise ConfigError(f"{field}.inertias: {nm!r} joins member {pair[0]!r} to itself")
+            ends = [member(v, f"{field}.inertias[{j}]", housing=True) for j, v in enumerate(pair)]
         else:
-            raise ConfigError(f"{field}.kind: expected 'clutch' or 'brake', got {item['kind']!r}")
+            ends = [member(item["inertia"], f"{field}.inertia"), None]
+        if kind == "brake" and ends[1] is not None:
+            raise ConfigError(f"{field}: a brake holds one member to the housing; give "
+                              f"inertia: a (or kind: clutch between two members)")
+        if kind == "clutch" and None in ends:
+            raise ConfigError(f"{field}: a clutch joins two members; to the housing it is "
+                              "kind: brake")
+        if ends[0] is None:   # [ground, a]: slip = 0 - w_a
+            row[ends[1]] = -1.0
+        else:
+            row[ends[0]] = 1.0
+            if ends[1] is not None:
+                row[ends[1]] = -1.0
+        members.append(tuple(j for j in ends if j is not None))
+        if kind == "one_way":
+            direction = {"positive": 1, "negative": -1}.get(item["free"])
+            if direction is None:
+                raise ConfigError(f"{field}.free: expected positive or negative (the slip "
+                                  f"direction it lets pass), got {item['free']!r}")
+            free.append(direction)
+            c_F.append(0.0)
+        else:
+            free.append(0)
+            c_F.append(positive(item["c_F"], f"{field}.c_F"))
         names.append(nm)
-        kinds.append(item["kind"])
-        c_F.append(positive(item["c_F"], f"{field}.c_F"))
+        kinds.append(kind)
         rows.append(row)
-    return tuple(names), tuple(kinds), tuple(members), np.array(c_F), np.vstack(rows)
+    return (tuple(names), tuple(kinds), tuple(members), np.array(c_F), tuple(free),
+            np.vstack(rows))
 
 
 def _friction(data):
@@ -224,11 +338,24 @@ def _friction(data):
 
 
 def _gears(data, clutch_names):
-    mapping(data, "gears", optional=data.keys() if isinstance(data, dict) else ())
-    gears, ratios = {}, {}
+    """Gear table: (gear id -> closed element indices, gear id -> nominal ratio or None,
+    gear id -> key for the variant gears)."""
+    if not isinstance(data, dict) or not data:
+        raise ConfigError(f"gears: expected a mapping of gears to their closed elements, "
+                          f"got {data!r}")
+    gears, ratios, keys = {}, {}, {}
+    next_variant = GEAR_VARIANT_BASE
     for key, item in data.items():
         field = f"gears.{key}"
-        gid = gear_id(key, field)
+        base = variant_of(key)
+        if base is not None:
+            gid, next_variant = next_variant, next_variant + 1
+            keys[gid] = str(key).strip().upper()
+            if gid > 127:
+                raise ConfigError(f"{field}: too many variant gears (at most "
+                                  f"{128 - GEAR_VARIANT_BASE})")
+        else:
+            gid = gear_id(key, field)
         if gid in gears:
             raise ConfigError(f"{field}: gear listed twice")
         mapping(item, field, required=("closed",), optional=("ratio",))
@@ -237,10 +364,46 @@ def _gears(data, clutch_names):
             if c not in clutch_names:
                 raise ConfigError(f"{field}.closed[{j}]: unknown clutch {c!r} "
                                   f"(known: {', '.join(clutch_names)})")
+            if clutch_names.index(c) in closed:
+                raise ConfigError(f"{field}.closed[{j}]: {c!r} listed twice")
             closed.add(clutch_names.index(c))
         gears[gid] = frozenset(closed)
         ratios[gid] = number(item["ratio"], f"{field}.ratio") if "ratio" in item else None
-    return gears, ratios
+    for gid, key in keys.items():
+        if variant_of(key) not in gears:
+            raise ConfigError(f"gears.{key}: a variant of gear {variant_of(key)}, which the "
+                              "table does not have")
+    return gears, ratios, keys
+
+
+def _check_gears(gearbox):
+    """Each gear's closed set must fix the ratio (one degree of freedom left, the input and
+    output both turning), neutral must leave the output free, and a nominal ratio must be the
+    one the topology gives (to 0.1 %)."""
+    for gid, closed in gearbox.gears.items():
+        field = f"gears.{gearbox.label(gid)}"
+        names = ", ".join(gearbox.clutch_names[i] for i in sorted(closed)) or "nothing"
+        dof = gearbox.rigid_speed_basis(closed).shape[1]
+        if gid == GEAR_NEUTRAL:
+            if dof < 2:
+                raise ConfigError(f"{field}.closed: [{names}] fixes the output to the input; "
+                                  "neutral must leave the output free")
+            continue
+        if dof == 0:
+            raise ConfigError(f"{field}.closed: [{names}] contradicts itself: it locks the "
+                              "whole gearbox (no motion left)")
+        if dof > 1:
+            raise ConfigError(f"{field}.closed: [{names}] does not fix the ratio: {dof - 1} free "
+                              "degree(s) of freedom left (an element missing)")
+        ratio = gearbox.ratio(gid)
+        if not np.isfinite(ratio) or abs(ratio) < RANK_TOL:
+            raise ConfigError(f"{field}.closed: [{names}] holds the "
+                              f"{'output' if not np.isfinite(ratio) else 'input'} still while "
+                              "the other turns: no gear")
+        nominal = gearbox.nominal_ratios.get(gid)
+        if nominal is not None and abs(ratio - nominal) > RATIO_TOL * abs(ratio):
+            raise ConfigError(f"{field}.ratio: {nominal!r} is not what the topology gives "
+                              f"({ratio:.6g} with [{names}] closed)")
 
 
 def _characteristic(data):
@@ -264,4 +427,4 @@ def _characteristic(data):
 
 def default_gearbox_path():
     """Path of the bundled six-speed gearbox of the paper (source tree or installed share/)."""
-    return config_path("six_speed.yaml")
+    return config_path("gearboxes", "six_speed.yaml")

@@ -12,6 +12,12 @@ jobs of the event logic:
   overloaded clutch first, then test lock candidates in clutch order with the speeds projected
   M-orthogonally onto the enlarged constraint set, and repeat until nothing changes.
 
+One-way clutches (freewheels) take part in the same logic with no pressure and no capacity:
+one locks when its slip reaches zero coming from its free side and the reaction it would need
+has the allowed sign (T <= 0 for ``free: positive``, T opposing positive slip); a locked one
+unlocks the instant its reaction would change sign, before any friction element (as if its
+capacity that way were zero).
+
 The continuous state (speeds, shaft torque) and the torques belong to the simulator, which
 hands :meth:`resolve` a function that evaluates the reactions of a state in a mode.
 """
@@ -55,14 +61,17 @@ class ClutchLocks:
         fr = gearbox.friction
         self.eps = fr.slip_threshold
         self._cap_per_pa = [c * fr.mu_static for c in gearbox.c_F.tolist()]  # [N*m/Pa]
-        self.direction = [1.0] * self.nc
+        self.free = [float(f) for f in gearbox.free_direction]  # +1/-1 one-way, 0 friction
+        self.one_way = gearbox.one_way
+        self.direction = [f or 1.0 for f in self.free]
         self.armed = [True] * self.nc
         self.events = []
         self.set_mode(0)
 
     def reset(self, mask, slips):
         """Start in locked set `mask`; friction directions from `slips` [rad/s] (+1 at zero)."""
-        self.direction[:] = [-1.0 if s < -DIRECTION_DEADBAND else 1.0 for s in slips]
+        self.direction[:] = [f or (-1.0 if s < -DIRECTION_DEADBAND else 1.0)
+                             for f, s in zip(self.free, slips)]
         self.armed[:] = [True] * self.nc
         self.events = []
         self.set_mode(mask)
@@ -73,7 +82,8 @@ class ClutchLocks:
         self.mode = self.modes.mode(mask)
 
     def capacity(self, i, pressure):
-        """Static capacity c_F*mu_s*p [N*m] of clutch `i` at `pressure` [Pa]."""
+        """Static capacity c_F*mu_s*p [N*m] of clutch `i` at `pressure` [Pa] (0 for a one-way
+        clutch: it carries only its reaction, in one direction)."""
         return self._cap_per_pa[i] * pressure
 
     # ---- within a step -------------------------------------------------------------------
@@ -97,9 +107,14 @@ class ClutchLocks:
             Locked clutches whose reaction reaches the capacity then (or lose pressure).
         """
         mask, armed, d, eps, cap = self.mask, self.armed, self.direction, self.eps, self._cap_per_pa
+        free = self.free
         theta, cand, brk = 1.0, set(), set()
         for i in range(self.nc):
-            if mask >> i & 1:  # unlock: the reaction reaches the capacity (or no pressure)
+            if free[i]:
+                th, is_lock = self._locate_one_way(i, mask >> i & 1, s0[i], T0[i], s1[i], T1[i])
+                if th is None:
+                    continue
+            elif mask >> i & 1:  # unlock: the reaction reaches the capacity (or no pressure)
                 m1 = abs(T1[i]) - cap[i] * p1[i] * (1.0 + CAPACITY_MARGIN)
                 if m1 <= 0.0 and p1[i] > 0.0:
                     continue
@@ -124,11 +139,31 @@ class ClutchLocks:
                 (cand if is_lock else brk).add(i)
         return theta, cand, brk
 
+    def _locate_one_way(self, i, locked, s0, T0, s1, T1):
+        """Event fraction of one-way clutch `i` in a trial step, and whether it is a lock;
+        (None, False) when nothing happens to it."""
+        f = self.free[i]
+        if locked:  # unlocks when its reaction takes the free side's sign (T*f > 0)
+            m0, m1 = T0 * f, T1 * f
+            if m1 <= 0.0:
+                return None, False
+            return (m0 / (m0 - m1) if m0 < 0.0 else 0.0), False
+        a0, a1 = f * s0, f * s1   # > 0: slipping on the free side
+        if a1 <= 0.0 < a0:     # reaches zero from the free side inside the step
+            return a0 / (a0 - a1), True
+        if a1 < 0.0:           # on the blocked side (from zero slip): locks at once
+            return 0.0, True
+        if a1 < self.eps and a1 < a0:   # approaching zero within eps
+            return 1.0, True
+        return None, False
+
     def follow_slips(self, slips):
         """After an accepted (sub)step: re-arm clutches whose slip left the eps band and take
         the friction direction of every slipping clutch from its slip [rad/s]."""
-        eps, armed, d = self.eps, self.armed, self.direction
+        eps, armed, d, free = self.eps, self.armed, self.direction, self.free
         for i in self.mode.free:
+            if free[i]:
+                continue   # a one-way clutch is always armed and slips its free way
             s = slips[i]
             if abs(s) >= eps:
                 armed[i] = True
@@ -166,22 +201,17 @@ class ClutchLocks:
         """
         candidates, breakaway = set(candidates), set(breakaway)
         changed_any = False
+        free = self.free
         for _ in range(4 * self.nc + 4):
             mask = self.mask
             T = reactions(x, self.mode)
-            worst, worst_ratio = None, 1.0 + CAPACITY_MARGIN
-            for i in self.mode.locked:
-                cap = self.capacity(i, pressures[i])
-                ratio = math.inf if cap <= 0.0 else abs(T[i]) / cap
-                if i in breakaway:
-                    ratio = max(ratio, worst_ratio * (1.0 + 1e-12))
-                if ratio > worst_ratio:
-                    worst, worst_ratio = i, ratio
+            worst = self._most_overloaded(T, pressures, breakaway)
             if worst is not None:
                 breakaway.discard(worst)
                 self.set_mode(mask & ~(1 << worst))
-                self.direction[worst] = -1.0 if T[worst] < 0.0 else 1.0
-                self.armed[worst] = False
+                if not free[worst]:   # slips the way its reaction pushed; not armed until
+                    self.direction[worst] = -1.0 if T[worst] < 0.0 else 1.0   # it leaves eps
+                    self.armed[worst] = False
                 self.events.append((t, self.names[worst], "unlock", T[worst],
                                     self.capacity(worst, pressures[worst])))
                 changed_any = True
@@ -189,20 +219,46 @@ class ClutchLocks:
             locked_one = False
             for i in sorted(candidates):
                 candidates.discard(i)
-                if mask >> i & 1 or pressures[i] <= 0.0:
+                if mask >> i & 1 or (not free[i] and pressures[i] <= 0.0):
                     continue
                 trial = self.modes.mode(mask | 1 << i)
                 x_try = (trial.projection @ x[:-1]).tolist() + [x[-1]]
                 T_try = reactions(x_try, trial)
-                if abs(T_try[i]) <= self.capacity(i, pressures[i]) * (1.0 + CAPACITY_MARGIN):
+                if free[i]:
+                    holds = T_try[i] * free[i] <= 0.0   # the allowed sign (else a touch)
+                else:
+                    holds = abs(T_try[i]) <= self.capacity(i, pressures[i]) * (1.0 + CAPACITY_MARGIN)
+                if holds:
                     x = x_try
                     self.set_mode(trial.mask)
                     self.events.append((t, self.names[i], "lock", T_try[i],
                                         self.capacity(i, pressures[i])))
                     locked_one = changed_any = True
                     break
-                self.direction[i] = -1.0 if T_try[i] < 0.0 else 1.0
-                self.armed[i] = False
+                if not free[i]:
+                    self.direction[i] = -1.0 if T_try[i] < 0.0 else 1.0
+                    self.armed[i] = False
             if not locked_one:
                 break
         return x, changed_any
+
+    def _most_overloaded(self, T, pressures, breakaway):
+        """The locked element to unlock first, or None: a one-way clutch whose reaction has the
+        wrong sign (the largest such reaction first), else the friction element with the
+        largest |T|/capacity above 1; elements in `breakaway` count as just above 1."""
+        free = self.free
+        wrong = [(T[i] * free[i], i) for i in self.mode.locked
+                 if free[i] and (T[i] * free[i] > 0.0 or i in breakaway)]
+        if wrong:
+            return max(wrong)[1]
+        worst, worst_ratio = None, 1.0 + CAPACITY_MARGIN
+        for i in self.mode.locked:
+            if free[i]:
+                continue
+            cap = self.capacity(i, pressures[i])
+            ratio = math.inf if cap <= 0.0 else abs(T[i]) / cap
+            if i in breakaway:
+                ratio = max(ratio, worst_ratio * (1.0 + 1e-12))
+            if ratio > worst_ratio:
+                worst, worst_ratio = i, ratio
+        return worst

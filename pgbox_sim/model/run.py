@@ -71,9 +71,11 @@ def run_scenario(scenario, progress=None):
     data = np.empty((n + 1, len(cols)))
     data[0] = state_row(sim)
     every = max(1, n // 10)
-    step, in_cmd, load = sim.step, scenario.input_torque, scenario.load_torque
+    step, load = sim.step, scenario.load_torque
+    torque = scenario.input_torque_at(times)
+    in_cmd = [None] * (n + 1) if torque is None else torque.tolist()
     for k in range(1, n + 1):
-        step(p_rows[k], in_cmd, load)
+        step(p_rows[k], in_cmd[k], load)
         data[k] = state_row(sim)
         if progress is not None and k % every == 0:
             progress(k, n)

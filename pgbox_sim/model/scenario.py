@@ -4,8 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .gearbox import gear_id
-from .gearbox_file import default_gearbox_path, load_gearbox
+from .gearbox_file import default_gearbox_path, gearbox_path, load_gearbox
 from .validate import ConfigError, load_yaml_file, mapping, non_negative, number, positive, sequence
 
 TOP_KEYS_REQUIRED = ("duration", "dt", "initial", "input_torque", "load_torque")
@@ -42,6 +41,16 @@ class Scenario:
     load_torque: float  # [N*m]
     pressures: PressureSchedule
     gearbox: object  # Gearbox
+    input_torque_table: tuple = None  # (times [s], torques [N*m]) of type 'table', else None
+
+    def input_torque_at(self, times):
+        """Commanded input torque [N*m] at `times` [s] (array), or None for the characteristic."""
+        times = np.atleast_1d(np.asarray(times, dtype=float))
+        if self.input_torque_table is not None:
+            return np.interp(times, *self.input_torque_table)
+        if self.input_torque is None:
+            return None
+        return np.full(times.shape, self.input_torque)
 
     @property
     def n_steps(self):
@@ -58,7 +67,7 @@ def load_scenario(path, gearbox=None):
         The scenario file.
     gearbox : Gearbox, optional
         Use this gearbox; by default the file's ``gearbox:`` (relative to the scenario file) or
-        the bundled ``config/six_speed.yaml``.
+        the bundled ``config/gearboxes/six_speed.yaml``.
 
     Raises
     ------
@@ -76,10 +85,7 @@ def scenario_from_dict(data, base_dir=".", gearbox=None):
     mapping(data, "scenario", required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL)
     if gearbox is None:
         if data.get("gearbox") is not None:
-            gb_path = Path(data["gearbox"])
-            if not gb_path.is_absolute():
-                gb_path = Path(base_dir) / gb_path
-            gearbox = load_gearbox(gb_path)
+            gearbox = load_gearbox(gearbox_path(str(data["gearbox"]), base_dir=base_dir))
         else:
             gearbox = load_gearbox(default_gearbox_path())
     duration = positive(data["duration"], "duration")
@@ -89,27 +95,37 @@ def scenario_from_dict(data, base_dir=".", gearbox=None):
 
     init = mapping(data["initial"], "initial", required=("gear", "input_speed"),
                    optional=("output_speed", "shaft_torque"))
-    gear = gear_id(init["gear"], "initial.gear")
-    if gear not in gearbox.gears:
+    gear = gearbox.gear_by_label(init["gear"])
+    if gear is None:
+        known = ", ".join(gearbox.label(g) for g in sorted(gearbox.gears))
         raise ConfigError(f"initial.gear: {init['gear']!r} is not in the gear table of "
-                          f"{gearbox.name}")
+                          f"{gearbox.name} ({known})")
     input_speed = number(init["input_speed"], "initial.input_speed")
     output_speed = (None if init.get("output_speed") is None
                     else number(init["output_speed"], "initial.output_speed"))
     shaft_torque = (None if init.get("shaft_torque") is None
                     else number(init["shaft_torque"], "initial.shaft_torque"))
 
-    tq = mapping(data["input_torque"], "input_torque", required=("type",), optional=("value",))
+    tq = mapping(data["input_torque"], "input_torque", required=("type",),
+                 optional=("value", "points"))
+    torque_table = None
     if tq["type"] == "characteristic":
-        if "value" in tq:
-            raise ConfigError("input_torque.value: not used with type 'characteristic'")
+        if "value" in tq or "points" in tq:
+            raise ConfigError("input_torque: value and points are not used with type "
+                              "'characteristic'")
         input_torque = None
     elif tq["type"] == "constant":
-        if "value" not in tq:
-            raise ConfigError("input_torque: missing key 'value' for type 'constant'")
+        if "value" not in tq or "points" in tq:
+            raise ConfigError("input_torque: type 'constant' takes a 'value' [N*m] (and no points)")
         input_torque = number(tq["value"], "input_torque.value")
+    elif tq["type"] == "table":
+        if "points" not in tq or "value" in tq:
+            raise ConfigError("input_torque: type 'table' takes 'points': [[t, torque], ...] "
+                              "(and no value)")
+        torque_table = _table(tq["points"], "input_torque.points", "torque", number)
+        input_torque = float(np.interp(0.0, *torque_table))
     else:
-        raise ConfigError(f"input_torque.type: expected 'characteristic' or 'constant', "
+        raise ConfigError(f"input_torque.type: expected 'characteristic', 'constant' or 'table', "
                           f"got {tq['type']!r}")
     load_torque = number(data["load_torque"], "load_torque")
 
@@ -117,7 +133,7 @@ def scenario_from_dict(data, base_dir=".", gearbox=None):
     scenario = Scenario(duration=duration, dt=dt, gear=gear, input_speed=input_speed,
                         output_speed=output_speed, shaft_torque=shaft_torque,
                         input_torque=input_torque, load_torque=load_torque,
-                        pressures=pressures, gearbox=gearbox)
+                        pressures=pressures, gearbox=gearbox, input_torque_table=torque_table)
     return scenario
 
 
@@ -129,17 +145,26 @@ def _pressures(data, gearbox):
         if clutch not in gearbox.clutch_names:
             raise ConfigError(f"{field}: unknown clutch {clutch!r} "
                               f"(known: {', '.join(gearbox.clutch_names)})")
-        sequence(table, field, min_len=1)
-        times, values = [], []
-        for j, point in enumerate(table):
-            if not isinstance(point, (list, tuple)) or len(point) != 2:
-                raise ConfigError(f"{field}[{j}]: expected a [t, p] pair, got {point!r}")
-            t = number(point[0], f"{field}[{j}] time")
-            p = non_negative(point[1], f"{field}[{j}] pressure")
-            if times and t <= times[-1]:
-                raise ConfigError(f"{field}[{j}]: times must be strictly increasing, "
-                                  f"got {point[0]!r} after {times[-1]!r}")
-            times.append(t)
-            values.append(p)
-        tables[gearbox.clutch_index(clutch)] = (np.array(times), np.array(values))
+        if gearbox.free_direction[gearbox.clutch_index(clutch)]:
+            raise ConfigError(f"{field}: {clutch!r} is a one-way clutch: it takes no pressure "
+                              "(it locks and frees by itself)")
+        tables[gearbox.clutch_index(clutch)] = _table(table, field, "pressure", non_negative)
     return PressureSchedule(tuple(tables))
+
+
+def _table(points, field, what, check):
+    """A piecewise-linear table ``[[t, value], ...]``: (times [s], values) arrays, times strictly
+    increasing, each value checked by ``check(value, field)``."""
+    sequence(points, field, min_len=1)
+    times, values = [], []
+    for j, point in enumerate(points):
+        if not isinstance(point, (list, tuple)) or len(point) != 2:
+            raise ConfigError(f"{field}[{j}]: expected a [t, {what}] pair, got {point!r}")
+        t = number(point[0], f"{field}[{j}] time")
+        value = check(point[1], f"{field}[{j}] {what}")
+        if times and t <= times[-1]:
+            raise ConfigError(f"{field}[{j}]: times must be strictly increasing, "
+                              f"got {point[0]!r} after {times[-1]!r}")
+        times.append(t)
+        values.append(value)
+    return np.array(times), np.array(values)

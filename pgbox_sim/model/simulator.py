@@ -17,7 +17,6 @@ import math
 
 import numpy as np
 
-from .gearbox import gear_label
 from .lock_logic import DIRECTION_DEADBAND, ClutchLocks
 from .modes import ModeTable
 from .validate import ConfigError
@@ -59,6 +58,7 @@ class GearboxSimulator:
         self._in_obs = self._m + self._nc + 1 + gearbox.input_index  # index of w_input in a trial
         self.locks = ClutchLocks(gearbox, self.modes)
         self._dir = self.locks.direction  # the same list: friction reads the lock logic's directions
+        self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
         self._x = None
 
     # ---- set-up -------------------------------------------------------------------------
@@ -92,8 +92,9 @@ class GearboxSimulator:
         """
         gb = self.gearbox
         if gear not in gb.gears:
-            raise ConfigError(f"initial.gear: {gear_label(gear) if isinstance(gear, int) else gear!r}"
-                              f" is not in the gear table ({', '.join(gear_label(g) for g in sorted(gb.gears))})")
+            known = ", ".join(gb.label(g) for g in sorted(gb.gears))
+            raise ConfigError(f"initial.gear: {gb.label(gear) if isinstance(gear, int) else gear!r}"
+                              f" is not in the gear table ({known})")
         closed = sorted(gb.gears[gear])
         p = [0.0] * self._nc if pressures is None else [float(v) for v in pressures]
         q = self._initial_speeds(closed, input_speed, output_speed)
@@ -112,8 +113,9 @@ class GearboxSimulator:
         self._t_start, self._n = float(t), 0
         self._evaluate_state()
         eps = gb.friction.slip_threshold
+        free = gb.free_direction
         self._resolve({i for i in range(self._nc)
-                       if not mask >> i & 1 and abs(self._obs[i]) < eps and p[i] > 0})
+                       if not mask >> i & 1 and abs(self._obs[i]) < eps and (p[i] > 0 or free[i])})
 
     def _initial_speeds(self, closed, input_speed, output_speed):
         gb = self.gearbox
@@ -378,15 +380,15 @@ class GearboxSimulator:
             True if the locked set changed.
         """
         self.set_state(t, x, pressures)
-        armed = self.locks.armed
+        armed, free = self.locks.armed, self.gearbox.free_direction
         for i in arm:
             armed[i] = True
         for i in self._mode.free:
-            if abs(self._obs[i]) > DIRECTION_DEADBAND:
+            if abs(self._obs[i]) > DIRECTION_DEADBAND and not free[i]:
                 self._dir[i] = 1.0 if self._obs[i] > 0.0 else -1.0
         changed = self._resolve(set(candidates), breakaway)
         for i in set(candidates) - set(self._mode.locked):
-            if armed[i]:  # crossed zero without pressure: friction reverses
+            if armed[i] and not free[i]:  # crossed zero without pressure: friction reverses
                 self._dir[i] = -self._dir[i]
         self._history = False
         return changed
@@ -472,4 +474,9 @@ class GearboxSimulator:
     @property
     def gear(self):
         """Gear id implied by the locked set, or None (in a shift)."""
-        return self.gearbox.gear_of(i for i in range(self._nc) if self._mask >> i & 1)
+        mask = self._mask
+        gear = self._gear_of_mask.get(mask, -1)
+        if gear == -1:   # not seen yet (None is a valid answer: no gear)
+            gear = self._gear_of_mask[mask] = self.gearbox.gear_of(
+                i for i in range(self._nc) if mask >> i & 1)
+        return gear

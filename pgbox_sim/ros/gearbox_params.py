@@ -30,7 +30,7 @@ class Parameter:
 
 PARAMETERS = (
     Parameter("gearbox_config", str(default_gearbox_path()),
-              "gearbox YAML file (empty: the installed six_speed.yaml)"),
+              "gearbox file, or the name of a bundled box (zf_8hp70); empty: six_speed, the paper's box"),
     Parameter("rate_hz", 1000.0, "tick rate [Hz]", 1.0, 10000.0),
     Parameter("substeps", 1, "model steps per tick", 1, 100),
     Parameter("clock_mode", "realtime", "realtime | sim_time | lockstep"),

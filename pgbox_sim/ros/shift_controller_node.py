@@ -45,7 +45,7 @@ class ShiftControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__("shift_controller", **kwargs)
         self.declare_parameter("gearbox_config", str(default_gearbox_path()), ParameterDescriptor(
-            description="gearbox YAML file, as gearbox_sim (empty: the installed six_speed.yaml)"))
+            description="gearbox file or bundled box name (zf_8hp70), as gearbox_sim (empty: six_speed, the paper's box)"))
         self.declare_parameter("keepalive_rate_hz", 50.0, ParameterDescriptor(
             description="pressure commands per simulated second when idle [Hz]"))
         self.declare_parameter("reply_every_state", False, ParameterDescriptor(

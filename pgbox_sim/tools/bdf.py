@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from ..model.run import RunResult, state_row
 from ..model.run_csv import csv_columns
 from ..model.simulator import GearboxSimulator
+from ..model.validate import ConfigError
 
 MAX_SEGMENTS = 10000  # mode changes in one run before giving up
 
@@ -64,6 +65,9 @@ def run_bdf(scenario, rtol=1e-6, atol=1e-6):
         Sampled every ``scenario.dt``; same columns as the fixed-step run.
     """
     gb = scenario.gearbox
+    if scenario.input_torque_table is not None:
+        raise ConfigError("input_torque: the BDF comparison run takes a constant or "
+                          "characteristic input torque, not a table")
     sched = scenario.pressures
     n = scenario.n_steps
     grid = scenario.dt * np.arange(n + 1)

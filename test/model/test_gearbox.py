@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from pgbox_sim.model.gearbox import GEAR_NEUTRAL
-
 from pgbox_sim.model.gearbox_file import gearbox_from_dict
 from pgbox_sim.model.modes import ModeTable
 
@@ -47,6 +46,8 @@ def randomized(base, rng):
         item["inertia"] = float(value)
     for item, value in zip(data["planetary_sets"], k):
         item["k"] = float(value)
+    for gear in data["gears"].values():   # other k, other ratios
+        gear.pop("ratio", None)
     return data, J, k
 
 

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import CONFIG, DATA, REFERENCE_SCENARIOS, SHARED_REFERENCE
+from conftest import CONFIG, DATA, REFERENCE_SCENARIOS, SHARED_REFERENCE, energy_terms
 from pgbox_sim.model.gearbox_file import load_gearbox
 from pgbox_sim.model.simulator import GearboxSimulator
 from pgbox_sim.model.run import run_scenario
@@ -72,32 +72,8 @@ def test_kinematic_constraints_hold_over_the_run(runs, name):
             assert np.max(np.abs(result.column(f"slip_{c}")[locked])) <= 1e-9 * scale
 
 
-def energy_terms(result):
-    """Integrals over the run [J]: input work, load work, clutch dissipation, damper loss, and
-    the changes of kinetic and spring energy (trapezoid on the 1 ms samples)."""
-    gb = result.gearbox
-    t = result.column("t")
-    w = np.column_stack([result.column(f"omega_{i + 1}") for i in range(len(gb.inertia_names))])
-    integrate = lambda y: np.trapezoid(y, t)  # noqa: E731
-    w_in, w_out = w[:, gb.input_index], w[:, gb.output_index]
-    input_work = integrate(result.column("input_torque") * w_in)
-    load_work = integrate(result.column("load_torque") * w_out)
-    dissipated = sum(integrate(result.column(f"torque_{c}") * result.column(f"slip_{c}"))
-                     for c in gb.clutch_names)
-    kinetic = 0.5 * (w ** 2) @ gb.inertia
-    terms = dict(input=input_work, load=load_work, clutch=dissipated, kinetic=kinetic[-1] - kinetic[0])
-    if gb.shaft_names:
-        a, b = (gb.inertia_names.index(n) for n in gb.shaft_names)
-        rel = w[:, a] - w[:, b]
-        terms["damper"] = integrate(gb.damping * rel ** 2)
-        # Mc = My - mu*rel; spring energy Mc^2 / (2c)
-        mc = result.column("shaft_torque") - gb.damping * rel
-        terms["spring"] = (mc[-1] ** 2 - mc[0] ** 2) / (2 * gb.stiffness)
-    return terms
-
-
 @pytest.mark.parametrize("scenario", [DATA / "upshift_3_4.yaml", DATA / "downshift_4_3.yaml",
-                                      CONFIG / "scenarios" / "two_speed_1_2.yaml"])
+                                      CONFIG / "scenarios" / "two_speed" / "two_speed_1_2.yaml"])
 def test_energy_balance_over_a_shift(scenario):
     result = run_scenario(load_scenario(scenario))
     e = energy_terms(result)
@@ -115,7 +91,7 @@ def test_clutch_dissipation_is_never_negative(runs):
 
 
 def test_second_topology_runs_and_shifts():
-    result = run_scenario(load_scenario(CONFIG / "scenarios" / "two_speed_1_2.yaml"))
+    result = run_scenario(load_scenario(CONFIG / "scenarios" / "two_speed" / "two_speed_1_2.yaml"))
     gb = result.gearbox
     assert gb.ratio(1) == pytest.approx(3.0)
     assert gb.ratio(2) == pytest.approx(1.0)

@@ -74,7 +74,10 @@ SCENARIO_CASES = [
     ("gear not in table", _set(["initial", "gear"], 9), ["initial.gear", "9"]),
     ("gear not a gear", _set(["initial", "gear"], "X"), ["initial.gear", "X"]),
     ("speeds violate gear", _set(["initial", "output_speed"], 10.0), ["initial", "10.0"]),
-    ("bad input torque type", _set(["input_torque", "type"], "table"), ["input_torque.type", "table"]),
+    ("bad input torque type", _set(["input_torque", "type"], "ramp"), ["input_torque.type", "ramp"]),
+    ("table without points", _set(["input_torque"], {"type": "table"}), ["input_torque", "points"]),
+    ("table out of order", _set(["input_torque"], {"type": "table", "points": [[0.5, 1.0], [0.2, 2.0]]}),
+     ["input_torque.points[1]", "0.2"]),
     ("constant without value", _set(["input_torque"], {"type": "constant"}), ["input_torque", "value"]),
     ("non-numeric load", _set(["load_torque"], "heavy"), ["load_torque", "heavy"]),
 ]
@@ -133,7 +136,7 @@ TOPOLOGY_CASES = [
 
 @pytest.mark.parametrize("label, edit, expected", TOPOLOGY_CASES, ids=[c[0] for c in TOPOLOGY_CASES])
 def test_singular_topology_exits_2(label, edit, expected, write_yaml, tmp_path, capsys):
-    data = edit(copy.deepcopy(yaml.safe_load((CONFIG / "six_speed.yaml").read_text())))
+    data = edit(copy.deepcopy(yaml.safe_load((CONFIG / "gearboxes" / "six_speed.yaml").read_text())))
     gb_path = write_yaml(data, "gearbox.yaml")
     scenario = upshift_dict()
     scenario["gearbox"] = str(gb_path)
@@ -168,7 +171,7 @@ def test_progress_for_long_runs(write_yaml, tmp_path, capsys):
 
 def test_columns_for_another_gearbox():
     from pgbox_sim.model.gearbox_file import load_gearbox
-    cols = csv_columns(load_gearbox(CONFIG / "two_speed.yaml"))
+    cols = csv_columns(load_gearbox(CONFIG / "gearboxes" / "two_speed.yaml"))
     assert cols[:5] == ["t", "omega_1", "omega_2", "omega_3", "omega_4"]
     assert "locked_C" in cols and cols[-3:] == ["shaft_torque", "input_torque", "load_torque"]
 

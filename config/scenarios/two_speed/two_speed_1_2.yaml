@@ -1,5 +1,5 @@
 # Two-speed box: power-on upshift 1 -> 2 (brake B released, clutch C applied).
-gearbox: ../two_speed.yaml
+gearbox: two_speed   # a bundled box by name, or a file (relative to this one)
 duration: 1.5
 dt: 0.001
 initial: {gear: 1, input_speed: 300.0, shaft_torque: null}
