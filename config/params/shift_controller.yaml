@@ -18,4 +18,6 @@
     lock_ramp_time: 0.10          # [s] on-coming from lock to holding pressure
     timeout: 2.0                  # [s] from the request to a failed shift
     max_input_speed: 240.0        # [rad/s] refuse shifts that would take the input above
+    min_input_speed: 0.0          # [rad/s] refuse upshifts that would lug the input below (0: off)
     max_reverse_speed: 2.0        # [rad/s] |w_output| limit to engage or leave reverse
+    max_skip: 0.0                 # most forward gears one shift may jump (3: 8->5, not 8->4); 0: any

@@ -68,9 +68,9 @@ class ShiftController:
             if gear is None:
                 return None
             self.gear = gear
-            closed = self.gearbox.gears[gear]
-            self._commanded = [self.params.holding_pressure if i in closed else 0.0
-                               for i in range(self.gearbox.n_clutches)]
+            closed, free = self.gearbox.gears[gear], self.gearbox.free_direction
+            self._commanded = [self.params.holding_pressure if i in closed and not free[i]
+                               else 0.0 for i in range(self.gearbox.n_clutches)]
             return self._commanded
         p = self._commanded = self.shift.update(t, slips, locked)
         if self.shift.finished:
@@ -85,7 +85,8 @@ class ShiftController:
                             f"{s.label}: locked after {locked_after:.3f} s, "
                             f"at holding pressure after {took:.3f} s", request_time=s.t0)
             else:
-                stuck = [self.gearbox.clutch_names[i] for i in s.on_coming if not locked[i]]
+                stuck = [self.gearbox.clutch_names[i] for i in s.on_coming + s.freewheels_on
+                         if not locked[i]]
                 self._event(t, "failed", s.from_gear, s.to_gear,
                             f"{s.label} not done after {took:.3f} s (not locked: "
                             f"{', '.join(stuck) or 'none'}); on-coming put at holding pressure",

@@ -2,8 +2,12 @@
 
 A shift from gear A to gear B of the gear table swaps the elements closed in A only
 (off-going) for those closed in B only (on-coming); elements closed in both stay at holding
-pressure. That covers single swaps (3->4: F2 out, F1 in), double swaps (2->3: F1, F5 out; F2,
-F4 in), neutral (nothing on-coming) and engagement from neutral (nothing off-going).
+pressure. The shift map comes from the gear table (:func:`pgbox_sim.model.gear_analysis.
+shift_kind`): single swaps (3->4: F2 out, F1 in), double swaps (2->3: F1, F5 out; F2, F4 in),
+freewheel shifts (3HP22 1->2: only the 2nd brake is applied, the one-way clutch frees by
+itself; 2->1: only the brake is released, the one-way clutch locks by itself), neutral and
+engagement from neutral; any other pair is refused with the reason. One-way clutches take no
+pressure: the logic commands the friction elements and watches the freewheels lock.
 
 Phases, with times from the request:
 
@@ -22,7 +26,8 @@ Phases, with times from the request:
 """
 from dataclasses import dataclass, fields
 
-from ..model.gearbox import GEAR_NEUTRAL, GEAR_REVERSE, gear_label, shift_label
+from ..model.gear_analysis import NOT_POSSIBLE, shift_kind
+from ..model.gearbox import GEAR_NEUTRAL, shift_label
 from ..model.validate import ConfigError
 
 
@@ -43,7 +48,11 @@ class ShiftParams:
     lock_ramp_time: float = 0.10          # [s] on-coming from lock to holding pressure
     timeout: float = 2.0                  # [s] from the request
     max_input_speed: float = 240.0        # [rad/s] a shift must not take the input above
+    min_input_speed: float = 0.0          # [rad/s] an upshift must not take the input below
+                                          # (lugging); 0: no limit
     max_reverse_speed: float = 2.0        # [rad/s] |w_output| limit to engage or leave R
+    max_skip: float = 0.0                 # most forward gears one shift may jump (3: 8->5,
+                                          # not 8->4); 0: any
 
     def __post_init__(self):
         for f in fields(self):
@@ -78,26 +87,44 @@ def refusal(gearbox, current, target, input_speed, output_speed, params, busy=No
     str or None
     """
     if target not in gearbox.gears:
-        known = ", ".join(gear_label(g) for g in sorted(gearbox.gears))
+        known = ", ".join(gearbox.label(g) for g in sorted(gearbox.gears))
         return f"gear {target} is not in the gear table ({known})"
     if busy:
         return f"{busy} is in progress; request again when it has ended"
     if current is None:
         return "the gearbox is in no gear of the table (locked set unknown); reset it first"
     if target == current:
-        return f"already in gear {gear_label(target)}"
-    if GEAR_REVERSE in (target, current) and target != GEAR_NEUTRAL \
-            and abs(output_speed) > params.max_reverse_speed:
-        return (f"{shift_label(current, target)} at output speed "
+        return f"already in gear {gearbox.label(target)}"
+    label = shift_label(current, target, gearbox)
+    jump = abs(gearbox.base_gear(target) - gearbox.base_gear(current))
+    if params.max_skip and current > 0 and target > 0 and jump > params.max_skip:
+        return (f"{label} jumps {jump:g} gears (limit max_skip {params.max_skip:g}); shift "
+                "in steps")
+    reversing = (current < 0) != (target < 0) and GEAR_NEUTRAL not in (current, target)
+    into_reverse = target < 0 and current == GEAR_NEUTRAL
+    if (reversing or into_reverse) and abs(output_speed) > params.max_reverse_speed:
+        return (f"{label} at output speed "
                 f"{output_speed:.1f} rad/s: the direction of travel would reverse; "
                 f"stop first (|w_output| <= {params.max_reverse_speed:g} rad/s)")
+    kind = shift_kind(gearbox, current, target)
+    if kind.kind == NOT_POSSIBLE:
+        names = gearbox.clutch_names
+        return (f"{label} is no shift of this box: off-going "
+                f"{', '.join(names[i] for i in kind.off_going) or 'none'}, on-coming "
+                f"{', '.join(names[i] for i in kind.on_coming) or 'none'} is neither a single or "
+                "double swap nor a freewheel shift; shift through a gear between")
     ratio = gearbox.ratio(target)
     if ratio is not None and abs(ratio) != float("inf"):
         predicted = abs(ratio * output_speed)
         if predicted > params.max_input_speed:
-            return (f"{shift_label(current, target)} at output speed "
+            return (f"{label} at output speed "
                     f"{output_speed:.1f} rad/s would take the input to {predicted:.0f} rad/s "
                     f"(limit {params.max_input_speed:g} rad/s)")
+        if current > 0 and target > 0 and predicted < params.min_input_speed \
+                and predicted < abs(input_speed):
+            return (f"{label} at output speed {output_speed:.1f} rad/s would lug the input "
+                    f"down to {predicted:.0f} rad/s (limit min_input_speed "
+                    f"{params.min_input_speed:g} rad/s)")
     return None
 
 
@@ -111,9 +138,12 @@ class ClutchToClutchShift:
         closed_from, closed_to = gearbox.gears[from_gear], gearbox.gears[to_gear]
         self.gearbox, self.params = gearbox, params
         self.from_gear, self.to_gear, self.t0 = from_gear, to_gear, t0
-        self.off_going = sorted(closed_from - closed_to)
-        self.on_coming = sorted(closed_to - closed_from)
-        self.kept = sorted(closed_from & closed_to)
+        free = gearbox.free_direction
+        # friction elements are commanded; one-way clutches lock and free by themselves
+        self.off_going = sorted(i for i in closed_from - closed_to if not free[i])
+        self.on_coming = sorted(i for i in closed_to - closed_from if not free[i])
+        self.kept = sorted(i for i in closed_from & closed_to if not free[i])
+        self.freewheels_on = sorted(i for i in closed_to - closed_from if free[i])
         n = gearbox.n_clutches
         self._start = list(start_pressures) if start_pressures is not None else \
             [params.holding_pressure if i in closed_from else 0.0 for i in range(n)]
@@ -128,7 +158,7 @@ class ClutchToClutchShift:
 
     @property
     def label(self):
-        return f"shift {shift_label(self.from_gear, self.to_gear)}"
+        return f"shift {shift_label(self.from_gear, self.to_gear, self.gearbox)}"
 
     @property
     def finished(self):
@@ -136,8 +166,8 @@ class ClutchToClutchShift:
 
     @property
     def lock_time(self):
-        """[s] when the last on-coming element locked (None while one still slips)."""
-        if any(i not in self._lock_time for i in self.on_coming):
+        """[s] when the last on-coming element (or freewheel) locked; None while one slips."""
+        if any(i not in self._lock_time for i in self.on_coming + self.freewheels_on):
             return None
         return max(self._lock_time.values(), default=self.t0)
 
@@ -191,18 +221,23 @@ class ClutchToClutchShift:
                              prm.torque_phase_pressure)
             else:
                 p[i] = self._slip_control(i, tau - t_torque, abs(slips[i]), dt)
+        for i in self.freewheels_on:   # not commanded: watched until it locks by itself
+            if locked[i] and i not in self._lock_time and tau >= t_fill:
+                self._lock_time[i] = t
+        watched = self.on_coming + self.freewheels_on
         if tau < t_fill:
             self.phase = "fill"
         elif tau < t_torque:
             self.phase = "torque"
-        elif any(i not in self._lock_time for i in self.on_coming):
+        elif any(i not in self._lock_time for i in watched):
             self.phase = "inertia"
         else:
             self.phase = "lock"
-        ramps_done = all(t - self._lock_time[i] >= prm.lock_ramp_time for i in self._lock_time)
+        ramps_done = all(t - self._lock_time[i] >= prm.lock_ramp_time for i in self.on_coming
+                         if i in self._lock_time)
         in_target = self.gearbox.gear_of(i for i, v in enumerate(locked) if v) == self.to_gear
         if tau >= t_torque and ramps_done and in_target and \
-                all(i in self._lock_time for i in self.on_coming):
+                all(i in self._lock_time for i in watched):
             self.phase, self.end_time = "done", t
             for i in self.on_coming:
                 p[i] = prm.holding_pressure

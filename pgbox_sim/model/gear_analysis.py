@@ -44,7 +44,8 @@ def shift_kind(gearbox, from_gear, to_gear):
     * double swap: two out, two in;
     * freewheel shift: a one-way clutch goes out or comes in, with at most one friction element
       changing the other way (3HP22 1->2: apply the 2nd brake, the freewheel frees itself);
-    * engage / release: from / to neutral, elements only come in / only go out;
+    * engage / release: from / to neutral (no torque to hand over: the elements of the old gear
+      that neutral does not keep are released, those of the new gear applied);
     * not possible: anything else (the example controller refuses it).
     """
     a, b = gearbox.gears[from_gear], gearbox.gears[to_gear]
@@ -56,9 +57,9 @@ def shift_kind(gearbox, from_gear, to_gear):
     on_w = [i for i in on if free[i]]
     if from_gear == to_gear:
         kind = NOT_POSSIBLE
-    elif from_gear == GEAR_NEUTRAL and not off_f:
+    elif from_gear == GEAR_NEUTRAL:   # nothing carries torque yet: apply what the gear needs
         kind = ENGAGE
-    elif to_gear == GEAR_NEUTRAL and not on_f:
+    elif to_gear == GEAR_NEUTRAL:     # the torque goes away: release (and set neutral's own)
         kind = RELEASE
     elif (off_w or on_w) and len(off_w) + len(on_w) == 1 and \
             ((off_w and not off_f and len(on_f) <= 1) or (on_w and not on_f and len(off_f) <= 1)):

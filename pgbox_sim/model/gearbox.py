@@ -196,6 +196,13 @@ class Gearbox:
                 return gid
         return None
 
+    def base_gear(self, gid):
+        """The gear number of `gid`: itself for 1..n, N and R; a variant's forward gear
+        (``1E`` -> 1)."""
+        if self.gear_keys and gid in self.gear_keys:
+            return variant_of(self.gear_keys[gid])
+        return gid
+
     @property
     def forward_gears(self):
         """Ids of the forward gears 1..n (no variants), ascending."""

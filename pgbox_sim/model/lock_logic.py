@@ -65,6 +65,7 @@ class ClutchLocks:
         self.one_way = gearbox.one_way
         self.direction = [f or 1.0 for f in self.free]
         self.armed = [True] * self.nc
+        self.needed = [0.0] * self.nc   # |T| [N*m] it lacked capacity for when it was disarmed
         self.events = []
         self.set_mode(0)
 
@@ -73,6 +74,7 @@ class ClutchLocks:
         self.direction[:] = [f or (-1.0 if s < -DIRECTION_DEADBAND else 1.0)
                              for f, s in zip(self.free, slips)]
         self.armed[:] = [True] * self.nc
+        self.needed[:] = [0.0] * self.nc
         self.events = []
         self.set_mode(mask)
 
@@ -129,6 +131,8 @@ class ClutchLocks:
                     th = a0 / (a0 - a1)
                 elif abs(a1) < eps and (abs(a1) < abs(a0) or p0[i] <= 0.0):
                     th = 1.0  # approaching zero within eps, or pressure rising at zero slip
+                elif abs(a0) <= DIRECTION_DEADBAND and abs(a1) <= DIRECTION_DEADBAND:
+                    th = 1.0  # held at zero slip by the other locks (a brake beside a freewheel)
                 else:
                     continue
                 is_lock = True
@@ -157,15 +161,17 @@ class ClutchLocks:
             return 1.0, True
         return None, False
 
-    def follow_slips(self, slips):
-        """After an accepted (sub)step: re-arm clutches whose slip left the eps band and take
-        the friction direction of every slipping clutch from its slip [rad/s]."""
+    def follow_slips(self, slips, pressures):
+        """After an accepted (sub)step: re-arm clutches whose slip left the eps band, or that
+        are held at zero slip and now have the capacity they lacked, and take the friction
+        direction of every slipping clutch from its slip [rad/s]."""
         eps, armed, d, free = self.eps, self.armed, self.direction, self.free
         for i in self.mode.free:
             if free[i]:
                 continue   # a one-way clutch is always armed and slips its free way
             s = slips[i]
-            if abs(s) >= eps:
+            if abs(s) >= eps or (not armed[i] and abs(s) <= DIRECTION_DEADBAND
+                                 and self.capacity(i, pressures[i]) > self.needed[i]):
                 armed[i] = True
             if abs(s) > DIRECTION_DEADBAND:
                 d[i] = 1.0 if s > 0.0 else -1.0
@@ -211,7 +217,8 @@ class ClutchLocks:
                 self.set_mode(mask & ~(1 << worst))
                 if not free[worst]:   # slips the way its reaction pushed; not armed until
                     self.direction[worst] = -1.0 if T[worst] < 0.0 else 1.0   # it leaves eps
-                    self.armed[worst] = False
+                    self.armed[worst] = False   # (or, held at zero slip, gains capacity)
+                    self.needed[worst] = abs(T[worst])
                 self.events.append((t, self.names[worst], "unlock", T[worst],
                                     self.capacity(worst, pressures[worst])))
                 changed_any = True
@@ -238,6 +245,7 @@ class ClutchLocks:
                 if not free[i]:
                     self.direction[i] = -1.0 if T_try[i] < 0.0 else 1.0
                     self.armed[i] = False
+                    self.needed[i] = abs(T_try[i])
             if not locked_one:
                 break
         return x, changed_any

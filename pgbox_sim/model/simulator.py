@@ -130,10 +130,16 @@ class GearboxSimulator:
             rows.append(gb.output_row)
             rhs.append(float(output_speed))
         A, b = np.vstack(rows), np.array(rhs)
-        q, *_ = np.linalg.lstsq(A, b, rcond=None)
         if np.linalg.matrix_rank(A) < gb.n_speeds:
-            raise ConfigError("initial.output_speed: required, the gear leaves the output speed "
-                              "free (give initial.output_speed in rad/s)")
+            if output_speed is None:
+                raise ConfigError("initial.output_speed: required, the gear leaves the output "
+                                  "speed free (give initial.output_speed in rad/s)")
+            # members that the gear leaves free beyond input and output (a neutral with
+            # nothing closed): the speeds of least kinetic energy, min q'Mq with A q = b
+            Minv = self.modes.M_inv
+            q = Minv @ A.T @ (np.linalg.pinv(A @ Minv @ A.T, rcond=1e-10) @ b)
+        else:
+            q, *_ = np.linalg.lstsq(A, b, rcond=None)
         scale = max(1.0, float(np.max(np.abs(b))))
         if np.max(np.abs(A @ q - b)) > 1e-9 * scale:
             raise ConfigError(f"initial: input_speed {input_speed!r} and output_speed "
@@ -293,7 +299,7 @@ class GearboxSimulator:
         self._input_cmd = in_cmd
         self._load = load
         self.t = t
-        self.locks.follow_slips(self._obs)
+        self.locks.follow_slips(self._obs, p)
 
     # ---- mode logic ----------------------------------------------------------------------
     def _set_mode(self, mask):

@@ -15,7 +15,7 @@ class CommandError(ValueError):
         self.kind = kind
 
 
-def clutch_pressures(clutch_names, names, pressures, current):
+def clutch_pressures(clutch_names, names, pressures, current, one_way=()):
     """Apply a pressure command to `current` and return the new pressure list [Pa].
 
     Parameters
@@ -23,25 +23,30 @@ def clutch_pressures(clutch_names, names, pressures, current):
     clutch_names : sequence of str
         The gearbox's clutch names (config order).
     names : sequence of str
-        Clutches named by the command; empty means every clutch in config order.
+        Clutches named by the command; empty means every friction element in config order
+        (every clutch but the one-way clutches).
     pressures : sequence of float
         Commanded pressures [Pa], one per name (or per clutch when `names` is empty).
     current : sequence of float
         Pressures in force now [Pa]; clutches the command does not name keep these.
+    one_way : collection of str
+        Names of the one-way clutches: they take no pressure, and a command naming one is
+        refused.
 
     Raises
     ------
     CommandError
-        On a length mismatch, an unknown or repeated clutch, or a pressure that is not finite
-        or is negative. Nothing is applied then.
+        On a length mismatch, an unknown or repeated clutch, a one-way clutch, or a pressure
+        that is not finite or is negative. Nothing is applied then.
     """
     names, pressures = list(names), list(pressures)
     if not names:
-        if len(pressures) != len(clutch_names):
+        commanded = [c for c in clutch_names if c not in one_way]
+        if len(pressures) != len(commanded):
             raise CommandError("length", f"clutch_pressures.pressure: {len(pressures)} values "
-                                         f"with an empty name list, expected {len(clutch_names)} "
-                                         f"(one per clutch: {', '.join(clutch_names)})")
-        names = list(clutch_names)
+                                         f"with an empty name list, expected {len(commanded)} "
+                                         f"(one per friction element: {', '.join(commanded)})")
+        names = commanded
     elif len(names) != len(pressures):
         raise CommandError("length", f"clutch_pressures: {len(names)} names but "
                                      f"{len(pressures)} pressures")
@@ -51,6 +56,10 @@ def clutch_pressures(clutch_names, names, pressures, current):
         if name not in clutch_names:
             raise CommandError("unknown_clutch", f"clutch_pressures.name: unknown clutch "
                                                  f"{name!r} (known: {', '.join(clutch_names)})")
+        if name in one_way:
+            raise CommandError("one_way_clutch", f"clutch_pressures.name: {name!r} is a one-way "
+                                                 "clutch: it takes no pressure (it locks and "
+                                                 "frees by itself)")
         if name in seen:
             raise CommandError("repeated_clutch", f"clutch_pressures.name: {name!r} given twice")
         seen.add(name)

@@ -84,6 +84,7 @@ class GearboxSimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetGear, "~/set_gear", self._on_set_gear)
         self._messages = StateMessages(self.gearbox)
+        self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)
         mode = self.clock_mode
         held = self.get_parameter("start_after_subscribers").value
         self._held = held if held > 0 else None   # subscriptions to wait for, None: none
@@ -126,7 +127,9 @@ class GearboxSimNode(Node):
         closed = self.gearbox.gears.get(gear)
         if closed is None:
             raise ConfigError(f"gear {gear} is not in the gear table")
-        pressures = [hold if i in closed else 0.0 for i in range(self.gearbox.n_clutches)]
+        free = self.gearbox.free_direction
+        pressures = [hold if i in closed and not free[i] else 0.0
+                     for i in range(self.gearbox.n_clutches)]
         free_output = self.gearbox.rigid_speed_basis(closed).shape[1] > 1
         sim = GearboxSimulator(self.gearbox, self.sim.dt, modes=self.sim.modes)
         sim.reset(gear, input_speed, output_speed=output_speed if free_output else None,
@@ -174,7 +177,8 @@ class GearboxSimNode(Node):
         try:
             with self._lock:
                 self._pressures = commands.clutch_pressures(
-                    self.gearbox.clutch_names, msg.name, msg.pressure, self._pressures)
+                    self.gearbox.clutch_names, msg.name, msg.pressure, self._pressures,
+                    self._one_way)
                 self._cmd_time["clutch_pressures"] = (time.monotonic(), seconds(msg.header))
         except commands.CommandError as exc:
             self._reject(exc.kind, str(exc))

@@ -24,7 +24,6 @@ from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftQual
 from ..control.shift_control import ShiftController, ShiftEvent
 from ..control.shift_plan import ShiftParams
 from ..control.shift_quality import LiveShiftMeter
-from ..model.gearbox import gear_label
 from ..model.gearbox_file import default_gearbox_path, load_gearbox
 from ..model.validate import ConfigError
 from .node_main import run_node
@@ -69,6 +68,9 @@ class ShiftControllerNode(Node):
         self._reply_every_state = self.get_parameter("reply_every_state").value
         self._keepalive_period = 1.0 / self.get_parameter("keepalive_rate_hz").value  # [s]
         self._names = list(self.gearbox.clutch_names)
+        # the elements it commands: the friction ones (one-way clutches take no pressure)
+        self._commanded = self.gearbox.friction_elements
+        self._commanded_names = [self._names[i] for i in self._commanded]
         self.rejected_states = 0
         self._warned = {}   # field -> monotonic time of its last warning [s]
         self.pressure_pub = self.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
@@ -79,7 +81,7 @@ class ShiftControllerNode(Node):
         self.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
         self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
-                               f"{', '.join(gear_label(g) for g in sorted(self.gearbox.gears))}")
+                               f"{', '.join(self.gearbox.label(g) for g in sorted(self.gearbox.gears))}")
 
     def _on_set_parameters(self, params):
         names = {f.name for f in fields(ShiftParams)}
@@ -115,7 +117,7 @@ class ShiftControllerNode(Node):
         the quality meter's window."""
         if ev.kind == "refused":
             self.get_logger().warning(
-                f"gear request {gear_label(ev.to_gear)} refused: {ev.message}")
+                f"gear request {self.gearbox.label(ev.to_gear)} refused: {ev.message}")
         elif ev.kind == "failed":
             self.get_logger().warning(ev.message)
         else:
@@ -176,7 +178,8 @@ class ShiftControllerNode(Node):
         if idle and t - self._last_keepalive < self._keepalive_period:
             return
         self._last_keepalive = t
-        cmd = ClutchPressures(name=self._names, pressure=[float(v) for v in p])
+        cmd = ClutchPressures(name=self._commanded_names,
+                              pressure=[float(p[i]) for i in self._commanded])
         cmd.header.stamp = msg.header.stamp  # the state this command answers
         self.pressure_pub.publish(cmd)
 

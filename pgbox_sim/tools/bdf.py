@@ -40,9 +40,12 @@ def _events(sim, pressure_at):
             kinds.append(("arm", i))
     for i in mode.locked:
         cap = gb.c_F[i] * gb.friction.mu_static
+        free = gb.free_direction[i]
 
-        def overload(t, x, i=i, cap=cap):
+        def overload(t, x, i=i, cap=cap, free=free):
             p = pressure_at(t)
+            if free:   # a one-way clutch: its reaction takes the free side's sign
+                return sim.reactions(x, p)[i] * free
             return abs(sim.reactions(x, p)[i]) - cap * p[i]
         overload.terminal, overload.direction = True, 1.0
         fns.append(overload)

@@ -5,6 +5,7 @@
     pgbox-sim quality BAG_OR_CSV [--gearbox GEARBOX.yaml]
     pgbox-sim score REF.csv RUN.csv
     pgbox-sim bench [--scenario S.yaml --ref REF.csv]
+    pgbox-sim info GEARBOX.yaml [--json]
 
 Bad input exits with status 2 and one line naming the field and the value.
 """
@@ -131,6 +132,19 @@ def _bench(args):
     return 0 if figures["passed"] else 1
 
 
+def _info(args):
+    import json
+
+    from ..model.gearbox_file import load_gearbox
+    from .gearbox_info import format_info, info
+    gearbox = load_gearbox(args.gearbox)
+    if args.json:
+        print(json.dumps(info(gearbox), indent=1))
+    else:
+        print("\n".join(format_info(gearbox)))
+    return 0
+
+
 def build_parser():
     """The argparse parser of ``pgbox-sim``."""
     ap = argparse.ArgumentParser(prog="pgbox-sim", description=__doc__.split("\n")[0])
@@ -161,6 +175,10 @@ def build_parser():
     b.add_argument("--scenario", default=str(DEFAULT_BENCH))
     b.add_argument("--ref", help="reference CSV (default: SCENARIO with .ref.csv)")
     b.set_defaults(func=_bench)
+    i = sub.add_parser("info", help="gear ratios, steps, shift matrix, static torques, slips")
+    i.add_argument("gearbox", help="gearbox YAML, or a bundled box by name (zf_8hp70)")
+    i.add_argument("--json", action="store_true", help="the same as JSON")
+    i.set_defaults(func=_info)
     return ap
 
 

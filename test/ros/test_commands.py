@@ -32,3 +32,15 @@ def test_torque_must_be_finite():
     assert torque("load_torque", 12.5) == 12.5
     with pytest.raises(CommandError, match="load_torque.torque: nan"):
         torque("load_torque", math.nan)
+
+
+def test_a_one_way_clutch_takes_no_pressure():
+    names = ["FWD", "DIR", "B2", "LR", "OWC"]
+    with pytest.raises(CommandError, match="one-way") as err:
+        clutch_pressures(names, ["B2", "OWC"], [1e5, 0.0], [0.0] * 5, one_way={"OWC"})
+    assert err.value.kind == "one_way_clutch" and "'OWC'" in str(err.value)
+    # the empty name list means every friction element, in config order
+    new = clutch_pressures(names, [], [1e6, 0.0, 2e5, 0.0], [0.0] * 5, one_way={"OWC"})
+    assert new == [1e6, 0.0, 2e5, 0.0, 0.0]
+    with pytest.raises(CommandError, match="one per friction element: FWD, DIR, B2, LR"):
+        clutch_pressures(names, [], [0.0] * 5, [0.0] * 5, one_way={"OWC"})
