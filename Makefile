@@ -63,7 +63,7 @@ test: setup
 
 # The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes.
 demo: setup
-	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo
+	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo$(if $(GEARBOX), --gearbox $(GEARBOX))
 
 # The model core alone: one scenario offline, CSV + plot + located events.
 offline: setup

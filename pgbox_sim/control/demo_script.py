@@ -1,64 +1,114 @@
-"""The scripted drive of ``make demo`` (no ROS): steps from config/demo.yaml, paced on the
-simulated time of the state stream, so that the same script runs in real time and in lockstep.
+"""The scripted drive of ``make demo`` (no ROS): steps from ``config/demos/<box>.yaml``, paced
+on the simulated time and speeds of the state stream, so that the same script runs in real time
+and in lockstep.
 """
-from dataclasses import dataclass
-from pathlib import Path
-
-import yaml
+from dataclasses import dataclass, field
 
 from ..model.config_files import config_path
-from ..model.validate import ConfigError
+from ..model.validate import ConfigError, load_yaml_file, number
 
-DEFAULT_DEMO = config_path("demo.yaml")
+DEFAULT_BOX = "six_speed"
 RETRY_INTERVAL_S = 0.25  # [s] between repeats of a refused request with retry_for
+STEP_FIELDS = ("gear", "load_torque", "input_torque", "retry_for", "at_input_speed",
+               "until_input_below", "at_output_speed", "until_output_below", "note")
+ACTIONS = ("gear", "load_torque", "input_torque")
 
 
 @dataclass
 class Step:
-    """One step: a gear request (``gear``) or a load change (``load_torque`` [N*m])."""
+    """One step: a gear request (``gear``), a load change (``load_torque`` [N*m]) or an input
+    torque command (``input_torque`` [N*m], the engine's torque once the driver lifts off or
+    steps on again), each when its conditions hold."""
 
     gear: int = None
     load_torque: float = None
+    input_torque: float = None
     retry_for: float = 0.0  # [s] repeat a refused request for this long
-    at_input_speed: float = None  # [rad/s] request only once the input is at least this fast
+    at_input_speed: float = None  # [rad/s] wait until the input is at least this fast
+    until_input_below: float = None  # [rad/s] wait until the input is at most this fast
+    at_output_speed: float = None  # [rad/s] wait until |output speed| is at least this
+    until_output_below: float = None  # [rad/s] wait until |output speed| is at most this
     note: str = ""
+
+    def ready(self, input_speed, output_speed):
+        """Whether the step's speed conditions hold (speeds [rad/s], None: not known yet)."""
+        if self.at_input_speed is not None and \
+                (input_speed is None or input_speed < self.at_input_speed):
+            return False
+        if self.until_input_below is not None and \
+                (input_speed is None or input_speed > self.until_input_below):
+            return False
+        if self.at_output_speed is not None and \
+                (output_speed is None or abs(output_speed) < self.at_output_speed):
+            return False
+        if self.until_output_below is not None and \
+                (output_speed is None or abs(output_speed) > self.until_output_below):
+            return False
+        return True
+
+
+@dataclass
+class DemoScript:
+    """A demo script: node parameters, the dwell after each shift [s] and the steps."""
+
+    gearbox_sim: dict = field(default_factory=dict)
+    shift_controller: dict = field(default_factory=dict)
+    dwell: float = 0.5
+    steps: list = field(default_factory=list)
+
+    @property
+    def gearbox(self):
+        """The gearbox the script drives (gearbox_sim's ``gearbox_config``), by name or path."""
+        return self.gearbox_sim.get("gearbox_config") or DEFAULT_BOX
+
+
+def demo_path(box=None):
+    """The bundled demo script of gearbox `box` (default: the paper's six-speed)."""
+    return config_path("demos", f"{box or DEFAULT_BOX}.yaml")
+
+
+def demo_boxes():
+    """Names of the boxes with a bundled demo script."""
+    return sorted(p.stem for p in config_path("demos").glob("*.yaml"))
 
 
 def load_demo(path=None):
-    """Read the demo script: ``(gearbox_sim parameters, dwell [s], [Step])``."""
-    path = Path(path or DEFAULT_DEMO)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+    """Read and check a demo script (default: the paper's box); a :class:`DemoScript`."""
+    return load_yaml_file(path or demo_path(), "demo script", _script_from_dict)
+
+
+def _script_from_dict(data):
     if not isinstance(data, dict) or not isinstance(data.get("steps"), list):
-        raise ConfigError(f"{path}: expected a mapping with a list `steps`")
+        raise ConfigError("expected a mapping with a list `steps`")
+    unknown = set(data) - {"gearbox_sim", "shift_controller", "dwell", "steps"}
+    if unknown:
+        raise ConfigError(f"unknown key {sorted(unknown)[0]!r} (allowed: gearbox_sim, "
+                          "shift_controller, dwell, steps)")
+    for section in ("gearbox_sim", "shift_controller"):
+        if not isinstance(data.get(section, {}), dict):
+            raise ConfigError(f"{section}: expected a mapping of node parameters")
     steps = []
     for k, item in enumerate(data["steps"]):
-        if not isinstance(item, dict) or ("gear" in item) == ("load_torque" in item):
-            raise ConfigError(f"{path}: steps[{k}]: give exactly one of gear, load_torque")
-        unknown = set(item) - {"gear", "load_torque", "retry_for", "at_input_speed", "note"}
+        if not isinstance(item, dict) or sum(a in item for a in ACTIONS) != 1:
+            raise ConfigError(f"steps[{k}]: give exactly one of {', '.join(ACTIONS)}")
+        unknown = set(item) - set(STEP_FIELDS)
         if unknown:
-            raise ConfigError(f"{path}: steps[{k}]: unknown field {sorted(unknown)[0]!r}")
-        for name in ("load_torque", "retry_for", "at_input_speed"):
-            value = item.get(name)
-            if value is not None and (isinstance(value, bool) or
-                                      not isinstance(value, (int, float))):
-                raise ConfigError(f"{path}: steps[{k}].{name}: expected a number, got {value!r}")
+            raise ConfigError(f"steps[{k}]: unknown field {sorted(unknown)[0]!r}")
         if "gear" in item and (isinstance(item["gear"], bool) or not isinstance(item["gear"], int)):
-            raise ConfigError(f"{path}: steps[{k}].gear: expected an integer, got {item['gear']!r}")
-        speed = item.get("at_input_speed")
-        steps.append(Step(gear=item.get("gear"), load_torque=item.get("load_torque"),
-                          retry_for=float(item.get("retry_for", 0.0)),
-                          at_input_speed=None if speed is None else float(speed),
-                          note=item.get("note", "")))
-    return dict(data.get("gearbox_sim", {})), float(data.get("dwell", 0.5)), steps
+            raise ConfigError(f"steps[{k}].gear: expected an integer, got {item['gear']!r}")
+        values = {n: (None if item.get(n) is None else number(item[n], f"steps[{k}].{n}"))
+                  for n in STEP_FIELDS[1:-1]}
+        values["retry_for"] = values["retry_for"] or 0.0
+        steps.append(Step(gear=item.get("gear"), note=item.get("note", ""), **values))
+    return DemoScript(gearbox_sim=dict(data.get("gearbox_sim", {})),
+                      shift_controller=dict(data.get("shift_controller", {})),
+                      dwell=float(data.get("dwell", 0.5)), steps=steps)
 
 
 class ScriptRunner:
     """Feeds the script to a controller: call :meth:`tick` with each new state time [s] and
     :meth:`on_status` with each shift-status event; each returns the actions to take now:
-    ``("request", gear)`` or ``("load", torque)``."""
+    ``("request", gear)``, ``("load", torque)`` or ``("input_torque", torque)``."""
 
     def __init__(self, steps, dwell):
         self.steps, self.dwell = list(steps), dwell
@@ -77,8 +127,8 @@ class ScriptRunner:
     def step(self):
         return None if self.finished else self.steps[self.index]
 
-    def tick(self, t, input_speed=None):
-        """Actions for the state at `t` [s] with input speed `input_speed` [rad/s]."""
+    def tick(self, t, input_speed=None, output_speed=None):
+        """Actions for the state at `t` [s] with input and output speeds [rad/s]."""
         self._t = t
         actions = []
         while not self.finished:
@@ -95,14 +145,19 @@ class ScriptRunner:
             if self.wait is not None:
                 break
             step = self.step
+            if not step.ready(input_speed, output_speed):
+                break   # a shift point or a speed to reach first
             if step.load_torque is not None:
                 actions.append(("load", float(step.load_torque)))
                 self.outcomes.append((step, "load", f"load torque {step.load_torque:g} N*m"))
                 self.index += 1
                 continue
-            if step.at_input_speed is not None and \
-                    (input_speed is None or input_speed < step.at_input_speed):
-                break   # a shift point: wait for the input to get there
+            if step.input_torque is not None:
+                actions.append(("input_torque", float(step.input_torque)))
+                self.outcomes.append((step, "input_torque",
+                                      f"input torque {step.input_torque:g} N*m"))
+                self.index += 1
+                continue
             actions.append(("request", int(step.gear)))
             self.first_request = t
             self.wait = "reply"

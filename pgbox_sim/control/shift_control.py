@@ -107,8 +107,41 @@ class ShiftController:
         return ev
 
 
-def run_closed_loop(sim, controller, requests, duration, load_torque=None):
-    """Run `controller` against simulator `sim` (already reset), one model step per state.
+def answer_state(controller, pending, t, gear, input_speed, output_speed, slips, locked):
+    """One controller cycle on the state at `t` [s]: make the requests that are due, then
+    compute the pressures. What :func:`run_closed_loop` does per cycle, for drivers that feed
+    the controller from elsewhere (a node in lockstep).
+
+    Parameters
+    ----------
+    controller : ShiftController
+    pending : list
+        Requests not yet made, sorted by time: ``(t [s], gear)`` or ``(t, gear, load [N*m])``;
+        the due ones are removed.
+    t, gear, input_speed, output_speed, slips, locked
+        The state (see :meth:`ShiftController.on_state`).
+
+    Returns
+    -------
+    pressures : list of float or None
+        To command [Pa], every element (None: nothing to command yet).
+    load : float or None
+        The load torque [N*m] a due request sets, else None.
+    """
+    p = controller.on_state(t, gear, input_speed, output_speed, slips, locked)
+    load = None
+    if pending and pending[0][0] <= t + 1e-12:
+        while pending and pending[0][0] <= t + 1e-12:
+            req = pending.pop(0)
+            if len(req) > 2:
+                load = req[2]
+            controller.request(req[1])
+        p = controller.on_state(t, gear, input_speed, output_speed, slips, locked)
+    return p, load
+
+
+def run_closed_loop(sim, controller, requests, duration, load_torque=None, every=1):
+    """Run `controller` against simulator `sim` (already reset).
 
     Parameters
     ----------
@@ -116,11 +149,14 @@ def run_closed_loop(sim, controller, requests, duration, load_torque=None):
     controller : ShiftController
     requests : list of (float, int) or (float, int, float)
         ``(time [s], gear)``, or ``(time, gear, load_torque [N*m])`` to also change the load
-        from then on. A request is made at the first state at or after its time.
+        from then on. A request is made at the first controller cycle at or after its time.
     duration : float
         [s] simulated time.
     load_torque : float, optional
         [N*m] load until a request changes it (default: the simulator's).
+    every : int
+        Model steps per controller cycle (1: the controller answers every state; 5 at 1 ms: a
+        200 Hz control task); its pressures are held in between.
 
     Returns
     -------
@@ -134,20 +170,16 @@ def run_closed_loop(sim, controller, requests, duration, load_torque=None):
     i_in, i_out = gb.input_index, gb.output_index
     pressures = sim.pressures
     n = int(round(duration / sim.dt))
-    for _ in range(n):
-        w, slips, locked, gear = sim.speeds, sim.slips, sim.locked, sim.gear
-        p = controller.on_state(sim.t, gear, w[i_in], w[i_out], slips, locked)
-        if pending and pending[0][0] <= sim.t + 1e-12:
-            while pending and pending[0][0] <= sim.t + 1e-12:
-                req = pending.pop(0)
-                if len(req) > 2:
-                    load = req[2]
-                controller.request(req[1])
-            p = controller.on_state(sim.t, gear, w[i_in], w[i_out], slips, locked)
-        if p is not None:
-            pressures = p
+    for k in range(n):
+        if k % every == 0:
+            w = sim.speeds
+            p, new_load = answer_state(controller, pending, sim.t, sim.gear, w[i_in], w[i_out],
+                                       sim.slips, sim.locked)
+            if new_load is not None:
+                load = new_load
+            if p is not None:
+                pressures = p
         sim.step(pressures, None, load)
         rows.append([sim.t, sim.gear] + sim.speeds + sim.slips + sim.torques +
                     [float(v) for v in sim.locked] + list(sim.pressures))
     return rows
-

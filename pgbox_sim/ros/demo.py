@@ -1,9 +1,11 @@
-"""``make demo``: the whole loop, live. ``python -m pgbox_sim.ros.demo [--out DIR] [--script YAML]``
+"""``make demo``: the whole loop, live.
+``python -m pgbox_sim.ros.demo [--out DIR] [--gearbox BOX | --script YAML]``
 
 Starts gearbox_sim in real time, the example shift_controller and pgbox-record as separate
-processes (logs in OUT/logs), drives the scripted sequence of config/demo.yaml through the
-``gear_request`` and ``load_torque`` topics while printing a live status line, then stops the
-recorder and the nodes, prints the shift-quality table, reads the bag back and plots it.
+processes (logs in OUT/logs), drives the scripted sequence of ``config/demos/<BOX>.yaml``
+(default: the paper's six-speed) through the ``gear_request``, ``load_torque`` and
+``input_torque`` topics while printing a live status line, then stops the recorder and the
+nodes, prints the shift-quality table, reads the bag back and plots it.
 Exit status 0 when every step reached its gear, 1 otherwise, 2 on a set-up error.
 """
 import argparse
@@ -19,7 +21,7 @@ from .stamps import seconds
 
 NAMESPACE = "/pgbox"
 GEAR_NONE = -128       # GearboxState.GEAR_NONE
-STEP_TIMEOUT_S = 8.0   # [s] wall time a step may take before the demo gives up on it
+STEP_TIMEOUT_S = 15.0  # [s] wall time a step may take before the demo gives up on it
 START_TIMEOUT_S = 30.0
 
 
@@ -58,18 +60,20 @@ class Processes:
         return [(n, p.returncode) for n, p, _ in self.procs if p.poll() is not None]
 
 
-def _status_line(msg, phase):
-    from ..model.gearbox import gear_label
-    gear = "-" if msg.gear == GEAR_NONE else gear_label(msg.gear)
+def _status_line(msg, phase, gearbox):
+    gear = "-" if msg.gear == GEAR_NONE else gearbox.label(msg.gear)
     locked = " ".join(c for c, v in zip(msg.clutch_name, msg.clutch_locked) if v)
-    return (f"t {seconds(msg.header):6.2f} s  gear {gear:>1}  w_in {msg.speed[0]:6.1f}  "
-            f"w_out {msg.speed[-1]:6.1f} rad/s  locked {locked:<6}  {phase:<8}")
+    width = 3 * max(len(c) for c in gearbox.clutch_names) + 2
+    return (f"t {seconds(msg.header):6.2f} s  gear {gear:>2}  "
+            f"w_in {msg.speed[gearbox.input_index]:6.1f}  "
+            f"w_out {msg.speed[gearbox.output_index]:6.1f} rad/s  locked {locked:<{width}}  "
+            f"{phase:<8}")
 
 
 class DemoClient:
     """The demo's own node: sends the script's requests and loads, watches state and events."""
 
-    def __init__(self, procs, log_dir):
+    def __init__(self, procs, log_dir, gearbox):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -78,7 +82,7 @@ class DemoClient:
                                     ShiftStatus, TorqueCommand)
 
         from .qos import COMMAND_QOS, EVENT_QOS
-        self.procs, self.log_dir = procs, log_dir
+        self.procs, self.log_dir, self.gearbox = procs, log_dir, gearbox
         self._GearRequest, self._TorqueCommand = GearRequest, TorqueCommand
         rclpy.init()
         self.node = rclpy.create_node("pgbox_demo", namespace=NAMESPACE)
@@ -96,6 +100,7 @@ class DemoClient:
             ClutchPressures, "clutch_pressures", self._on_command, COMMAND_QOS)
         self.request_pub = self.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
         self.load_pub = self.node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
+        self.input_pub = self.node.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS)
         self.tty = sys.stdout.isatty()
 
     def _on_state(self, msg):
@@ -106,6 +111,7 @@ class DemoClient:
         the controller's events with us: nothing the script does is lost to discovery."""
         return (self.request_pub.get_subscription_count() >= 2 and
                 self.load_pub.get_subscription_count() >= 2 and
+                self.input_pub.get_subscription_count() >= 2 and
                 self._status_sub.get_publisher_count() >= 1)
 
     def _on_command(self, _msg):
@@ -142,16 +148,22 @@ class DemoClient:
                     self.say(f"{seconds(st.header):6.2f} s  {st.event:<8} {st.message}")
                 runner.on_status(st.event, st.to_gear, st.message)
             seen = len(self.statuses)
-            for kind, value in runner.tick(t, msg.speed[0]):
+            gb = self.gearbox
+            done_before = len(runner.outcomes)
+            actions = runner.tick(t, msg.speed[gb.input_index], msg.speed[gb.output_index])
+            notes = iter(o[0].note for o in runner.outcomes[done_before:]
+                         if o[1] in ("load", "input_torque"))
+            for kind, value in actions:
                 if kind == "request":
                     req = self._GearRequest(gear=int(value))
                     req.header.stamp = msg.header.stamp
                     self.request_pub.publish(req)
                 else:
-                    self.load_pub.publish(self._TorqueCommand(torque=float(value),
-                                                              header=msg.header))
-                    self.say(f"{t:6.2f} s  load     {value:g} N*m "
-                             f"({runner.outcomes[-1][0].note or 'load change'})")
+                    pub, what = ((self.load_pub, "load    ") if kind == "load"
+                                 else (self.input_pub, "input   "))
+                    pub.publish(self._TorqueCommand(torque=float(value), header=msg.header))
+                    self.say(f"{t:6.2f} s  {what} {value:g} N*m "
+                             f"({next(notes, '') or kind.replace('_', ' ')})")
             if runner.index != step_index:
                 step_index, step_started = runner.index, time.monotonic()
             elif time.monotonic() - step_started > STEP_TIMEOUT_S:
@@ -159,7 +171,7 @@ class DemoClient:
             if time.monotonic() - last_print >= (0.1 if self.tty else 1.0):
                 last_print = time.monotonic()
                 phase = next((s.phase for s in reversed(self.statuses)), "idle")
-                line = _status_line(msg, phase)
+                line = _status_line(msg, phase, gb)
                 print("\r" + line if self.tty else line, end="" if self.tty else "\n", flush=True)
 
     def close(self):
@@ -171,18 +183,28 @@ class DemoClient:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="out/demo", help="output directory (replaced)")
-    ap.add_argument("--script", default=None, help="demo script YAML (default config/demo.yaml)")
+    pick = ap.add_mutually_exclusive_group()
+    pick.add_argument("--gearbox", default=None,
+                      help="drive the bundled demo of this box (config/demos/BOX.yaml)")
+    pick.add_argument("--script", default=None, help="a demo script YAML of your own")
     args = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", "57")
 
-    from ..control.demo_script import ScriptRunner, load_demo
+    from ..control.demo_script import ScriptRunner, demo_boxes, demo_path, load_demo
+    from ..model.gearbox_file import load_gearbox
     from ..model.validate import ConfigError
+    if args.gearbox and args.gearbox not in demo_boxes():
+        print(f"demo: --gearbox: no demo script for {args.gearbox!r} (there are: "
+              f"{', '.join(demo_boxes())}); give --script", file=sys.stderr)
+        return 2
     try:
-        node_params, dwell, steps = load_demo(args.script)
+        script = load_demo(args.script or demo_path(args.gearbox))
+        gearbox = load_gearbox(script.gearbox)
     except ConfigError as exc:
         print(f"demo: {exc}", file=sys.stderr)
         return 2
+    steps = script.steps
     out = Path(args.out)
     if out.exists():
         shutil.rmtree(out)
@@ -193,14 +215,16 @@ def main(argv=None):
     procs = Processes(log_dir)
     py = sys.executable
     ros = ["--ros-args", "-r", f"__ns:={NAMESPACE}"]
-    params = [a for k, v in node_params.items() for a in ("-p", f"{k}:={v}")]
-    client = DemoClient(procs, log_dir)
+    params = [a for k, v in script.gearbox_sim.items() for a in ("-p", f"{k}:={v}")]
+    ctl_params = [a for k, v in script.shift_controller.items() for a in ("-p", f"{k}:={v}")]
+    client = DemoClient(procs, log_dir, gearbox)
     node = client.node
     ok = False
     try:
         procs.start("recorder", [py, "-m", "pgbox_sim.ros.record", "--namespace", NAMESPACE,
                                  "--out", str(bag_dir)])
-        procs.start("shift_controller", [py, "-m", "pgbox_sim.ros.shift_controller_node", *ros])
+        procs.start("shift_controller", [py, "-m", "pgbox_sim.ros.shift_controller_node", *ros,
+                                         *ctl_params])
         # the simulator last, once recorder and controller listen
         deadline = time.monotonic() + START_TIMEOUT_S
         client.wait(lambda: node.count_publishers(f"{NAMESPACE}/clutch_pressures") >= 1 and
@@ -214,17 +238,17 @@ def main(argv=None):
                     deadline)
         node.destroy_subscription(client._command_sub)
         client.wait(client.matched, "requests or loads not matched to their nodes", deadline)
-        print(f"demo: gearbox_sim, shift_controller and pgbox-record running under {NAMESPACE}; "
-              f"{len(steps)} steps", flush=True)
-        runner = ScriptRunner(steps, dwell)
+        print(f"demo: {gearbox.name}: gearbox_sim, shift_controller and pgbox-record running "
+              f"under {NAMESPACE}; {len(steps)} steps", flush=True)
+        runner = ScriptRunner(steps, script.dwell)
         client.drive(runner)
         # let the last shift's quality window close (settle time) and the recorder catch up
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
             client.spin(0.01)
-        client.say(_status_line(client.latest, "end"))
-        ok = all(any(o[0] is s and o[1] == ("load" if s.gear is None else "done")
-                     for o in runner.outcomes) for s in steps)
+        client.say(_status_line(client.latest, "end", gearbox))
+        ok = all(any(o[0] is s and o[1] == _expected_outcome(s) for o in runner.outcomes)
+                 for s in steps)
     except RuntimeError as exc:
         print(f"\ndemo: {exc}", file=sys.stderr)
     except KeyboardInterrupt:
@@ -233,17 +257,22 @@ def main(argv=None):
         codes = procs.stop("recorder")   # first: it closes the bag
         codes.update(procs.stop())
         client.close()
-    return _report(out, bag_dir, png, client.reports, codes, ok)
+    return _report(out, bag_dir, png, client.reports, codes, ok, gearbox)
 
 
-def _report(out, bag_dir, png, reports, codes, ok):
+def _expected_outcome(step):
+    """What a step must have ended with for the demo to pass."""
+    if step.gear is not None:
+        return "done"
+    return "load" if step.load_torque is not None else "input_torque"
+
+
+def _report(out, bag_dir, png, reports, codes, ok, gb):
     """Print the quality table, read the bag back, plot; the exit status."""
     from .bag import quality_from_msg, read_run
-    from ..model.gearbox_file import default_gearbox_path, load_gearbox
     from ..tools.plotting import plot_run
     from ..control.shift_quality import format_table
     print(f"processes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
-    gb = load_gearbox(default_gearbox_path())
     live = [quality_from_msg(r) for r in reports]
     print("\nshift quality (live, from /pgbox/shift_quality):")
     print("\n".join(format_table(live, list(gb.clutch_names))))
@@ -254,7 +283,8 @@ def _report(out, bag_dir, png, reports, codes, ok):
     run = read_run(bag_dir)
     stream = run["stream"]
     t = stream["t"]
-    plot_run(stream, png, title=f"make demo: {len(live)} shifts, {t[-1] - t[0]:.1f} s",
+    plot_run(stream, png, title=f"make demo, {gb.name}: {len(live)} shifts, "
+                                f"{t[-1] - t[0]:.1f} s",
              shifts=run["requests"])
     print(f"\nbag: {bag_dir} ({run['states']} states, {t[0]:.3f}..{t[-1]:.3f} s)")
     print(f"plot: {png}")

@@ -6,7 +6,9 @@ from pgbox_sim.model.validate import ConfigError
 
 
 def test_the_bundled_script_is_the_issue_sequence():
-    params, dwell, steps = load_demo()
+    script = load_demo()
+    params, dwell, steps = script.gearbox_sim, script.dwell, script.steps
+    assert script.gearbox == "six_speed"
     assert params["initial_gear"] == 1 and dwell > 0
     gears = [s.gear for s in steps if s.gear is not None]
     assert gears == [2, 3, 4, 5, 6, 3, 4]
@@ -14,7 +16,9 @@ def test_the_bundled_script_is_the_issue_sequence():
 
 
 @pytest.mark.parametrize("text,needle", [
-    ("steps: [{gear: 2, load_torque: 5.0}]", "exactly one of gear, load_torque"),
+    ("steps: [{gear: 2, load_torque: 5.0}]", "exactly one of gear, load_torque, input_torque"),
+    ("steps: [{input_torque: hard}]", "steps[0].input_torque: expected a number, got 'hard'"),
+    ("steps: []\ncontroller: {}", "unknown key 'controller'"),
     ("steps: [{gear: 2, speed: 5.0}]", "unknown field 'speed'"),
     ("steps: [{gear: two}]", "steps[0].gear: expected an integer, got 'two'"),
     ("steps: [{gear: 2, at_input_speed: fast}]", "steps[0].at_input_speed: expected a number"),
@@ -56,3 +60,23 @@ def test_runner_retries_a_refused_request_for_its_time_then_moves_on():
         if ("request", 4) in actions:
             break
     assert ("request", 4) in actions and t < 1.0 + 2 * RETRY_INTERVAL_S + 0.1
+
+
+def test_bundled_8hp70_script_drives_the_whole_range():
+    from pgbox_sim.control.demo_script import demo_boxes, demo_path
+    assert {"six_speed", "zf_8hp70"} <= set(demo_boxes())
+    script = load_demo(demo_path("zf_8hp70"))
+    assert script.gearbox == "zf_8hp70" == script.shift_controller["gearbox_config"]
+    gears = [s.gear for s in script.steps if s.gear is not None]
+    assert gears[:7] == [2, 3, 4, 5, 6, 7, 8]          # 1 -> 8
+    assert -1 in gears and 0 in gears                   # a stop, neutral and reverse
+    assert any(g < p for p, g in zip(gears, gears[1:]) if g > 0)   # a kick-down
+
+
+def test_runner_waits_for_speed_conditions_and_sends_torques():
+    r = ScriptRunner([Step(input_torque=-30.0, until_input_below=200.0),
+                      Step(load_torque=0.0, until_output_below=2.0)], dwell=0.5)
+    assert r.tick(0.0, 250.0, 100.0) == []
+    assert r.tick(0.1, 199.0, 100.0) == [("input_torque", -30.0)]
+    assert r.tick(0.2, 150.0, 3.0) == []
+    assert r.tick(0.3, 150.0, -1.5) == [("load", 0.0)] and r.finished

@@ -19,7 +19,8 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,  # noqa: E402
                             ShiftStatus, TorqueCommand)
 from pgbox_msgs.srv import Step  # noqa: E402
-from pgbox_sim.control.demo_script import ScriptRunner, load_demo  # noqa: E402
+from pgbox_sim.control.demo_script import ScriptRunner, demo_path, load_demo  # noqa: E402
+from pgbox_sim.model.gearbox_file import load_gearbox  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -49,6 +50,7 @@ class Driver:
         n.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
         self.request_pub = n.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
         self.load_pub = n.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
+        self.input_pub = n.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS)
         self.pressure_pub = n.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
         self.step_client = n.create_client(Step, "gearbox_sim/step")
         self.params_client = n.create_client(SetParameters, "shift_controller/set_parameters")
@@ -156,9 +158,39 @@ def gearbox_args(ns, **params):
     return args
 
 
-def controller_args(ns):
-    return ["pgbox_sim.ros.shift_controller_node", "--ros-args", "-r", f"__ns:={ns}",
+def controller_args(ns, **params):
+    args = ["pgbox_sim.ros.shift_controller_node", "--ros-args", "-r", f"__ns:={ns}",
             "--params-file", str(PARAMS / "shift_controller.yaml"), "-p", "reply_every_state:=true"]
+    for k, v in params.items():
+        args += ["-p", f"{k}:={v}"]
+    return args
+
+
+def drive_script(drv, script, t_end):
+    """Run a demo script in lockstep to its end; the runner (outcomes per step)."""
+    runner = ScriptRunner(script.steps, script.dwell)
+    gb = load_gearbox(script.gearbox)
+    seen = len(drv.statuses)
+    while not runner.finished:
+        t = lockstep_tick(drv)
+        assert t < t_end, f"the script did not finish in {t_end} s of simulated time"
+        for st in drv.statuses[seen:]:
+            runner.on_status(st.event, st.to_gear, st.message)
+        seen = len(drv.statuses)
+        speed = drv.states[-1].speed
+        for kind, value in runner.tick(t, speed[gb.input_index], speed[gb.output_index]):
+            if kind == "request":
+                ans = drv.request(int(value))
+                runner.on_status(ans.event, ans.to_gear, ans.message)
+                seen = len(drv.statuses)
+            else:
+                pub = drv.load_pub if kind == "load" else drv.input_pub
+                pub.publish(TorqueCommand(torque=float(value)))
+                time.sleep(0.05)
+                drv.wait_for(lambda: False, 0.05)
+    for _ in range(60):  # the last shift's quality window closes
+        lockstep_tick(drv)
+    return runner
 
 
 def lockstep_tick(drv, ticks=TICKS_PER_STEP):
@@ -172,7 +204,8 @@ def lockstep_tick(drv, ticks=TICKS_PER_STEP):
 
 def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_factory):
     ns = "/kit"
-    node_params, dwell, steps = load_demo()
+    script = load_demo()
+    node_params, dwell, steps = script.gearbox_sim, script.dwell, script.steps
     procs.start("controller", *controller_args(ns))
     drv = driver_factory(ns)
     assert drv.wait_for(lambda: drv.node.count_publishers(f"{ns}/shift_status") >= 1, 30.0)
@@ -198,26 +231,7 @@ def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_fa
                         drv.load_pub.get_subscription_count() >= 1 and
                         drv.status_sub.get_publisher_count() >= 1, 20.0)
 
-    runner = ScriptRunner(steps, dwell)
-    seen = len(drv.statuses)
-    t_end = 60.0
-    while not runner.finished:
-        t = lockstep_tick(drv)
-        assert t < t_end, f"the script did not finish in {t_end} s of simulated time"
-        for st in drv.statuses[seen:]:
-            runner.on_status(st.event, st.to_gear, st.message)
-        seen = len(drv.statuses)
-        for kind, value in runner.tick(t, drv.states[-1].speed[0]):
-            if kind == "request":
-                ans = drv.request(int(value))
-                runner.on_status(ans.event, ans.to_gear, ans.message)
-                seen = len(drv.statuses)
-            else:
-                drv.load_pub.publish(TorqueCommand(torque=float(value)))
-                time.sleep(0.05)
-                drv.wait_for(lambda: False, 0.05)
-    for _ in range(60):  # the last shift's quality window closes
-        lockstep_tick(drv)
+    drive_script(drv, script, 60.0)
     done = [(s.from_gear, s.to_gear) for s in drv.statuses if s.event == "done"]
     assert done == [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 3), (3, 4)], \
         [s.message for s in drv.statuses if s.event != "phase"]
@@ -233,6 +247,37 @@ def test_demo_sequence_in_lockstep_reaches_every_requested_gear(procs, driver_fa
         assert r.completed and 0.1 < r.shift_time < 1.0
         assert sum(r.clutch_energy) > 1e3
     # every state of the run is in the stream, in order, one tick apart
+    stamps = np.array([stamp_s(s.header) for s in drv.states])
+    np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
+    assert gb.poll() is None
+
+
+def test_8hp70_demo_in_lockstep_drives_one_to_eight_a_kick_down_a_stop_and_reverse(
+        procs, driver_factory):
+    ns = "/kit8"
+    script = load_demo(demo_path("zf_8hp70"))
+    procs.start("controller", *controller_args(ns, **script.shift_controller))
+    drv = driver_factory(ns)
+    assert drv.wait_for(lambda: drv.node.count_publishers(f"{ns}/shift_status") >= 1, 30.0)
+    gb = procs.start("gearbox_sim", *gearbox_args(ns, start_after_subscribers=2,
+                                                  **script.gearbox_sim))
+    assert drv.step_client.wait_for_service(timeout_sec=30.0), procs.log("gearbox_sim")
+    lockstep_tick(drv)
+    assert drv.states[-1].gear == 1 and len(drv.states[-1].clutch_name) == 5
+    assert drv.wait_for(lambda: drv.request_pub.get_subscription_count() >= 1 and
+                        drv.load_pub.get_subscription_count() >= 1 and
+                        drv.input_pub.get_subscription_count() >= 1 and
+                        drv.status_sub.get_publisher_count() >= 1, 20.0)
+    runner = drive_script(drv, script, 80.0)
+    done = [(s.from_gear, s.to_gear) for s in drv.statuses if s.event == "done"]
+    assert done[:7] == [(g, g + 1) for g in range(1, 8)], done           # 1 -> 8
+    assert (8, 5) in done                                                # the kick-down
+    assert done[-3:] == [(1, 0), (0, -1), (-1, 0)], done                 # stop, R, N
+    assert not [s for s in drv.statuses if s.event == "failed"]
+    assert all(o[1] != "refused" for o in runner.outcomes
+               if o[0].gear is not None and o[0].retry_for == 0.0)
+    assert min(s.speed[7] for s in drv.states) < -2.0                  # it backed out
+    assert [(r.from_gear, r.to_gear) for r in drv.reports] == done
     stamps = np.array([stamp_s(s.header) for s in drv.states])
     np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
     assert gb.poll() is None

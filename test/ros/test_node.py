@@ -338,3 +338,82 @@ def test_tick_benchmark_runs_and_reports_every_part():
     rows = {line[:14].strip(): line.split()[-4:] for line in proc.stdout.splitlines()[1:]}
     assert set(rows) == {"model step", "state message", "publish", "whole tick"}
     assert all(float(v) > 0 for values in rows.values() for v in values)
+
+
+def test_lockstep_8hp70_through_one_to_eight_equals_the_offline_closed_loop(node_factory):
+    """The node on another box (gearbox_config by name, initial gear 1): a controller in this
+    process answers every 10th state (a 100 Hz control task) through the topics, the node is
+    stepped 10 ticks at a time, and the run equals the same closed loop offline."""
+    from pgbox_sim.control.shift_control import ShiftController, answer_state
+    from pgbox_sim.ros.stamps import split
+    from pgbox_sim.control.shift_plan import ShiftParams
+    from pgbox_sim.model.gearbox_file import load_gearbox
+    from pgbox_sim.model.simulator import GearboxSimulator
+
+    gb = load_gearbox("zf_8hp70")
+    every, duration = 10, 6.2
+    requests = [(0.05 + 0.8 * k, k + 2) for k in range(7)]
+    params = ShiftParams(max_input_speed=650.0)
+    proc, ctl = node_factory("/ls8", "clock_mode:=lockstep", "gearbox_config:=zf_8hp70",
+                             "initial_gear:=1", "initial_input_speed:=500.0",
+                             "load_torque:=500.0")
+    assert ctl.step.wait_for_service(timeout_sec=10.0)
+    names = list(gb.clutch_names)
+    controller, pending = ShiftController(gb, params), sorted(requests)
+    i_in, i_out = gb.input_index, gb.output_index
+    hold = [1e6 if i in gb.gears[1] else 0.0 for i in range(gb.n_clutches)]
+
+    def reset():
+        sim = GearboxSimulator(gb, 1e-3)
+        sim.reset(1, 500.0, pressures=hold, load_torque=500.0)
+        return sim
+    commanded = []
+    ticks = int(round(duration / 1e-3))
+    for k in range(0, ticks, every):
+        if k == 0:   # the node publishes from the first tick on; t = 0 is the reset state
+            sim0 = reset()
+            view = (0.0, sim0.gear, sim0.speeds, sim0.slips, sim0.locked)
+        else:
+            assert ctl.wait_for(lambda: len(ctl.states) >= k, timeout=10.0)
+            s = ctl.states[k - 1]
+            view = (seconds_of(s), None if s.gear == GearboxState.GEAR_NONE else s.gear,
+                    list(s.speed), list(s.clutch_slip), list(s.clutch_locked))
+        t, gear, w, slips, locked = view
+        p, _ = answer_state(controller, pending, t, gear, w[i_in], w[i_out], slips, locked)
+        if p is not None:
+            ctl.command(names, p)
+            commanded.append((k, list(p)))
+            ctl.spin(0.005)   # delivered before the step request
+        fut = ctl.step.call_async(Step.Request(ticks=every))
+        ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
+        assert fut.result().success
+    assert ctl.wait_for(lambda: len(ctl.states) >= ticks, timeout=10.0)
+    states = ctl.states[:ticks]
+    # every command was in force from the tick after it: the pressures each state shows
+    for k, p in commanded:
+        assert list(states[k].clutch_pressure) == p, f"command at tick {k} late"
+
+    # offline: the same loop on the model directly, the controller fed the states' stamps
+    # (time to the nanosecond, as the node publishes it)
+    sim, offline_ctl, pending = reset(), ShiftController(gb, params), sorted(requests)
+    pressures, w_off = sim.pressures, []
+    for k in range(ticks):
+        if k % every == 0:
+            sec, nsec = split(sim.t)
+            w = sim.speeds
+            p, _ = answer_state(offline_ctl, pending, sec + nsec * 1e-9, sim.gear, w[i_in],
+                                w[i_out], sim.slips, sim.locked)
+            pressures = p if p is not None else pressures
+        sim.step(pressures, None, 500.0)
+        w_off.append(sim.speeds)
+    w_off = np.array(w_off)
+    w_node = np.array([s.speed for s in states])
+    np.testing.assert_allclose(w_node, w_off, rtol=1e-9, atol=1e-9)
+    assert [s.gear for s in states[-1:]] == [8]
+    assert [e.kind for e in controller.events] == [e.kind for e in offline_ctl.events]
+    assert [e.to_gear for e in controller.events if e.kind == "done"] == list(range(2, 9))
+    assert list(states[-1].clutch_name) == names and len(states[-1].speed) == 8
+
+
+def seconds_of(msg):
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
