@@ -73,6 +73,7 @@ offline: setup
 
 bench: setup
 	$(VENV)/bin/pgbox-sim bench
+	$(PY) -m pgbox_sim.tools.bench_boxes
 	$(PY) -m pgbox_sim.tools.bench_tick
 	$(PY) -m pgbox_sim.tools.bench_node --seconds $${BENCH_NODE_SECONDS:-60}
 

@@ -30,7 +30,7 @@ def _anchors(path):
 def test_the_documents_are_there():
     names = {p.name for p in DOCUMENTS}
     assert {"README.md", "model.md", "node.md", "controller.md", "messages.md", "metrics.md",
-            "recording.md", "colcon.md", "measured.md", "offline.md"} <= names
+            "recording.md", "colcon.md", "measured.md", "offline.md", "transmissions.md"} <= names
 
 
 @pytest.mark.parametrize("doc", DOCUMENTS, ids=lambda p: str(p.relative_to(ROOT)))

@@ -1,7 +1,8 @@
 # State of the simulated gearbox after one model step.
 #
 # All per-inertia arrays have the length of inertia_name; all per-clutch arrays the length of
-# clutch_name (config order). Clutch torques oppose positive slip: the reaction the locked
+# clutch_name (config order: friction clutches and brakes, and one-way clutches, which have no
+# pressure and no capacity: 0 in those arrays). Clutch torques oppose positive slip: the reaction the locked
 # clutch carries when locked, the friction torque when slipping; dissipated power is
 # clutch_torque * clutch_slip >= 0.
 
@@ -21,4 +22,6 @@ bool[] clutch_locked      # true while locked (stick)
 float64 shaft_torque      # elastic shaft torque My [N*m]
 float64 input_torque      # input torque acting on the input shaft [N*m]
 float64 load_torque       # load torque against the output shaft [N*m]
-int8 gear                 # gear implied by the locked set: 1..6, GEAR_NEUTRAL, GEAR_REVERSE, GEAR_NONE
+int8 gear                 # gear implied by the locked set: 1..n, GEAR_NEUTRAL, GEAR_REVERSE (R2: -2 ..),
+                          # a variant gear of the table (1E: 1st with engine braking) by its id
+                          # 64, 65, .. in table order (pgbox-sim info lists them), GEAR_NONE

@@ -97,3 +97,27 @@ def test_constraints_annihilate_speed_map(six_speed):
     np.testing.assert_allclose(six_speed.constraints @ six_speed.S, 0.0, atol=1e-12)
     np.testing.assert_allclose(six_speed.M, six_speed.M.T)
     assert np.all(np.linalg.eigvalsh(six_speed.M) > 0)
+
+
+def test_a_large_box_builds_its_modes_on_first_use_and_runs_the_same(six_speed_dict):
+    """Four extra brakes (10 elements, 1024 modes) that never get pressure: the modes are built
+    as the run visits them, and the run equals the six-speed's exactly."""
+    from pgbox_sim.model.modes import EAGER_MODES_MAX_CLUTCHES
+    from pgbox_sim.model.simulator import GearboxSimulator
+    data = copy.deepcopy(six_speed_dict)
+    data["clutches"] += [{"name": f"X{j}", "kind": "brake", "inertia": f"J{j + 2}", "c_F": 0.1}
+                         for j in range(4)]
+    big, small = gearbox_from_dict(data), gearbox_from_dict(six_speed_dict)
+    assert big.n_clutches == 10 > EAGER_MODES_MAX_CLUTCHES
+    sims = [GearboxSimulator(gb, 1e-3) for gb in (big, small)]
+    for sim, gb in zip(sims, (big, small)):
+        p = [1e6 if i in gb.gears[3] else 0.0 for i in range(gb.n_clutches)]
+        sim.reset(3, 180.0, pressures=p, load_torque=4000.0)
+    assert len(sims[0].modes._modes) < 8                     # not 1024
+    for k in range(600):
+        f1, f2 = (1e6 * min(1.0, k / 200.0), 1e6 * max(0.0, 1.0 - k / 100.0))
+        sims[0].step([f1, f2, 0, 1e6, 0, 0, 0, 0, 0, 0])
+        sims[1].step([f1, f2, 0, 1e6, 0, 0])
+        assert sims[0].speeds == sims[1].speeds
+    assert [e[1:3] for e in sims[0].events] == [e[1:3] for e in sims[1].events] != []
+    assert len(sims[0].modes._modes) < 8

@@ -204,3 +204,40 @@ def test_recorder_refuses_bad_arguments(args, needle, capsys):
     from pgbox_sim.ros.record import main as record_main
     assert record_main(args) == 2
     assert needle in capsys.readouterr().err
+
+
+def test_info_tables_of_a_box(capsys):
+    assert main(["info", "zf_3hp22"]) == 0
+    out = capsys.readouterr().out
+    assert "1E    FWD LR           2.7331" in out and "spread 2.733" in out
+    assert "OWC>B2 F" in out          # 1->2 is a freewheel shift: apply B2, OWC frees itself
+    assert "-1.733" in out            # the freewheel's static torque in 1st per unit input
+
+
+def test_info_json_has_every_table(capsys):
+    import json
+    assert main(["info", str(CONFIG / "gearboxes" / "zf_8hp70.yaml"), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    gears = {g["gear"]: g for g in data["gears"]}
+    assert gears["1"]["closed"] == ["A", "B", "C"] and round(gears["1"]["ratio"], 3) == 4.696
+    assert gears["1"]["step"] == pytest.approx(4.6957 / 3.1304, rel=1e-4)
+    assert data["spread"] == pytest.approx(4.6957 / 0.6667, rel=1e-3)
+    kinds = {(s["from"], s["to"]): s["kind"] for s in data["shifts"]}
+    assert kinds[("1", "2")] == "single swap" and kinds[("1", "4")] == "double swap"
+    # static balance of every gear: output torque = ratio x input torque
+    for key, st in data["static_torque"].items():
+        assert st["output"] == pytest.approx(gears[key]["ratio"], rel=1e-9)
+    # a closed element does not slip; the slips of 8th: D, E, A closed
+    assert data["slip_speed"]["8"]["D"] == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d["planetary_sets"][2].update(k=-1.7), ["planetary_sets[2].k", "-1.7"]),
+    (lambda d: d["gears"]["3"].update(closed=["B", "C"]), ["gears.3.closed", "free degree"]),
+])
+def test_info_on_a_bad_gearbox_file_exits_2_with_one_line(edit, words, write_yaml, capsys):
+    data = yaml.safe_load((CONFIG / "gearboxes" / "zf_8hp70.yaml").read_text())
+    edit(data)
+    assert main(["info", str(write_yaml(data, "box.yaml"))]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and all(w in err for w in words), err
