@@ -6,7 +6,7 @@
     rate_hz: 1000.0               # [Hz] ticks per second; each tick advances 1/rate_hz
     substeps: 1                   # model steps per tick
     clock_mode: realtime          # realtime | sim_time (follow /clock) | lockstep (~/step)
-    initial_gear: 3               # 1..6, 0 neutral, -1 reverse (start and ~/reset)
+    initial_gear: 3               # gear id: 1..n, 0 neutral, -1 reverse, 64.. variants (start, ~/reset)
     initial_input_speed: 150.0    # [rad/s]
     initial_output_speed: 0.0     # [rad/s] only where the gear leaves it free (neutral)
     holding_pressure: 1.0e+6       # [Pa] the initial gear's clutches

@@ -159,6 +159,8 @@ class ClutchLocks:
             return 0.0, True
         if a1 < self.eps and a1 < a0:   # approaching zero within eps
             return 1.0, True
+        if a0 <= DIRECTION_DEADBAND and a1 <= DIRECTION_DEADBAND:
+            return 1.0, True   # held at zero slip (beside a brake): locks if the sign allows
         return None, False
 
     def follow_slips(self, slips, pressures):

@@ -68,7 +68,7 @@ def read_run(path, namespace=None):
         ``stream``: columns as the run CSV (time from the state stamps) plus ``pressure_<clutch>``;
         ``requests``: ``[(request_time, from_gear, to_gear)]`` of accepted shift requests;
         ``quality``: the recorded ShiftQuality messages; ``states``: number of states;
-        ``topic``: the state topic read.
+        ``topic``: the state topic read; ``gearbox``: the gearbox's name (the states' frame id).
     """
     from rosbags.highlevel import AnyReader
     path = Path(path)
@@ -94,6 +94,7 @@ def read_run(path, namespace=None):
                 if names is None:
                     names = list(msg.clutch_name)
                     n_w = len(msg.speed)
+                    box = msg.header.frame_id
                 rows.append(np.concatenate([[seconds(msg.header)], msg.speed, msg.clutch_slip,
                                             msg.clutch_torque, msg.clutch_locked.astype(float),
                                             [msg.shaft_torque, msg.input_torque, msg.load_torque],
@@ -110,4 +111,5 @@ def read_run(path, namespace=None):
     data = np.array(rows)
     cols = run_columns(n_w, names) + [f"pressure_{c}" for c in names]
     stream = {c: data[:, k] for k, c in enumerate(cols)}
-    return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic)
+    return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic,
+                gearbox=box)

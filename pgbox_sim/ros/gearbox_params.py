@@ -34,7 +34,8 @@ PARAMETERS = (
     Parameter("rate_hz", 1000.0, "tick rate [Hz]", 1.0, 10000.0),
     Parameter("substeps", 1, "model steps per tick", 1, 100),
     Parameter("clock_mode", "realtime", "realtime | sim_time | lockstep"),
-    Parameter("initial_gear", 3, "gear at start/reset: 1..6, 0 neutral, -1 reverse", -1, 20),
+    Parameter("initial_gear", 3, "gear id at start/reset: 1..n, 0 neutral, -1 reverse (-2 R2 ..), "
+              "64.. the variant gears of the table (pgbox-sim info)", -9, 127),
     Parameter("initial_input_speed", 150.0, "input speed at start [rad/s]", -1000.0, 1000.0),
     Parameter("initial_output_speed", 0.0, "output speed at start where the gear leaves it free "
               "(neutral) [rad/s]", -1000.0, 1000.0),

@@ -66,22 +66,33 @@ def _load_run(path, namespace=None):
             raise ConfigError(str(exc)) from None
     from ..model.run_csv import read_run_csv
     try:
-        return dict(stream=read_run_csv(path), requests=None, quality=[], topic=None)
+        return dict(stream=read_run_csv(path), requests=None, quality=[], topic=None,
+                    gearbox=None)
     except (OSError, ValueError, KeyError) as exc:
         raise ConfigError(f"{path}: neither a rosbag2 directory nor a run CSV ({exc})") from None
 
 
-def _plot(args):
-    from ..model.gearbox_file import default_gearbox_path, load_gearbox
-    from .plotting import plot_run
+def _run_gearbox(run, spec):
+    """The gearbox of a run: `spec` (--gearbox) if given, else the bundled box the run names
+    (a bag's frame id) or whose elements it has; None if none fits."""
+    from ..model.gearbox_file import gearbox_of_run, load_gearbox
     from ..model.run_csv import clutch_names
+    if spec:
+        return load_gearbox(spec)
+    stream = run["stream"]
+    n_inertias = sum(1 for c in stream if c.startswith("omega_"))
+    return gearbox_of_run(clutch_names(stream), n_inertias, run.get("gearbox"))
+
+
+def _plot(args):
     from ..control.shift_quality import find_shifts
+    from .plotting import plot_run
     run = _load_run(args.run, args.namespace)
     title = Path(args.run).name + (f" ({run['topic']})" if run["topic"] else "")
     shifts = run["requests"]
-    if not shifts:   # no recorded requests: the shifts seen in the lock states, if the
-        gearbox = load_gearbox(default_gearbox_path())   # clutches are the default gearbox's
-        if clutch_names(run["stream"]) == list(gearbox.clutch_names):
+    if not shifts:   # no recorded requests: the shifts seen in the lock states, if the run's
+        gearbox = _run_gearbox(run, None)   # gearbox is known
+        if gearbox is not None:
             shifts = find_shifts(run["stream"], gearbox)
     _write(lambda p: plot_run(run["stream"], p, title=title, shifts=shifts), args.out)
     print(f"wrote {args.out}")
@@ -89,16 +100,18 @@ def _plot(args):
 
 
 def _quality(args):
-    from ..model.gearbox_file import default_gearbox_path, load_gearbox
-    from ..model.run_csv import clutch_names
     from ..control.shift_quality import format_table, shift_reports
-    gearbox = load_gearbox(args.gearbox or default_gearbox_path())
+    from ..model.run_csv import clutch_names
     run = _load_run(args.run, args.namespace)
     stream = run["stream"]
+    gearbox = _run_gearbox(run, args.gearbox)
+    if gearbox is None:
+        raise ConfigError(f"{args.run}: elements {clutch_names(stream)} are those of no bundled "
+                          "gearbox; pass --gearbox GEARBOX.yaml")
     missing = [c for c in clutch_names(stream) if c not in gearbox.clutch_names]
     if missing:
-        raise ConfigError(f"{args.run}: clutches {missing} are not in the gearbox config "
-                          f"{args.gearbox or default_gearbox_path()}; pass --gearbox")
+        raise ConfigError(f"{args.run}: clutches {missing} are not in the gearbox "
+                          f"{gearbox.name}; pass the run's --gearbox")
     clutches = list(gearbox.clutch_names)
     source = "the recorded gear requests" if run["requests"] else "the lock-state changes"
     reports = shift_reports(stream, gearbox, requests=run["requests"] or None)
@@ -164,7 +177,8 @@ def build_parser():
     p.set_defaults(func=_plot)
     q = sub.add_parser("quality", help="shift-quality table of a run (bag or CSV)")
     q.add_argument("run", help="rosbag2 directory or run CSV")
-    q.add_argument("--gearbox", help="gearbox YAML of the run (default: six_speed)")
+    q.add_argument("--gearbox", help="gearbox YAML of the run (default: the bundled box the run "
+                                     "names or whose elements it has)")
     q.add_argument("--namespace", help="namespace of the gearbox topics in a bag")
     q.set_defaults(func=_quality)
     s = sub.add_parser("score", help="score a run against a reference (compare.py limits)")

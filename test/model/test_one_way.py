@@ -141,3 +141,25 @@ def test_pressure_to_a_one_way_clutch_is_an_error_in_a_scenario(write_yaml):
     from pgbox_sim.model.validate import ConfigError
     with pytest.raises(ConfigError, match=r"pressures\.OWC.*one-way"):
         load_scenario(write_yaml(data))
+
+
+def test_beside_the_brake_the_freewheel_shares_again_when_drive_returns(box):
+    """1E: drive (the pair shares), coast (the freewheel frees, the brake holds), drive again:
+    the freewheel, held at zero slip by the brake, locks again and the split is min-norm."""
+    sim = GearboxSimulator(box, 1e-3)
+    p = [0.0] * box.n_clutches
+    p[box.clutch_index("FWD")] = p[box.clutch_index("LR")] = 1.0e6
+    sim.reset(box.gear_by_label("1E"), 150.0, pressures=p, input_torque=150.0, load_torque=0.0)
+    LR, OWC = box.clutch_index("LR"), box.clutch_index("OWC")
+    for torque, locked in ((150.0, True), (-60.0, False), (150.0, True)):
+        for _ in range(100):
+            sim.step(p, torque, 0.0)
+        assert sim.locked[OWC] is locked and sim.locked[LR]
+        if locked:
+            assert sim.torques[OWC] == pytest.approx(sim.torques[LR], rel=1e-9)
+            assert sim.torques[OWC] < 0.0
+        else:
+            assert sim.torques[OWC] == 0.0 and sim.torques[LR] > 0.0
+    assert [(c, k) for _, c, k, _, _ in sim.events] == [("OWC", "lock"), ("OWC", "unlock"),
+                                                        ("OWC", "lock")]
+    assert sim.gear == box.gear_by_label("1E")

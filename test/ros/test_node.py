@@ -417,3 +417,28 @@ def test_lockstep_8hp70_through_one_to_eight_equals_the_offline_closed_loop(node
 
 def seconds_of(msg):
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def test_a_pressure_for_a_one_way_clutch_is_refused_with_the_reason(node_factory):
+    """On the 3HP22 (in 1st on its freewheel): a command naming the one-way clutch is refused
+    and counted, the node keeps publishing with the last valid command."""
+    proc, ctl = node_factory("/rt_owc", "gearbox_config:=zf_3hp22", "initial_gear:=1",
+                             "initial_input_speed:=100.0", "load_torque:=200.0",
+                             "command_timeout:=100.0")
+    assert ctl.wait_for(lambda: len(ctl.states) > 50)
+    s = ctl.states[-1]
+    assert list(s.clutch_name) == ["FWD", "DIR", "B2", "LR", "OWC"] and s.gear == 1
+    assert list(s.clutch_locked) == [True, False, False, False, True]
+    ctl.command(["FWD", "OWC"], [1.0e6, 1.0e6])
+    ctl.command([], [1.0e6, 0.0, 0.0, 0.0, 0.0])        # 5 values: one per friction element is 4
+    ctl.command([], [1.0e6, 0.0, 2.0e5, 0.0])            # valid: the friction elements in order
+    assert ctl.wait_for(lambda: list(ctl.states[-1].clutch_pressure) == [1e6, 0, 2e5, 0, 0])
+    ctl.diags.clear()
+    assert ctl.wait_for(lambda: any(d.status[0].name == "gearbox_sim: loop" for d in ctl.diags))
+    values = {kv.key: kv.value for kv in ctl.diags[-1].status[0].values}
+    assert values["rejected_one_way_clutch"] == "1" and values["rejected_length"] == "1"
+    assert proc.poll() is None
+    out = proc.stdout  # the warning names the element and why
+    proc.send_signal(2)
+    text = out.read()
+    assert "'OWC' is a one-way clutch" in text

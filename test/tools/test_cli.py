@@ -241,3 +241,21 @@ def test_info_on_a_bad_gearbox_file_exits_2_with_one_line(edit, words, write_yam
     assert main(["info", str(write_yaml(data, "box.yaml"))]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and all(w in err for w in words), err
+
+
+def test_quality_and_plot_find_the_gearbox_of_a_run_themselves(tmp_path, capsys):
+    csv = tmp_path / "r.csv"
+    assert main(["run", str(CONFIG / "scenarios" / "zf_8hp70" / "upshift_3_4.yaml"),
+                 "--out", str(csv)]) == 0
+    capsys.readouterr()
+    assert main(["quality", str(csv)]) == 0          # the elements A..E of the 8HP70
+    out = capsys.readouterr().out
+    assert "3->4" in out and "E_D" in out
+    assert main(["plot", str(csv), "--out", str(tmp_path / "r.png")]) == 0
+    assert (tmp_path / "r.png").stat().st_size > 10000
+    cols = read_run_csv(csv)
+    foreign = tmp_path / "foreign.csv"
+    header = ",".join(c.replace("_A", "_Q") for c in cols)
+    foreign.write_text(header + "\n" + csv.read_text().split("\n", 1)[1])
+    assert main(["quality", str(foreign)]) == 2
+    assert "pass --gearbox" in capsys.readouterr().err
