@@ -285,7 +285,7 @@ def _report(out, bag_dir, png, reports, codes, ok, gb):
     t = stream["t"]
     plot_run(stream, png, title=f"make demo, {gb.name}: {len(live)} shifts, "
                                 f"{t[-1] - t[0]:.1f} s",
-             shifts=run["requests"])
+             shifts=run["requests"], gearbox=gb)
     print(f"\nbag: {bag_dir} ({run['states']} states, {t[0]:.3f}..{t[-1]:.3f} s)")
     print(f"plot: {png}")
     print(f"logs: {out / 'logs'}")

@@ -39,7 +39,7 @@ def _run(args):
         pressures = {c: result.pressures[:, i] for i, c in enumerate(scenario.gearbox.clutch_names)
                      if result.pressures[:, i].any()}
         _write(lambda p: plot_run(result.as_columns(), p, title=Path(args.scenario).stem,
-                                  pressures=pressures), args.plot)
+                                  pressures=pressures, gearbox=scenario.gearbox), args.plot)
     for t, clutch, kind, torque, cap in result.events:
         print(f"  t={t:.6f} s  {clutch} {kind:6s} torque {torque:9.1f} N*m  capacity {cap:9.1f} N*m")
     print(f"wrote {args.out}: {scenario.n_steps + 1} rows, {len(result.events)} lock/unlock events")
@@ -90,11 +90,11 @@ def _plot(args):
     run = _load_run(args.run, args.namespace)
     title = Path(args.run).name + (f" ({run['topic']})" if run["topic"] else "")
     shifts = run["requests"]
-    if not shifts:   # no recorded requests: the shifts seen in the lock states, if the run's
-        gearbox = _run_gearbox(run, None)   # gearbox is known
-        if gearbox is not None:
-            shifts = find_shifts(run["stream"], gearbox)
-    _write(lambda p: plot_run(run["stream"], p, title=title, shifts=shifts), args.out)
+    gearbox = _run_gearbox(run, None)
+    if not shifts and gearbox is not None:   # no recorded requests: the lock-state changes
+        shifts = find_shifts(run["stream"], gearbox)
+    _write(lambda p: plot_run(run["stream"], p, title=title, shifts=shifts, gearbox=gearbox),
+           args.out)
     print(f"wrote {args.out}")
     return 0
 

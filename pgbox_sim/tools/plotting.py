@@ -8,7 +8,7 @@ from ..model.run_csv import clutch_names
 LEGEND = dict(fontsize=7, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
 
 
-def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
+def plot_run(columns, out_path, title=None, pressures=None, shifts=(), gearbox=None):
     """Write a PNG of a run.
 
     Parameters
@@ -24,6 +24,8 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
         ``pressure_<clutch>`` columns, if any (a bag has them, a run CSV does not).
     shifts : sequence of (float, int or None, int)
         ``(time [s], from_gear, to_gear)`` of shift requests, marked on every panel.
+    gearbox : Gearbox, optional
+        The run's gearbox: its member names label the speeds and its gear keys the shifts.
     """
     import matplotlib
     matplotlib.use("Agg")
@@ -40,8 +42,10 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
                              constrained_layout=True)
     ax = iter(axes)
     a = next(ax)
-    for c in speeds:
-        a.plot(t, columns[c], lw=1, label=c.replace("omega_", "w"))
+    names = (list(gearbox.inertia_names) if gearbox is not None
+             and len(gearbox.inertia_names) == len(speeds) else None)
+    for k, c in enumerate(speeds):
+        a.plot(t, columns[c], lw=1, label=names[k] if names else c.replace("omega_", "w"))
     a.set_ylabel("speed [rad/s]")
     a.legend(**LEGEND)
     a = next(ax)
@@ -67,7 +71,7 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=()):
         a.fill_between(t, j, j + 0.8 * columns[f"locked_{c}"], step="post", lw=0)
     a.set_yticks(np.arange(len(clutches)) + 0.4, clutches)
     for t_s, from_gear, to_gear in shifts:
-        label = shift_label(from_gear, to_gear)
+        label = shift_label(from_gear, to_gear, gearbox)
         for panel in axes:
             panel.axvline(t_s, color="0.5", lw=0.6, ls="--", zorder=0)
         axes[0].annotate(label, (t_s, 1.0), xycoords=("data", "axes fraction"),
