@@ -171,6 +171,25 @@ class Gearbox:
     nominal_ratios: dict  # gear id -> ratio from the table (or None)
     input_characteristic: TorqueCharacteristic
     gear_keys: dict = None  # gear id -> its key in the file (variants: '1E'); None: standard
+    # external torques beyond input and load (a torque converter's pump and turbine torques):
+    # one row over the inertias each, the direction in which the torque acts (w-space)
+    extra_torque_rows: tuple = ()
+    # a powertrain around the box (docs/model.md section 8): the member the input torque acts
+    # on (the engine; None: the input), elements outside the gear table (the converter's
+    # lock-up clutch, the service brake), and those taken as locked for ratios (the lock-up)
+    drive_index: int = None
+    auxiliary: tuple = ()
+    lockup: tuple = ()
+
+    @property
+    def drive(self):
+        """Index of the member the input torque acts on (the engine, or the input)."""
+        return self.input_index if self.drive_index is None else self.drive_index
+
+    @property
+    def drive_row(self):
+        """Row ``S[drive]``: the speed of the member the input torque acts on."""
+        return self.S[self.drive]
 
     @property
     def one_way(self):
@@ -244,7 +263,7 @@ class Gearbox:
         by the brake and the freewheel at once) does not change the gear. Where two gears
         match, the one with more closed elements.
         """
-        key = frozenset(locked)
+        key = frozenset(locked) - frozenset(self.auxiliary)
         best, size = None, -1
         free = self.free_direction
         for gid, closed in self.gears.items():
@@ -254,8 +273,9 @@ class Gearbox:
         return best
 
     def rigid_speed_basis(self, locked):
-        """Null-space basis (n, d) of the speeds with clutches `locked` closed and a rigid shaft."""
-        rows = [self.G[i] for i in sorted(locked)]
+        """Null-space basis (n, d) of the speeds with clutches `locked` closed and a rigid shaft
+        (and a converter's lock-up clutch closed: ratios are those of the gearbox)."""
+        rows = [self.G[i] for i in sorted(set(locked) | set(self.lockup))]
         if self.shaft_names:
             rows.append(self.shaft_row)
         if not rows:

@@ -78,12 +78,22 @@ def load_gearbox(path):
     return load_yaml_file(path, "gearbox file", gearbox_from_dict)
 
 
-def gearbox_from_dict(data):
-    """Build a :class:`Gearbox` from a loaded YAML mapping (see :func:`load_gearbox`)."""
+#: Sections of a gearbox file that describe the powertrain around it (read by
+#: :mod:`pgbox_sim.model.powertrain`; the gearbox alone ignores them).
+POWERTRAIN_SECTIONS = ("engine", "converter", "hydraulics", "vehicle", "sensors")
+
+
+def gearbox_from_dict(data, augment=None):
+    """Build a :class:`Gearbox` from a loaded YAML mapping (see :func:`load_gearbox`).
+
+    `augment` (used by the powertrain): ``{drive: inertia name the input torque acts on,
+    auxiliary: [element names outside the gear table], lockup: [element names locked for
+    ratios], extra_torques: [{inertia name: direction}, ...]}``.
+    """
     mapping(data, "gearbox", required=("inertias", "planetary_sets", "input", "output",
                                        "clutches", "friction", "gears",
                                        "input_torque_characteristic"),
-            optional=("name", "shaft", "generalized_speeds"))
+            optional=("name", "shaft", "generalized_speeds", *POWERTRAIN_SECTIONS))
     names, inertia = _inertias(data["inertias"])
     index = {n: i for i, n in enumerate(names)}
 
@@ -146,14 +156,33 @@ def gearbox_from_dict(data):
         arr.setflags(write=False)
     gearbox = Gearbox(
         name=str(data.get("name", "gearbox")), inertia_names=names, inertia=inertia,
-        constraints=C, set_names=set_names, set_members=set_members, generalized=tuple(generalized), S=S, M=M,
+        constraints=C, set_names=set_names, set_members=set_members,
+        generalized=tuple(generalized), S=S, M=M,
         clutch_names=clutch_names, clutch_kinds=kinds, clutch_members=members, c_F=c_F,
         free_direction=free, G=G, element_rows=D,
         shaft_names=shaft_names, shaft_row=shaft_row, stiffness=stiffness, damping=damping,
         input_index=input_index, output_index=output_index, friction=friction, gears=gears,
-        nominal_ratios=ratios, input_characteristic=characteristic, gear_keys=keys)
+        nominal_ratios=ratios, input_characteristic=characteristic, gear_keys=keys,
+        **_augmentation(augment, index, clutch_names))
     _check_gears(gearbox)
     return gearbox
+
+
+def _augmentation(augment, index, clutch_names):
+    """The Gearbox fields of a powertrain around the box (see :func:`gearbox_from_dict`)."""
+    if not augment:
+        return {}
+    rows = []
+    for torque in augment.get("extra_torques", ()):
+        row = np.zeros(len(index))
+        for member, direction in torque.items():
+            row[index[member]] = direction
+        row.setflags(write=False)
+        rows.append(row)
+    return dict(drive_index=index[augment["drive"]] if augment.get("drive") else None,
+                auxiliary=tuple(clutch_names.index(c) for c in augment.get("auxiliary", ())),
+                lockup=tuple(clutch_names.index(c) for c in augment.get("lockup", ())),
+                extra_torque_rows=tuple(rows))
 
 
 def _inertias(items):

@@ -38,11 +38,13 @@ class ModeTable:
         self.gearbox = gearbox
         self.dt = float(dt)
         n, nc = gearbox.n_speeds, gearbox.n_clutches
-        self.n, self.nc, self.m, self.nu = n, nc, n + 1, nc + 2
+        extra = gearbox.extra_torque_rows   # further external torques (a torque converter)
+        self.n, self.nc, self.m, self.nu = n, nc, n + 1, nc + 2 + len(extra)
         self.M_inv = np.linalg.inv(gearbox.M)
         h = gearbox.shaft_row
-        # generalized forces from the non-stiff torques u = (Min, Mload, T_1..T_nc)
-        self.B = np.column_stack([gearbox.input_row, -gearbox.output_row, -gearbox.G.T])
+        # generalized forces from the non-stiff torques u = (Min, Mload, T_1..T_nc, extra..)
+        self.B = np.column_stack([gearbox.drive_row, -gearbox.output_row, -gearbox.G.T,
+                                  *(gearbox.S.T @ row for row in extra)])
         # observation rows, the same in every mode: slips, shaft torque My, inertia speeds
         nw = gearbox.S.shape[0]
         kin = np.zeros((nc + 1 + nw, self.m))

@@ -42,7 +42,7 @@ class GearboxSimulator:
     mode after any event at that instant).
     """
 
-    def __init__(self, gearbox, dt, modes=None):
+    def __init__(self, gearbox, dt, modes=None, input_torque=None, external_torques=None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt: must be a finite step > 0 s, got {dt!r}")
         self.gearbox = gearbox
@@ -52,10 +52,16 @@ class GearboxSimulator:
         fr = gearbox.friction
         self._mu_a, self._mu_b, self._mu_decay = fr.a, fr.b, fr.decay
         self._cF = gearbox.c_F.tolist()
-        self._char = gearbox.input_characteristic
+        # input torque of the input speed: the file's characteristic, or an engine model
+        self._char = gearbox.input_characteristic if input_torque is None else input_torque
+        # external_torques(speeds) -> the extra torques of gearbox.extra_torque_rows [N*m]
+        self._external = external_torques
+        self._n_extra = len(gearbox.extra_torque_rows)
+        self._nw = len(gearbox.inertia_names)
         self._nc = gearbox.n_clutches
         self._m = self.modes.m
-        self._in_obs = self._m + self._nc + 1 + gearbox.input_index  # index of w_input in a trial
+        # index of the driven member's speed (the input, or the engine) in a trial's output
+        self._in_obs = self._m + self._nc + 1 + gearbox.drive
         self.locks = ClutchLocks(gearbox, self.modes)
         self._dir = self.locks.direction  # the same list: friction reads the lock logic's directions
         self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
@@ -63,7 +69,7 @@ class GearboxSimulator:
 
     # ---- set-up -------------------------------------------------------------------------
     def reset(self, gear, input_speed, output_speed=None, shaft_torque=None, pressures=None,
-              input_torque=None, load_torque=0.0, t=0.0):
+              input_torque=None, load_torque=0.0, t=0.0, also_locked=(), member_speeds=None):
         """Put the model in `gear` at rest on its constraints.
 
         Parameters
@@ -84,6 +90,11 @@ class GearboxSimulator:
             Load torque against the output [N*m].
         t : float
             Start time [s].
+        also_locked : iterable of int
+            Elements locked at the start beside the gear's (a converter's lock-up clutch).
+        member_speeds : dict, optional
+            ``{inertia index: speed [rad/s]}`` of members the gear leaves free (the engine
+            behind an open converter).
 
         Raises
         ------
@@ -95,9 +106,9 @@ class GearboxSimulator:
             known = ", ".join(gb.label(g) for g in sorted(gb.gears))
             raise ConfigError(f"initial.gear: {gb.label(gear) if isinstance(gear, int) else gear!r}"
                               f" is not in the gear table ({known})")
-        closed = sorted(gb.gears[gear])
+        closed = sorted(set(gb.gears[gear]) | set(also_locked))
         p = [0.0] * self._nc if pressures is None else [float(v) for v in pressures]
-        q = self._initial_speeds(closed, input_speed, output_speed)
+        q = self._initial_speeds(closed, input_speed, output_speed, member_speeds or {})
         self._p = p
         self._input_cmd = None if input_torque is None else float(input_torque)
         self._load = float(load_torque)
@@ -117,10 +128,10 @@ class GearboxSimulator:
         self._resolve({i for i in range(self._nc)
                        if not mask >> i & 1 and abs(self._obs[i]) < eps and (p[i] > 0 or free[i])})
 
-    def _initial_speeds(self, closed, input_speed, output_speed):
+    def _initial_speeds(self, closed, input_speed, output_speed, member_speeds):
         gb = self.gearbox
-        rows = [gb.G[i] for i in closed]
-        rhs = [0.0] * len(rows)
+        rows = [gb.G[i] for i in closed] + [gb.S[j] for j in member_speeds]
+        rhs = [0.0] * len(closed) + [float(v) for v in member_speeds.values()]
         if gb.shaft_names:
             rows.append(gb.shaft_row)
             rhs.append(0.0)
@@ -152,9 +163,10 @@ class GearboxSimulator:
         if not gb.shaft_names:
             return 0.0
         slips = (gb.G @ q).tolist()
-        w_in = float(gb.input_row @ q)
+        w_in = float(gb.drive_row @ q)
         u = self._forcing(slips, w_in, self._p, self._input_cmd, self._load,
-                          self.modes.mode(sum(1 << i for i in closed)), None)
+                          self.modes.mode(sum(1 << i for i in closed)), None,
+                          (gb.S @ q).tolist(), 0)
         f = self.modes.B @ np.array(u)
         Gx = np.vstack([gb.G[closed], gb.shaft_row]) if closed else gb.shaft_row[None, :]
         Minv = self.modes.M_inv
@@ -162,8 +174,9 @@ class GearboxSimulator:
         return float(lam[-1])
 
     # ---- forcing --------------------------------------------------------------------------
-    def _forcing(self, slips, w_in, p, input_cmd, load, mode, mu_out):
-        """Non-stiff torques u = (Min, Mload, T_1..T_nc) [N*m]; friction only where slipping.
+    def _forcing(self, slips, w_in, p, input_cmd, load, mode, mu_out, obs=None, w_at=0):
+        """Non-stiff torques u = (Min, Mload, T_1..T_nc, extra..) [N*m]; friction only where
+        slipping; the extra (external) torques from the inertia speeds ``obs[w_at:w_at + nw]``.
 
         `mu_out`, when a list, receives mu_d of each slipping clutch with pressure.
         """
@@ -175,6 +188,8 @@ class GearboxSimulator:
                 if mu_out is not None:
                     mu_out[i] = mu
                 u[2 + i] = cF[i] * p[i] * mu * d[i]
+        if self._external is not None:
+            u += self._external(obs[w_at:w_at + self._nw])
         return u
 
     def _predict(self, p_end, in_end, load_end, extrapolate):
@@ -199,6 +214,12 @@ class GearboxSimulator:
                 elif extrapolate and mu_prev[i] is not None:
                     mu = 2.0 * mu - mu_prev[i]
                 u[2 + i] = cF[i] * p_end[i] * mu * d[i]
+        if self._n_extra:   # held, or extrapolated like Min
+            k0 = 2 + self._nc
+            if extrapolate:
+                u += [2.0 * a - b for a, b in zip(u0[k0:], self._u_prev[k0:])]
+            else:
+                u += u0[k0:]
         return u
 
     # ---- one step -------------------------------------------------------------------------
@@ -263,9 +284,12 @@ class GearboxSimulator:
         u1 = self._predict(p_end, in_end, load_end, False)
         obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
         mu1 = [None] * nc
-        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, None)
+        w_at = m + nc + 1
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, None,
+                           obs, w_at)
         obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
-        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1)
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1,
+                           obs, w_at)
         if mode.mask:
             reactions = (mode.react @ np.array(u1 + [obs[m + nc]])).tolist()
         else:
@@ -282,7 +306,8 @@ class GearboxSimulator:
         nk = len(out) - nc
         obs = out[:nk]
         mu1 = [None] * nc
-        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1)
+        u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1,
+                           obs, m + nc + 1)
         T = out[nk:]
         for i, row in mode.react_u:
             T[i] += sum([r * (a - b) for r, a, b in zip(row, u1, up)])
@@ -291,7 +316,7 @@ class GearboxSimulator:
     def _accept(self, res, p, in_cmd, load, t):
         obs, u, T, mu = res
         m, nc = self._m, self._nc
-        self._mu_prev, self._min_prev = self._mu, self._u[0]
+        self._mu_prev, self._min_prev, self._u_prev = self._mu, self._u[0], self._u
         self._x = obs[:m]
         self._obs = obs[m:]
         self._u, self._T, self._mu = u, T, mu
@@ -332,8 +357,8 @@ class GearboxSimulator:
         m, nc = self._m, self._nc
         obs = (self.modes.kin @ np.array(x)).tolist()
         mu = [None] * nc
-        u = self._forcing(obs[:nc], obs[nc + 1 + self.gearbox.input_index], self._p,
-                          self._input_cmd, self._load, mode, mu)
+        u = self._forcing(obs[:nc], obs[nc + 1 + self.gearbox.drive], self._p,
+                          self._input_cmd, self._load, mode, mu, obs, nc + 1)
         if mode.mask:
             T = (mode.react @ np.array(u + [obs[nc]])).tolist()
         else:
@@ -345,8 +370,9 @@ class GearboxSimulator:
         """dx/dt [rad/s^2, N*m/s] of state `x` (q, Mc) in the current mode and directions."""
         mode = self._mode
         obs = self.modes.kin @ x
-        u = self._forcing(obs[:self._nc], obs[self._nc + 1 + self.gearbox.input_index],
-                          pressures, self._input_cmd, self._load, mode, None)
+        u = self._forcing(obs[:self._nc], obs[self._nc + 1 + self.gearbox.drive],
+                          pressures, self._input_cmd, self._load, mode, None,
+                          obs.tolist(), self._nc + 1)
         return mode.A @ x + mode.Bu @ np.array(u)
 
     def reactions(self, x, pressures):
@@ -466,6 +492,11 @@ class GearboxSimulator:
     def input_torque(self):
         """Input torque [N*m] acting now."""
         return self._u[0]
+
+    @property
+    def external_torques(self):
+        """The extra external torques acting now [N*m] (a converter: pump, turbine)."""
+        return self._u[2 + self._nc:]
 
     @property
     def load_torque(self):

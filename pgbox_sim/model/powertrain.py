@@ -1,0 +1,155 @@
+"""The plant a transmission controller drives: a gearbox with, each optional, an engine, a torque
+converter with its lock-up clutch, hydraulic actuation of the friction elements, a vehicle and
+speed sensors (docs/model.md section 8).
+
+A powertrain file names a gearbox file (``gearbox: zf_8hp70``) and adds the sections; a gearbox
+file may carry the same sections itself. Without any section the powertrain is the gearbox
+alone and runs exactly as it (tested to the last bit).
+
+The parts enter the one fixed-size model as data, so the exact lock framework covers them:
+
+* the engine (with the converter's pump) is one more inertia, ``engine``, on which the input
+  torque acts; without a converter its inertia joins the gearbox input member;
+* the converter's pump and turbine torques are two more external torques; the lock-up clutch
+  ``TCC`` is one more friction element between engine and turbine (the gearbox input);
+* the vehicle's translating mass joins the output member (m r^2 / i^2), its road load is the
+  load torque, computed from its speed every step, and the service brake is one more friction
+  element ``BRAKE`` from the output member to the housing;
+* hydraulics sit between the commanded setpoints and the clamp pressures the model sees.
+"""
+import copy
+from dataclasses import dataclass, field
+
+from .converter import converter_from_dict
+from .engine import engine_from_dict
+from .gearbox_file import POWERTRAIN_SECTIONS, gearbox_from_dict, gearbox_path
+from .hydraulics import actuators_from_dict
+from .sensors import sensors_from_dict
+from .validate import ConfigError, load_yaml_file, mapping
+from .vehicle import BRAKE, vehicle_from_dict
+
+ENGINE = "engine"   # the engine member's name
+TCC = "TCC"         # the lock-up clutch's name
+
+
+@dataclass(frozen=True)
+class Powertrain:
+    """A gearbox and the parts around it; see the module docstring."""
+
+    name: str
+    gearbox: object           # Gearbox with the parts' members and elements
+    base: object              # the gearbox alone
+    engine: object = None     # EngineData
+    converter: object = None  # ConverterData
+    actuators: dict = field(default_factory=dict)   # element name -> ActuatorData
+    vehicle: object = None    # VehicleData
+    sensors: dict = field(default_factory=dict)     # sensor name -> SensorData
+    sensor_seed: int = 0
+
+    @property
+    def has_parts(self):
+        """Whether anything beyond the gearbox is modelled."""
+        return any((self.engine, self.converter, self.actuators, self.vehicle, self.sensors))
+
+    @property
+    def engine_index(self):
+        """Inertia index of the engine (the input member when there is no converter)."""
+        gb = self.gearbox
+        return gb.inertia_names.index(ENGINE) if self.converter else gb.input_index
+
+    @property
+    def turbine_index(self):
+        """Inertia index of the gearbox input (the converter's turbine)."""
+        return self.gearbox.input_index
+
+    def element(self, name):
+        """Index of element `name` (``TCC``, ``BRAKE``), or None if the powertrain has none."""
+        names = self.gearbox.clutch_names
+        return names.index(name) if name in names else None
+
+
+def load_powertrain(path):
+    """Read a powertrain file or a gearbox file (by path or bundled name).
+
+    Raises
+    ------
+    ConfigError
+        On any invalid field; the message names the file, the field and the value.
+    """
+    path = gearbox_path(path)
+    return load_yaml_file(path, "powertrain file",
+                          lambda data: powertrain_from_dict(data, base_dir=path.parent))
+
+
+def powertrain_from_dict(data, base_dir="."):
+    """Build a :class:`Powertrain` from a loaded powertrain or gearbox mapping."""
+    if isinstance(data, dict) and isinstance(data.get("gearbox"), str):
+        mapping(data, "powertrain", required=("gearbox",), optional=("name", *POWERTRAIN_SECTIONS))
+        box_file = gearbox_path(data["gearbox"], base_dir=base_dir)
+        box = load_yaml_file(box_file, "gearbox file", lambda d: d)
+        if not isinstance(box, dict):
+            raise ConfigError(f"gearbox: {data['gearbox']!r} is not a gearbox file")
+        sections = {k: data[k] for k in POWERTRAIN_SECTIONS if k in data}
+        name = str(data.get("name", box.get("name", "powertrain")))
+    else:
+        box = data
+        sections = {k: data[k] for k in POWERTRAIN_SECTIONS if isinstance(data, dict) and k in data}
+        name = str(data.get("name", "gearbox")) if isinstance(data, dict) else "gearbox"
+    base = gearbox_from_dict({k: v for k, v in box.items() if k not in POWERTRAIN_SECTIONS}
+                             if isinstance(box, dict) else box)
+    if not sections:
+        return Powertrain(name=name, gearbox=base, base=base)
+    return _with_parts(name, box, base, sections)
+
+
+def _with_parts(name, box, base, sections):
+    data = copy.deepcopy({k: v for k, v in box.items() if k not in POWERTRAIN_SECTIONS})
+    data["name"] = name
+    inertias = {item["name"]: item for item in data["inertias"]}
+    elements = {item["name"] for item in data["clutches"]}
+    engine = engine_from_dict(sections["engine"]) if "engine" in sections else None
+    converter = converter_from_dict(sections["converter"]) if "converter" in sections else None
+    vehicle = vehicle_from_dict(sections["vehicle"]) if "vehicle" in sections else None
+    augment = dict(auxiliary=[], lockup=[], extra_torques=[])
+    if converter is not None and engine is None:
+        raise ConfigError("converter: needs an engine section (the pump is on the engine)")
+    if engine is not None:
+        if converter is not None:
+            for reserved, taken in ((ENGINE, ENGINE in inertias), (TCC, TCC in elements)):
+                if taken:
+                    raise ConfigError(f"converter: the gearbox already has a member or element "
+                                      f"named {reserved!r}, which the converter adds")
+            data["inertias"].append({"name": ENGINE,
+                                     "inertia": engine.inertia + converter.pump_inertia})
+            turbine = inertias[data["input"]]
+            turbine["inertia"] = float(turbine["inertia"]) + converter.turbine_inertia
+            data["clutches"].append({"name": TCC, "kind": "clutch",
+                                     "inertias": [ENGINE, data["input"]],
+                                     "c_F": converter.lockup_c_F})
+            if data.get("generalized_speeds"):
+                data["generalized_speeds"] = [*data["generalized_speeds"], ENGINE]
+            augment.update(drive=ENGINE)
+            augment["auxiliary"].append(TCC)
+            augment["lockup"].append(TCC)
+            # the pump torque opposes the engine, the turbine torque drives the gearbox input
+            augment["extra_torques"] += [{ENGINE: -1.0}, {data["input"]: 1.0}]
+        else:
+            member = inertias[data["input"]]
+            member["inertia"] = float(member["inertia"]) + engine.inertia
+    if vehicle is not None:
+        if BRAKE in elements:
+            raise ConfigError(f"vehicle: the gearbox already has an element named {BRAKE!r}, "
+                              "which the vehicle's service brake takes")
+        out = inertias[data["output"]]
+        out["inertia"] = float(out["inertia"]) + vehicle.reflected_inertia
+        data["clutches"].append({"name": BRAKE, "kind": "brake", "inertia": data["output"],
+                                 "c_F": vehicle.brake_c_F(base.friction.mu_static)})
+        augment["auxiliary"].append(BRAKE)
+    gearbox = gearbox_from_dict(data, augment=augment)
+    actuated = [n for i, n in enumerate(gearbox.clutch_names)
+                if not gearbox.free_direction[i] and n != BRAKE]
+    actuators = actuators_from_dict(sections["hydraulics"], actuated) \
+        if "hydraulics" in sections else {}
+    sensors, seed = sensors_from_dict(sections["sensors"]) if "sensors" in sections else ({}, 0)
+    return Powertrain(name=name, gearbox=gearbox, base=base, engine=engine, converter=converter,
+                      actuators=actuators, vehicle=vehicle, sensors=sensors, sensor_seed=seed)

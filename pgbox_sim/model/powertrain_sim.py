@@ -1,0 +1,192 @@
+"""The powertrain stepped at a fixed step: hydraulics, engine states and road load around the
+gearbox simulator (:class:`~pgbox_sim.model.simulator.GearboxSimulator`), which integrates every
+member and locates every lock and unlock, the lock-up clutch's and the brake's included.
+
+Per step: the hydraulics turn the setpoints into clamp pressures (exactly over the step), the
+engine's slow states advance, the road load is taken at the speed at the step's start, then
+the model steps; the sensors integrate the new speeds. Without parts it is the gearbox
+simulator unchanged.
+"""
+from .engine import Engine
+from .hydraulics import Actuator
+from .powertrain import TCC
+from .sensors import make_sensors
+from .simulator import GearboxSimulator
+from .vehicle import BRAKE, BRAKE_PRESSURE
+
+
+class PowertrainSimulator:
+    """A :class:`~pgbox_sim.model.powertrain.Powertrain` integrated with a fixed step `dt` [s].
+
+    Inputs, held until changed (:meth:`set_inputs`): pedal 0..1, brake 0..1, road grade (rise
+    over run), the controller's torque-reduction request [N*m]. Per step: the pressure
+    setpoints [Pa] of the friction elements (what a controller commands).
+    """
+
+    def __init__(self, powertrain, dt, modes=None):
+        pt = self.powertrain = powertrain
+        gb = pt.gearbox
+        self.engine = Engine(pt.engine) if pt.engine is not None else None
+        conv = pt.converter
+        if conv is not None:
+            e, t = pt.engine_index, pt.turbine_index
+
+            def external(w):
+                return list(conv.torques(w[e], w[t]))
+        else:
+            external = None
+        self.sim = GearboxSimulator(gb, dt, modes=modes,
+                                    input_torque=None if self.engine is None else self.engine.torque,
+                                    external_torques=external)
+        self.dt = self.sim.dt
+        self.brake_index = pt.element(BRAKE)
+        self.tcc_index = pt.element(TCC)
+        self.pedal = self.brake = self.grade = 0.0
+        self.setpoints = [0.0] * gb.n_clutches
+        self.actuators = {}
+        self.sensors = {}
+        self._w_out_prev = 0.0
+        self.acceleration = 0.0   # [m/s^2] of the vehicle
+
+    # ---- set-up -------------------------------------------------------------------------
+    def reset(self, gear, input_speed, output_speed=None, engine_speed=None, setpoints=None,
+              input_torque=None, load_torque=0.0, tcc_locked=False):
+        """Start in `gear`: its elements locked (and the lock-up clutch if `tcc_locked`), the
+        gearbox input (turbine) at `input_speed` [rad/s], the engine at `engine_speed` (default:
+        the turbine's), the hydraulics of every element with a setpoint above its kiss point
+        filled and at that pressure."""
+        pt, gb = self.powertrain, self.powertrain.gearbox
+        sp = [0.0] * gb.n_clutches if setpoints is None else [float(v) for v in setpoints]
+        if self.brake_index is not None:
+            sp[self.brake_index] = 0.0
+        self.setpoints = sp
+        self.actuators = {}
+        for name, data in pt.actuators.items():
+            i = gb.clutch_index(name)
+            filled = sp[i] > data.spring_pressure
+            self.actuators[i] = Actuator(data, self.dt, filled=filled, pressure=sp[i])
+        clamp = self._clamp(sp, advance=False)
+        if self.engine is not None:
+            self.engine.reset()
+        members, also = {}, ()
+        if pt.converter is not None:
+            if tcc_locked:
+                also = (self.tcc_index,)
+            else:
+                members = {pt.engine_index: input_speed if engine_speed is None else engine_speed}
+        if pt.vehicle is not None:
+            load_torque = pt.vehicle.load_torque(
+                self._output_speed_guess(gear, input_speed, output_speed), self.grade)
+        self.sim.reset(gear, input_speed, output_speed=output_speed, pressures=clamp,
+                       input_torque=input_torque, load_torque=load_torque,
+                       also_locked=also, member_speeds=members)
+        w = self.sim.speeds
+        self._w_out_prev = w[gb.output_index]
+        self.acceleration = 0.0
+        self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensor_speeds(w))
+
+    def _output_speed_guess(self, gear, input_speed, output_speed):
+        if output_speed is not None:
+            return output_speed
+        ratio = self.powertrain.gearbox.ratio(gear)
+        return input_speed / ratio if ratio else 0.0
+
+    def set_inputs(self, pedal=None, brake=None, grade=None, torque_reduction=None):
+        """Driver and road inputs, and the controller's torque-reduction request [N*m]."""
+        if pedal is not None:
+            self.pedal = min(1.0, max(0.0, float(pedal)))
+        if brake is not None:
+            self.brake = min(1.0, max(0.0, float(brake)))
+        if grade is not None:
+            self.grade = float(grade)
+        if self.engine is not None:
+            self.engine.set_inputs(pedal=pedal, reduction=torque_reduction)
+
+    # ---- one step -----------------------------------------------------------------------
+    def step(self, setpoints, input_torque=None, load_torque=None):
+        """Advance one step with the friction elements' pressure setpoints [Pa] (config order;
+        the brake's and one-way clutches' entries are ignored). `input_torque` [N*m] overrides
+        the engine (or the characteristic); `load_torque` [N*m] is used only without a
+        vehicle."""
+        pt, sim = self.powertrain, self.sim
+        gb = pt.gearbox
+        sp = list(setpoints)
+        if self.brake_index is not None:
+            sp[self.brake_index] = 0.0
+        self.setpoints = sp
+        clamp = self._clamp(sp, advance=True)
+        w = sim.speeds
+        if self.engine is not None:
+            self.engine.advance(self.dt, w[pt.engine_index])
+        if pt.vehicle is not None:
+            load_torque = pt.vehicle.load_torque(w[gb.output_index], self.grade)
+        w0 = w
+        sim.step(clamp, input_torque, load_torque)
+        w1 = sim.speeds
+        if pt.vehicle is not None:
+            v = pt.vehicle
+            self.acceleration = (v.speed(w1[gb.output_index]) - v.speed(self._w_out_prev)) / self.dt
+            self._w_out_prev = w1[gb.output_index]
+        if self.sensors:
+            now = self._sensor_speeds(w1)
+            before = self._sensor_speeds(w0)
+            for name, sensor in self.sensors.items():
+                sensor.advance(sim.t, before[name], now[name], self.dt)
+
+    def _clamp(self, setpoints, advance):
+        """The pressures the model sees [Pa]: clamp pressures of the actuated elements, the
+        setpoints of the others, the brake's from the brake input."""
+        out = list(setpoints)
+        for i, act in self.actuators.items():
+            if advance:
+                out[i] = act.advance(setpoints[i])
+            else:
+                out[i] = max(0.0, act.pressure - act.data.spring_pressure) if act.fill >= 1 else 0.0
+        if self.brake_index is not None:
+            out[self.brake_index] = self.brake * BRAKE_PRESSURE
+        return out
+
+    def _sensor_speeds(self, w):
+        pt = self.powertrain
+        return {"engine": w[pt.engine_index], "turbine": w[pt.turbine_index],
+                "output": w[pt.gearbox.output_index]}
+
+    # ---- outputs ------------------------------------------------------------------------
+    @property
+    def pressures(self):
+        """Actual pressure of each element [Pa]: the piston's where it has hydraulics, else the
+        setpoint (the brake's: its equivalent pressure)."""
+        out = list(self.sim.pressures)
+        for i, act in self.actuators.items():
+            out[i] = act.pressure
+        return out
+
+    @property
+    def fill(self):
+        """Fill fraction 0..1 of each element (1 for elements without hydraulics)."""
+        out = [1.0] * self.powertrain.gearbox.n_clutches
+        for i, act in self.actuators.items():
+            out[i] = act.fill
+        return out
+
+    @property
+    def engine_speed(self):
+        """[rad/s]"""
+        return self.sim.speeds[self.powertrain.engine_index]
+
+    @property
+    def turbine_speed(self):
+        """[rad/s] the gearbox input"""
+        return self.sim.speeds[self.powertrain.turbine_index]
+
+    @property
+    def vehicle_speed(self):
+        """[m/s], NaN without a vehicle"""
+        v = self.powertrain.vehicle
+        if v is None:
+            return float("nan")
+        return v.speed(self.sim.speeds[self.powertrain.gearbox.output_index])
+
+    def __getattr__(self, name):
+        # everything else (t, speeds, slips, torques, locked, gear, events, ...) is the model's
+        return getattr(self.__dict__["sim"], name)

@@ -1,0 +1,83 @@
+"""Speed sensors as a transmission controller reads them: engine, turbine and output speed,
+optionally quantised as a toothed wheel read over a sample window, with seeded noise.
+
+A toothed-wheel sensor with N teeth counts the teeth that pass in each window T and reports
+(count * 2 pi / N) / T; the angle of each member is integrated exactly from its speed (the
+trapezoid of the model's speeds at the step ends). Gaussian noise of a given sigma, from a
+seeded generator, is added to each reading. The exact values are published beside these,
+never instead of them.
+"""
+import math
+import random
+from dataclasses import dataclass
+
+from .validate import mapping, non_negative, positive
+
+SENSORS = ("engine", "turbine", "output")
+
+
+@dataclass(frozen=True)
+class SensorData:
+    """One speed sensor: teeth (0: exact speed, no quantisation), window [s], noise sigma
+    [rad/s]."""
+
+    teeth: int
+    window: float
+    noise: float
+
+
+def sensors_from_dict(data, field="sensors"):
+    """Read a sensors section: ``{seed, engine: {teeth, window, noise}, turbine: ..., output: ...}``."""
+    mapping(data, field, optional=("seed", *SENSORS))
+    out = {}
+    for name in SENSORS:
+        if name not in data:
+            continue
+        d = mapping(data[name], f"{field}.{name}", required=("window",),
+                    optional=("teeth", "noise"))
+        teeth = d.get("teeth", 0)
+        if isinstance(teeth, bool) or not isinstance(teeth, int) or teeth < 0:
+            from .validate import ConfigError
+            raise ConfigError(f"{field}.{name}.teeth: expected a whole number >= 0, got {teeth!r}")
+        out[name] = SensorData(teeth=teeth, window=positive(d["window"], f"{field}.{name}.window"),
+                               noise=non_negative(d.get("noise", 0.0), f"{field}.{name}.noise"))
+    seed = data.get("seed", 0)
+    return out, int(seed)
+
+
+class SpeedSensor:
+    """One sensor's state: the member's angle, the window's start, the last reading."""
+
+    def __init__(self, data, rng, speed=0.0):
+        self.data, self.rng = data, rng
+        self.angle = 0.0              # [rad] since the start
+        self.window_start = (0.0, 0.0)   # (t, angle) at the start of the window
+        self.reading = speed
+        self.t_reading = 0.0
+
+    def advance(self, t, w0, w1, dt):
+        """Integrate from speed `w0` to `w1` [rad/s] over `dt` ending at `t` [s]; True when a
+        new reading was taken (the window ended)."""
+        self.angle += 0.5 * (w0 + w1) * dt
+        t0, a0 = self.window_start
+        if t - t0 < self.data.window - 1e-9:
+            return False
+        d = self.data
+        if d.teeth:
+            pitch = 2.0 * math.pi / d.teeth
+            count = math.floor(self.angle / pitch) - math.floor(a0 / pitch)
+            value = count * pitch / (t - t0)
+        else:
+            value = (self.angle - a0) / (t - t0)
+        if d.noise:
+            value += self.rng.gauss(0.0, d.noise)
+        self.reading, self.t_reading = value, t
+        self.window_start = (t, self.angle)
+        return True
+
+
+def make_sensors(data, seed, speeds):
+    """Sensors by name from `data` (:func:`sensors_from_dict`), starting at `speeds`
+    ({name: rad/s}); one seeded generator for all, so that a run repeats exactly."""
+    rng = random.Random(seed)
+    return {name: SpeedSensor(d, rng, speeds.get(name, 0.0)) for name, d in data.items()}
