@@ -3,7 +3,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .run_csv import csv_columns
+from .powertrain_sim import PowertrainSimulator
+from .run_csv import csv_columns, powertrain_columns
 from .simulator import GearboxSimulator
 
 
@@ -58,6 +59,8 @@ def run_scenario(scenario, progress=None):
     -------
     RunResult
     """
+    if scenario.powertrain is not None and scenario.powertrain.has_parts:
+        return run_powertrain(scenario, progress)
     gb = scenario.gearbox
     sim = GearboxSimulator(gb, scenario.dt)
     n = scenario.n_steps
@@ -82,3 +85,54 @@ def run_scenario(scenario, progress=None):
     data[:, 0] = times  # exact grid (the model keeps t = t0 + k*dt too)
     return RunResult(columns=cols, data=data, pressures=pressures, events=list(sim.events),
                      gearbox=gb)
+
+
+def run_powertrain(scenario, progress=None):
+    """Simulate a scenario on a powertrain with parts (engine, converter, hydraulics, vehicle):
+    the scenario's pressures are the setpoints, its pedal, brake, grade and torque-reduction
+    tables the inputs. The columns: those of the gearbox, then :func:`powertrain_columns`."""
+    pt, gb = scenario.powertrain, scenario.gearbox
+    ps = PowertrainSimulator(pt, scenario.dt)
+    n = scenario.n_steps
+    times = scenario.dt * np.arange(n + 1)
+    setpoints = scenario.pressures.at(times)
+    rows = setpoints.tolist()
+    inputs = {k: (scenario.input_at(k, times).tolist() if scenario.input_at(k, times) is not None
+                  else None) for k in ("pedal", "brake", "grade", "torque_reduction")}
+
+    def apply(k):
+        ps.set_inputs(**{name: values[k] for name, values in inputs.items()
+                         if values is not None})
+    apply(0)
+    ps.reset(scenario.gear, scenario.input_speed, output_speed=scenario.output_speed,
+             engine_speed=scenario.engine_speed, setpoints=rows[0],
+             input_torque=scenario.input_torque, load_torque=scenario.load_torque,
+             tcc_locked=scenario.tcc_locked)
+    actuated = sorted(gb.clutch_index(c) for c in pt.actuators)
+    cols = csv_columns(gb) + powertrain_columns(pt)
+    data = np.empty((n + 1, len(cols)))
+
+    def row():
+        sim = ps.sim
+        t_pump, t_turbine = (sim.external_torques + [0.0, 0.0])[:2] if pt.converter else (0.0, 0.0)
+        pressures = ps.pressures
+        return (state_row(sim)
+                + [ps.engine_speed, ps.turbine_speed, ps.vehicle_speed, ps.acceleration,
+                   t_pump, t_turbine, ps.pedal, ps.brake, ps.grade,
+                   ps.engine.reduction_request if ps.engine is not None else 0.0]
+                + [ps.setpoints[i] for i in actuated] + [pressures[i] for i in actuated]
+                + [ps.fill[i] for i in actuated])
+    data[0] = row()
+    torque = scenario.input_torque_at(times)
+    in_cmd = [None] * (n + 1) if torque is None or pt.engine is not None and \
+        scenario.input_torque_table is None and scenario.input_torque is None else torque.tolist()
+    every = max(1, n // 10)
+    for k in range(1, n + 1):
+        apply(k)
+        ps.step(rows[k], in_cmd[k], scenario.load_torque)
+        data[k] = row()
+        if progress is not None and k % every == 0:
+            progress(k, n)
+    data[:, 0] = times
+    return RunResult(columns=cols, data=data, pressures=np.array([r for r in rows]),
+                     events=list(ps.events), gearbox=gb)

@@ -19,6 +19,24 @@ def run_columns(nw, cl):
             + ["shaft_torque", "input_torque", "load_torque"])
 
 
+#: Columns a run of a powertrain with parts adds after those of its gearbox.
+POWERTRAIN_COLUMNS = ("engine_speed", "turbine_speed", "vehicle_speed", "vehicle_acceleration",
+                      "pump_torque", "turbine_torque", "pedal", "brake", "grade",
+                      "torque_reduction")
+
+
+def powertrain_columns(powertrain):
+    """The extra columns of a powertrain run: engine and turbine speed [rad/s], vehicle speed
+    [m/s] and acceleration [m/s^2], converter torques [N*m], the inputs, and per element with
+    hydraulics its setpoint and actual pressure [Pa] and fill fraction (empty without parts)."""
+    if not powertrain.has_parts:
+        return []
+    names = [powertrain.gearbox.clutch_names[i] for i in
+             sorted(powertrain.gearbox.clutch_index(n) for n in powertrain.actuators)]
+    return (list(POWERTRAIN_COLUMNS) + [f"pressure_command_{c}" for c in names]
+            + [f"pressure_{c}" for c in names] + [f"fill_{c}" for c in names])
+
+
 def clutch_names(columns):
     """Clutch names of a run's columns (``locked_<clutch>``), in column order."""
     return [c[len("locked_"):] for c in columns if c.startswith("locked_")]

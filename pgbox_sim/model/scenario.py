@@ -4,11 +4,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .gearbox_file import default_gearbox_path, gearbox_path, load_gearbox
+from .gearbox_file import default_gearbox_path, gearbox_path
+from .powertrain import Powertrain, load_powertrain
 from .validate import ConfigError, load_yaml_file, mapping, non_negative, number, positive, sequence
 
-TOP_KEYS_REQUIRED = ("duration", "dt", "initial", "input_torque", "load_torque")
-TOP_KEYS_OPTIONAL = ("pressures", "gearbox")
+TOP_KEYS_REQUIRED = ("duration", "dt", "initial")
+TOP_KEYS_OPTIONAL = ("pressures", "gearbox", "input_torque", "load_torque")
+#: Inputs of a powertrain, each a number or a table [[t, value], ...], and the part they need.
+POWERTRAIN_INPUTS = {"pedal": "engine", "torque_reduction": "engine", "brake": "vehicle",
+                     "grade": "vehicle"}
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,16 @@ class Scenario:
     pressures: PressureSchedule
     gearbox: object  # Gearbox
     input_torque_table: tuple = None  # (times [s], torques [N*m]) of type 'table', else None
+    powertrain: object = None  # Powertrain (the gearbox alone where the file has no parts)
+    inputs: dict = None        # pedal, brake, grade, torque_reduction: (times, values)
+    engine_speed: object = None  # [rad/s] initial, behind an open converter (None: turbine's)
+    tcc_locked: bool = False     # the lock-up clutch locked at the start
+
+    def input_at(self, name, times):
+        """Powertrain input `name` at `times` [s] (array), or None where the scenario has none."""
+        if not self.inputs or name not in self.inputs:
+            return None
+        return np.interp(np.atleast_1d(np.asarray(times, dtype=float)), *self.inputs[name])
 
     def input_torque_at(self, times):
         """Commanded input torque [N*m] at `times` [s] (array), or None for the characteristic."""
@@ -82,19 +96,32 @@ def load_scenario(path, gearbox=None):
 
 def scenario_from_dict(data, base_dir=".", gearbox=None):
     """Build a :class:`Scenario` from a loaded mapping (see :func:`load_scenario`)."""
-    mapping(data, "scenario", required=TOP_KEYS_REQUIRED, optional=TOP_KEYS_OPTIONAL)
+    mapping(data, "scenario", required=TOP_KEYS_REQUIRED,
+            optional=TOP_KEYS_OPTIONAL + tuple(POWERTRAIN_INPUTS))
     if gearbox is None:
-        if data.get("gearbox") is not None:
-            gearbox = load_gearbox(gearbox_path(str(data["gearbox"]), base_dir=base_dir))
-        else:
-            gearbox = load_gearbox(default_gearbox_path())
+        spec = data.get("gearbox")
+        powertrain = load_powertrain(gearbox_path(str(spec), base_dir=base_dir)
+                                     if spec is not None else default_gearbox_path())
+        gearbox = powertrain.gearbox
+    else:
+        powertrain = Powertrain(name=gearbox.name, gearbox=gearbox, base=gearbox)
+    for key, part in POWERTRAIN_INPUTS.items():
+        if key in data and getattr(powertrain, part) is None:
+            raise ConfigError(f"{key}: needs a powertrain with a {part} section "
+                              f"({powertrain.name} has none)")
+    for key, part, what in (("input_torque", "engine", "the engine gives the input torque"),
+                            ("load_torque", "vehicle", "the vehicle gives the road load")):
+        if key not in data and getattr(powertrain, part) is None:
+            raise ConfigError(f"scenario: missing key {key!r}")
+        if key == "load_torque" and key in data and powertrain.vehicle is not None:
+            raise ConfigError(f"load_torque: not used here, {what}; give grade and brake")
     duration = positive(data["duration"], "duration")
     dt = positive(data["dt"], "dt")
     if dt > duration:
         raise ConfigError(f"dt: {data['dt']!r} s is longer than duration {data['duration']!r} s")
 
     init = mapping(data["initial"], "initial", required=("gear", "input_speed"),
-                   optional=("output_speed", "shaft_torque"))
+                   optional=("output_speed", "shaft_torque", "engine_speed", "tcc_locked"))
     gear = gearbox.gear_by_label(init["gear"])
     if gear is None:
         known = ", ".join(gearbox.label(g) for g in sorted(gearbox.gears))
@@ -106,10 +133,10 @@ def scenario_from_dict(data, base_dir=".", gearbox=None):
     shaft_torque = (None if init.get("shaft_torque") is None
                     else number(init["shaft_torque"], "initial.shaft_torque"))
 
-    tq = mapping(data["input_torque"], "input_torque", required=("type",),
-                 optional=("value", "points"))
+    tq = mapping(data.get("input_torque", {"type": "characteristic"}), "input_torque",
+                 required=("type",), optional=("value", "points"))
     torque_table = None
-    if tq["type"] == "characteristic":
+    if tq["type"] in ("characteristic", "engine"):
         if "value" in tq or "points" in tq:
             raise ConfigError("input_torque: value and points are not used with type "
                               "'characteristic'")
@@ -127,13 +154,31 @@ def scenario_from_dict(data, base_dir=".", gearbox=None):
     else:
         raise ConfigError(f"input_torque.type: expected 'characteristic', 'constant' or 'table', "
                           f"got {tq['type']!r}")
-    load_torque = number(data["load_torque"], "load_torque")
+    load_torque = number(data["load_torque"], "load_torque") if "load_torque" in data else 0.0
+    inputs = {}
+    for key in POWERTRAIN_INPUTS:
+        if key in data:
+            value = data[key]
+            inputs[key] = (_table(value, key, key, number) if isinstance(value, (list, tuple))
+                           else (np.array([0.0]), np.array([number(value, key)])))
+    engine_speed = None
+    if init.get("engine_speed") is not None:
+        if powertrain.converter is None:
+            raise ConfigError("initial.engine_speed: only behind a torque converter (the "
+                              "engine turns with the gearbox input otherwise)")
+        engine_speed = number(init["engine_speed"], "initial.engine_speed")
+    tcc_locked = init.get("tcc_locked", False)
+    if not isinstance(tcc_locked, bool) or (tcc_locked and powertrain.converter is None):
+        raise ConfigError(f"initial.tcc_locked: expected true or false (and a converter), "
+                          f"got {tcc_locked!r}")
 
     pressures = _pressures(data.get("pressures") or {}, gearbox)
     scenario = Scenario(duration=duration, dt=dt, gear=gear, input_speed=input_speed,
                         output_speed=output_speed, shaft_torque=shaft_torque,
                         input_torque=input_torque, load_torque=load_torque,
-                        pressures=pressures, gearbox=gearbox, input_torque_table=torque_table)
+                        pressures=pressures, gearbox=gearbox, input_torque_table=torque_table,
+                        powertrain=powertrain, inputs=inputs, engine_speed=engine_speed,
+                        tcc_locked=tcc_locked)
     return scenario
 
 
@@ -148,6 +193,9 @@ def _pressures(data, gearbox):
         if gearbox.free_direction[gearbox.clutch_index(clutch)]:
             raise ConfigError(f"{field}: {clutch!r} is a one-way clutch: it takes no pressure "
                               "(it locks and frees by itself)")
+        if gearbox.clutch_index(clutch) in gearbox.auxiliary and clutch == "BRAKE":
+            raise ConfigError(f"{field}: the service brake takes the scenario's brake input "
+                              "(0..1), not a pressure")
         tables[gearbox.clutch_index(clutch)] = _table(table, field, "pressure", non_negative)
     return PressureSchedule(tuple(tables))
 

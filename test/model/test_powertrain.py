@@ -255,3 +255,33 @@ def test_bad_powertrain_files_name_the_field(edit, words):
         powertrain_from_dict(data, base_dir=CAR.parent)
     for w in words:
         assert w in str(err.value), str(err.value)
+
+
+def test_a_launch_scenario_on_the_car_through_fill_and_lock_up(tmp_path):
+    """The bundled car scenario: the brake lets go, the car launches on the converter, the
+    1->2 swaps C for E on their hydraulics, the lock-up clutch closes in 2nd; every actual
+    pressure lags its setpoint, and the on-coming clutch carries nothing before it is full."""
+    from pgbox_sim.tools.cli import main
+    out = tmp_path / "car.csv"
+    assert main(["run", str(CONFIG / "scenarios" / "zf_8hp70_car" / "launch_1_2.yaml"),
+                 "--out", str(out)]) == 0
+    from pgbox_sim.model.run_csv import read_run_csv
+    c = read_run_csv(out)
+    t = c["t"]
+    assert c["vehicle_speed"][0] == 0.0 and c["vehicle_speed"][-1] > 8.0
+    assert c["engine_speed"][0] == pytest.approx(78.5)
+    kinds = []
+    for e in ("BRAKE", "C", "E", "TCC"):
+        locked = c[f"locked_{e}"] > 0.5
+        kinds.append((e, bool(locked[0]), bool(locked[-1])))
+    assert kinds == [("BRAKE", True, False), ("C", True, False), ("E", False, True),
+                     ("TCC", False, True)]
+    filling = c["fill_E"] < 1.0
+    assert np.all(c["torque_E"][filling] == 0.0) and np.all(c["pressure_E"][filling] == 0.0)
+    first_command = t[np.argmax(c["pressure_command_E"] > 0)]
+    full = t[np.argmax(c["fill_E"] >= 1.0)]
+    assert full - first_command > 0.03           # a fill delay, then the lag
+    assert np.all(c["pressure_E"] <= np.maximum.accumulate(c["pressure_command_E"]) + 1e-6)
+    ratio = c["omega_1"][-1] / c["omega_8"][-1]
+    assert ratio == pytest.approx(3.1304, rel=1e-3)            # in 2nd
+    assert c["engine_speed"][-1] == pytest.approx(c["turbine_speed"][-1], abs=1e-6)  # locked up
