@@ -13,6 +13,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GearRequest.msg"
   "msg/ShiftStatus.msg"
   "msg/ShiftQuality.msg"
+  "msg/DriverInput.msg"
+  "msg/RoadGrade.msg"
+  "msg/SpeedSensors.msg"
   "srv/SetGear.srv"
   "srv/Step.srv"
   DEPENDENCIES std_msgs builtin_interfaces

@@ -25,3 +25,14 @@ float64 load_torque       # load torque against the output shaft [N*m]
 int8 gear                 # gear implied by the locked set: 1..n, GEAR_NEUTRAL, GEAR_REVERSE (R2: -2 ..),
                           # a variant gear of the table (1E: 1st with engine braking) by its id
                           # 64, 65, .. in table order (pgbox-sim info lists them), GEAR_NONE
+
+# The powertrain around the gearbox (docs/model.md section 8). Where the configuration has no
+# such part: NaN (speeds of an engine or vehicle it does not have), or per-element defaults
+# (the command equals the pressure, the fill is 1 for elements without hydraulics).
+float64 engine_speed          # [rad/s] the engine (the gearbox input without a converter)
+float64 turbine_speed         # [rad/s] the gearbox input (the converter's turbine)
+float64 vehicle_speed         # [m/s]
+float64 vehicle_acceleration  # [m/s^2]
+float64 engine_torque         # [N*m] the engine's (the input torque)
+float64[] clutch_pressure_command  # setpoint per clutch [Pa] (clutch_pressure is the actual)
+float64[] clutch_fill         # piston fill 0..1 per clutch

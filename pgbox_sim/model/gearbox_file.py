@@ -20,7 +20,8 @@ RATIO_TOL = 1e-3    # relative agreement of a gear's nominal ratio with the topo
 
 def gearbox_path(spec, base_dir=None):
     """The file of gearbox `spec`: a path (relative to `base_dir` if given and the path is
-    relative), or the name of a bundled box (``zf_8hp70``: ``config/gearboxes/zf_8hp70.yaml``).
+    relative), or the name of a bundled box (``zf_8hp70``: ``config/gearboxes/zf_8hp70.yaml``)
+    or powertrain (``zf_8hp70_car``: ``config/powertrains/zf_8hp70_car.yaml``).
 
     A spec that is neither an existing file nor a bundled name is returned as the path it
     names, so that reading it fails with that path in the message.
@@ -31,9 +32,10 @@ def gearbox_path(spec, base_dir=None):
     if path.is_file():
         return path
     if path.suffix == "" and Path(spec).name == str(spec):
-        bundled = config_path("gearboxes", f"{spec}.yaml")
-        if bundled.is_file():
-            return bundled
+        for folder in ("gearboxes", "powertrains"):
+            bundled = config_path(folder, f"{spec}.yaml")
+            if bundled.is_file():
+                return bundled
     return path
 
 

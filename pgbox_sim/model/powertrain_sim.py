@@ -47,6 +47,7 @@ class PowertrainSimulator:
         self.sensors = {}
         self._w_out_prev = 0.0
         self.acceleration = 0.0   # [m/s^2] of the vehicle
+        self._parts = pt.has_parts
 
     # ---- set-up -------------------------------------------------------------------------
     def reset(self, gear, input_speed, output_speed=None, engine_speed=None, setpoints=None,
@@ -109,6 +110,9 @@ class PowertrainSimulator:
         the engine (or the characteristic); `load_torque` [N*m] is used only without a
         vehicle."""
         pt, sim = self.powertrain, self.sim
+        if not self._parts:   # the gearbox alone: exactly its own step
+            self.setpoints = setpoints
+            return sim.step(setpoints, input_torque, load_torque)
         gb = pt.gearbox
         sp = list(setpoints)
         if self.brake_index is not None:

@@ -15,7 +15,7 @@ class CommandError(ValueError):
         self.kind = kind
 
 
-def clutch_pressures(clutch_names, names, pressures, current, one_way=()):
+def clutch_pressures(clutch_names, names, pressures, current, one_way=(), not_commanded=None):
     """Apply a pressure command to `current` and return the new pressure list [Pa].
 
     Parameters
@@ -32,6 +32,9 @@ def clutch_pressures(clutch_names, names, pressures, current, one_way=()):
     one_way : collection of str
         Names of the one-way clutches: they take no pressure, and a command naming one is
         refused.
+    not_commanded : dict, optional
+        ``{name: reason}`` of further elements that take no pressure command (the service
+        brake, commanded as the driver's brake).
 
     Raises
     ------
@@ -41,7 +44,8 @@ def clutch_pressures(clutch_names, names, pressures, current, one_way=()):
     """
     names, pressures = list(names), list(pressures)
     if not names:
-        commanded = [c for c in clutch_names if c not in one_way]
+        not_commanded = not_commanded or {}
+        commanded = [c for c in clutch_names if c not in one_way and c not in not_commanded]
         if len(pressures) != len(commanded):
             raise CommandError("length", f"clutch_pressures.pressure: {len(pressures)} values "
                                          f"with an empty name list, expected {len(commanded)} "
@@ -60,6 +64,9 @@ def clutch_pressures(clutch_names, names, pressures, current, one_way=()):
             raise CommandError("one_way_clutch", f"clutch_pressures.name: {name!r} is a one-way "
                                                  "clutch: it takes no pressure (it locks and "
                                                  "frees by itself)")
+        if not_commanded and name in not_commanded:
+            raise CommandError("not_commanded", f"clutch_pressures.name: {name!r} "
+                                                f"{not_commanded[name]}")
         if name in seen:
             raise CommandError("repeated_clutch", f"clutch_pressures.name: {name!r} given twice")
         seen.add(name)
@@ -77,4 +84,27 @@ def torque(field, value):
     """Check a torque command [N*m]; return it as float or raise :class:`CommandError`."""
     if not math.isfinite(value):
         raise CommandError("non_finite", f"{field}.torque: {value!r} is not finite")
+    return float(value)
+
+
+def fraction(field, value):
+    """Check a 0..1 input (pedal, brake); return it as float or raise :class:`CommandError`."""
+    if not math.isfinite(value) or not 0.0 <= value <= 1.0:
+        raise CommandError("out_of_range", f"{field}: {value!r} is not in 0..1")
+    return float(value)
+
+
+def grade(value):
+    """Check a road grade (rise over run, |grade| <= 1)."""
+    if not math.isfinite(value) or abs(value) > 1.0:
+        raise CommandError("out_of_range", f"road_grade.grade: {value!r} is not a grade "
+                                           "(rise over run, between -1 and 1)")
+    return float(value)
+
+
+def torque_reduction(value):
+    """Check a torque-reduction request [N*m] (finite, >= 0)."""
+    if not math.isfinite(value) or value < 0.0:
+        raise CommandError("out_of_range", f"torque_reduction.torque: {value!r} N*m is not a "
+                                           "reduction (finite, >= 0)")
     return float(value)

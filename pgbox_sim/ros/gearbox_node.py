@@ -26,12 +26,15 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from pgbox_msgs.msg import ClutchPressures, GearboxState, TorqueCommand
+from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, RoadGrade, SpeedSensors,
+                            TorqueCommand)
 from pgbox_msgs.srv import SetGear, Step
 
 from . import commands, gearbox_params
-from ..model.gearbox_file import default_gearbox_path, load_gearbox
-from ..model.simulator import GearboxSimulator
+from ..model.gearbox_file import default_gearbox_path
+from ..model.powertrain import load_powertrain
+from ..model.powertrain_sim import PowertrainSimulator
+from ..model.vehicle import BRAKE
 from ..model.validate import ConfigError
 from .loop_timing import LoopStats
 from .node_main import run_node
@@ -57,17 +60,20 @@ class GearboxSimNode(Node):
 
         config = self.get_parameter("gearbox_config").value or str(default_gearbox_path())
         try:
-            self.gearbox = load_gearbox(config)
+            self.powertrain = load_powertrain(config)
+            self.gearbox = self.powertrain.gearbox
         except ConfigError as exc:
             raise SystemExit(f"gearbox_sim: {exc}") from None
         self.rate_hz = self.get_parameter("rate_hz").value
         self.substeps = self.get_parameter("substeps").value
         self.period = 1.0 / self.rate_hz
-        self.sim = GearboxSimulator(self.gearbox, self.period / self.substeps)
+        self.sim = PowertrainSimulator(self.powertrain, self.period / self.substeps)
         self._lock = threading.Lock()
         self._rejected = {}
         self._last_warn = {}
-        self._cmd_time = {"clutch_pressures": None, "input_torque": None, "load_torque": None}
+        self._cmd_time = {"clutch_pressures": None, "input_torque": None, "load_torque": None,
+                          "driver_input": None, "road_grade": None, "torque_reduction": None}
+        self._driver = {}   # powertrain inputs received, applied from the next tick
         self._stats = LoopStats()
         self.clock_mode = self.get_parameter("clock_mode").value
         self._reset_model(self.get_parameter("initial_gear").value,
@@ -81,10 +87,18 @@ class GearboxSimNode(Node):
         self.create_subscription(TorqueCommand, "input_torque", self._on_input_torque,
                                  COMMAND_QOS)
         self.create_subscription(TorqueCommand, "load_torque", self._on_load_torque, COMMAND_QOS)
+        self.create_subscription(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS)
+        self.create_subscription(RoadGrade, "road_grade", self._on_road_grade, COMMAND_QOS)
+        self.create_subscription(TorqueCommand, "torque_reduction", self._on_torque_reduction,
+                                 COMMAND_QOS)
+        self.sensor_pub = (self.create_publisher(SpeedSensors, "sensors", STATE_QOS)
+                           if self.powertrain.sensors else None)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetGear, "~/set_gear", self._on_set_gear)
         self._messages = StateMessages(self.gearbox)
         self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)
+        self._not_commanded = ({BRAKE: "is the service brake: command it on driver_input.brake"}
+                               if self.powertrain.vehicle is not None else {})
         mode = self.clock_mode
         held = self.get_parameter("start_after_subscribers").value
         self._held = held if held > 0 else None   # subscriptions to wait for, None: none
@@ -131,9 +145,13 @@ class GearboxSimNode(Node):
         pressures = [hold if i in closed and not free[i] else 0.0
                      for i in range(self.gearbox.n_clutches)]
         free_output = self.gearbox.rigid_speed_basis(closed).shape[1] > 1
-        sim = GearboxSimulator(self.gearbox, self.sim.dt, modes=self.sim.modes)
+        sim = PowertrainSimulator(self.powertrain, self.sim.dt, modes=self.sim.modes)
+        engine = self.get_parameter("initial_engine_speed").value
+        pt = self.powertrain
+        sim.set_inputs(brake=self.get_parameter("initial_brake").value if pt.vehicle else None)
         sim.reset(gear, input_speed, output_speed=output_speed if free_output else None,
-                  pressures=pressures, load_torque=self.get_parameter("load_torque").value)
+                  engine_speed=engine if engine >= 0.0 and pt.converter else None,
+                  setpoints=pressures, load_torque=self.get_parameter("load_torque").value)
         with self._lock:
             self.sim = sim
             self._time_offset = None if self.clock_mode == "sim_time" else 0.0
@@ -178,7 +196,7 @@ class GearboxSimNode(Node):
             with self._lock:
                 self._pressures = commands.clutch_pressures(
                     self.gearbox.clutch_names, msg.name, msg.pressure, self._pressures,
-                    self._one_way)
+                    self._one_way, self._not_commanded)
                 self._cmd_time["clutch_pressures"] = (time.monotonic(), seconds(msg.header))
         except commands.CommandError as exc:
             self._reject(exc.kind, str(exc))
@@ -207,6 +225,49 @@ class GearboxSimNode(Node):
             self._cmd_time[topic] = (time.monotonic(), seconds(msg.header))
         return value
 
+    def _on_driver_input(self, msg):
+        try:
+            pedal = commands.fraction("driver_input.pedal", msg.pedal)
+            brake = commands.fraction("driver_input.brake", msg.brake)
+            if pedal and self.powertrain.engine is None:
+                raise commands.CommandError("no_engine", f"driver_input.pedal: {pedal:g} for a "
+                                            f"configuration without an engine ({self.powertrain.name})")
+            if brake and self.powertrain.vehicle is None:
+                raise commands.CommandError("no_vehicle", f"driver_input.brake: {brake:g} for a "
+                                            f"configuration without a vehicle ({self.powertrain.name})")
+        except commands.CommandError as exc:
+            self._reject(exc.kind, str(exc))
+            return
+        self._store("driver_input", msg, pedal=pedal, brake=brake)
+
+    def _on_road_grade(self, msg):
+        try:
+            grade = commands.grade(msg.grade)
+            if self.powertrain.vehicle is None:
+                raise commands.CommandError("no_vehicle", f"road_grade.grade: {grade:g} for a "
+                                            f"configuration without a vehicle ({self.powertrain.name})")
+        except commands.CommandError as exc:
+            self._reject(exc.kind, str(exc))
+            return
+        self._store("road_grade", msg, grade=grade)
+
+    def _on_torque_reduction(self, msg):
+        try:
+            value = commands.torque_reduction(msg.torque)
+            if self.powertrain.engine is None:
+                raise commands.CommandError("no_engine", f"torque_reduction.torque: {value:g} N*m "
+                                            f"for a configuration without an engine "
+                                            f"({self.powertrain.name})")
+        except commands.CommandError as exc:
+            self._reject(exc.kind, str(exc))
+            return
+        self._store("torque_reduction", msg, torque_reduction=value)
+
+    def _store(self, topic, msg, **inputs):
+        with self._lock:
+            self._driver.update(inputs)
+            self._cmd_time[topic] = (time.monotonic(), seconds(msg.header))
+
     def _inputs(self):
         """Pressures, input and load torque for the next tick, after the stale-command policy."""
         pressures = self._pressures
@@ -227,11 +288,18 @@ class GearboxSimNode(Node):
         with self._lock:
             pressures, in_cmd, load = self._inputs()
             sim = self.sim
+            if self._driver:
+                sim.set_inputs(**self._driver)
+                self._driver = {}
             for _ in range(self.substeps):
                 sim.step(pressures, in_cmd, load)
             self._ticks += 1
-            msg = self._messages.fill(sim, sim.t + (self._time_offset or 0.0))
+            stamp = sim.t + (self._time_offset or 0.0)
+            msg = self._messages.fill(sim, stamp)
+            readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
         self.state_pub.publish(msg)
+        if readings is not None:
+            self.sensor_pub.publish(readings)
         return time.perf_counter() - t0
 
     def _subscribers_ready(self):

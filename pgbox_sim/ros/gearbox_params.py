@@ -37,6 +37,9 @@ PARAMETERS = (
     Parameter("initial_gear", 3, "gear id at start/reset: 1..n, 0 neutral, -1 reverse (-2 R2 ..), "
               "64.. the variant gears of the table (pgbox-sim info)", -9, 127),
     Parameter("initial_input_speed", 150.0, "input speed at start [rad/s]", -1000.0, 1000.0),
+    Parameter("initial_engine_speed", -1.0, "engine speed at start behind an open converter "
+              "[rad/s]; < 0: the input's", -1.0, 1000.0),
+    Parameter("initial_brake", 0.0, "service brake at start 0..1 (a vehicle section)", 0.0, 1.0),
     Parameter("initial_output_speed", 0.0, "output speed at start where the gear leaves it free "
               "(neutral) [rad/s]", -1000.0, 1000.0),
     Parameter("holding_pressure", 1.0e6, "pressure of the gear's clutches at start/reset/"

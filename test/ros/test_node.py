@@ -442,3 +442,58 @@ def test_a_pressure_for_a_one_way_clutch_is_refused_with_the_reason(node_factory
     proc.send_signal(2)
     text = out.read()
     assert "'OWC' is a one-way clutch" in text
+
+
+def test_the_node_drives_a_car_powertrain(node_factory):
+    """gearbox_sim on the 8HP70 car (engine, converter, hydraulics, vehicle, sensors), in
+    lockstep: held by the brake at idle, then pedal: the car launches on the converter; the
+    state carries the powertrain's fields, the sensors their own topic; bad inputs refused."""
+    from pgbox_msgs.msg import DriverInput, RoadGrade, SpeedSensors
+    from pgbox_sim.ros.qos import COMMAND_QOS
+    proc, ctl = node_factory("/car", "clock_mode:=lockstep", "gearbox_config:=zf_8hp70_car",
+                             "initial_gear:=1", "initial_input_speed:=0.0",
+                             "initial_engine_speed:=78.5", "initial_brake:=1.0",
+                             "holding_pressure:=1.6e6")
+    driver = ctl.node.create_publisher(DriverInput, "driver_input", COMMAND_QOS)
+    grade = ctl.node.create_publisher(RoadGrade, "road_grade", COMMAND_QOS)
+    readings = []
+    ctl.node.create_subscription(SpeedSensors, "sensors", readings.append, STATE_QOS)
+    assert ctl.wait_for(lambda: driver.get_subscription_count() >= 1 and
+                        grade.get_subscription_count() >= 1)
+    assert ctl.step.wait_for_service(timeout_sec=10.0)
+
+    def step(n):   # in rounds of 100 ticks: the state queue (1000 deep) never overflows
+        for _ in range(n // 100):
+            fut = ctl.step.call_async(Step.Request(ticks=100))
+            ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
+            assert fut.result().success
+            ctl.spin(0.01)
+    step(500)
+    assert ctl.wait_for(lambda: len(ctl.states) >= 500)
+    s = ctl.states[-1]
+    assert list(s.clutch_name) == ["A", "B", "C", "D", "E", "TCC", "BRAKE"] and len(s.speed) == 9
+    assert s.vehicle_speed == pytest.approx(0.0, abs=1e-9) and s.clutch_locked[6]
+    assert s.engine_speed == pytest.approx(78.5, abs=3.0) and abs(s.turbine_speed) < 1e-9
+    assert list(s.clutch_fill)[:3] == [1.0, 1.0, 1.0] and s.clutch_fill[4] == 0.0
+    for bad in (DriverInput(pedal=1.5, brake=0.0), DriverInput(pedal=math.nan, brake=0.0)):
+        driver.publish(bad)
+    grade.publish(RoadGrade(grade=3.0))
+    ctl.command(["BRAKE"], [0.0])
+    driver.publish(DriverInput(pedal=0.3, brake=0.0))
+    ctl.spin(0.2)
+    step(3000)
+    assert ctl.wait_for(lambda: len(ctl.states) >= 3500)
+    s = ctl.states[-1]
+    assert s.vehicle_speed > 3.0 and s.vehicle_acceleration > 0.0 and not s.clutch_locked[6]
+    assert s.engine_speed > s.turbine_speed > 0.0            # slipping converter
+    assert s.engine_torque > 100.0
+    assert ctl.wait_for(lambda: len(readings) >= 340)        # 100 Hz of 3.5 s
+    r = readings[-1]
+    assert r.output_speed == pytest.approx(s.speed[7], abs=0.5)   # quantised, noisy, close
+    assert r.engine_speed == pytest.approx(s.engine_speed, rel=0.05)
+    ctl.diags.clear()
+    assert ctl.wait_for(lambda: any(d.status[0].name == "gearbox_sim: loop" for d in ctl.diags),
+                        timeout=15.0)
+    values = {kv.key: kv.value for kv in ctl.diags[-1].status[0].values}
+    assert values["rejected_out_of_range"] == "3" and values["rejected_not_commanded"] == "1"
+    assert proc.poll() is None
