@@ -10,7 +10,8 @@ from pgbox_sim.model.scenario import load_scenario
 from pgbox_sim.tools.bdf import run_bdf
 from pgbox_sim.tools.scoring import score
 
-SCENARIOS = sorted(p for p in (CONFIG / "scenarios").glob("zf_*/*.yaml"))
+BOXES = ("zf_6hp26", "zf_8hp70", "zf_8hp45", "zf_3hp22")
+SCENARIOS = sorted(p for box in BOXES for p in (CONFIG / "scenarios" / box).glob("*.yaml"))
 IDS = [f"{p.parent.name}/{p.stem}" for p in SCENARIOS]
 
 
