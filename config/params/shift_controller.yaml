@@ -21,3 +21,12 @@
     min_input_speed: 0.0          # [rad/s] refuse upshifts that would lug the input below (0: off)
     max_reverse_speed: 2.0        # [rad/s] |w_output| limit to engage or leave reverse
     max_skip: 0.0                 # most forward gears one shift may jump (3: 8->5, not 8->4); 0: any
+    fast_fill_pressure: 0.0       # [Pa] fast-fill pulse of the on-coming elements (0: none) ...
+    fast_fill_time: 0.0           # [s] ... for this long, then fill_pressure (above the kiss point)
+    torque_reduction_fraction: 0.0  # of the engine torque, asked off in power-on upshifts' inertia phase
+    tcc_min_gear: 0.0             # lock-up clutch applied from this gear on (0: never)
+    tcc_on_speed: 0.0             # [m/s] lock-up above this vehicle speed ...
+    tcc_off_speed: 0.0            # [m/s] ... released below this one, and for every shift
+    tcc_pressure: 1.0e+6           # [Pa] lock-up clutch held
+    tcc_apply_time: 0.5           # [s] lock-up ramp from fill_pressure to tcc_pressure
+    shift_schedule: ""            # a shift schedule file (config/schedules/); "" = gear requests only

@@ -53,6 +53,17 @@ class ShiftParams:
     max_reverse_speed: float = 2.0        # [rad/s] |w_output| limit to engage or leave R
     max_skip: float = 0.0                 # most forward gears one shift may jump (3: 8->5,
                                           # not 8->4); 0: any
+    # a real plant (hydraulics, engine, converter): each off by default
+    fast_fill_pressure: float = 0.0       # [Pa] fast-fill pulse of the on-coming (0: none) ...
+    fast_fill_time: float = 0.0           # [s] ... for this long, then fill_pressure (just
+                                          # above the kiss point) for the rest of fill_time
+    torque_reduction_fraction: float = 0.0  # of the engine torque, asked off in the inertia
+                                          # phase of power-on upshifts (0: none)
+    tcc_min_gear: float = 0.0             # lock-up from this gear on (0: never)
+    tcc_on_speed: float = 0.0             # [m/s] lock-up above this vehicle speed ...
+    tcc_off_speed: float = 0.0            # [m/s] ... released below this one, and for shifts
+    tcc_pressure: float = 1.0e6           # [Pa] lock-up clutch held
+    tcc_apply_time: float = 0.5           # [s] lock-up ramp from fill_pressure to tcc_pressure
 
     def __post_init__(self):
         for f in fields(self):
@@ -61,6 +72,9 @@ class ShiftParams:
                     or value == float("inf"):
                 raise ConfigError(f"shift parameter {f.name}: expected a finite number >= 0, "
                                   f"got {value!r}")
+        if self.fast_fill_time > self.fill_time:
+            raise ConfigError(f"shift parameter fast_fill_time {self.fast_fill_time:g} s is longer "
+                              f"than fill_time {self.fill_time:g} s")
         if self.fill_pressure > self.max_shift_pressure:
             raise ConfigError(f"shift parameter fill_pressure {self.fill_pressure:g} Pa is above "
                               f"max_shift_pressure {self.max_shift_pressure:g} Pa")
@@ -144,6 +158,8 @@ class ClutchToClutchShift:
         self.on_coming = sorted(i for i in closed_to - closed_from if not free[i])
         self.kept = sorted(i for i in closed_from & closed_to if not free[i])
         self.freewheels_on = sorted(i for i in closed_to - closed_from if free[i])
+        r_from, r_to = gearbox.ratio(from_gear), gearbox.ratio(to_gear)
+        self.upshift = bool(from_gear > 0 and to_gear > 0 and r_from and r_to and r_to < r_from)
         n = gearbox.n_clutches
         self._start = list(start_pressures) if start_pressures is not None else \
             [params.holding_pressure if i in closed_from else 0.0 for i in range(n)]
@@ -214,8 +230,8 @@ class ClutchToClutchShift:
             if i in self._lock_time:
                 ramp = (t - self._lock_time[i]) / prm.lock_ramp_time if prm.lock_ramp_time else 1.0
                 p[i] = _ramp(ramp, self._lock_from[i], prm.holding_pressure)
-            elif tau < t_fill:
-                p[i] = prm.fill_pressure
+            elif tau < t_fill:   # a fast-fill pulse, then just above the kiss point
+                p[i] = prm.fast_fill_pressure if tau < prm.fast_fill_time else prm.fill_pressure
             elif tau < t_torque:
                 p[i] = _ramp((tau - t_fill) / prm.torque_phase_time, prm.fill_pressure,
                              prm.torque_phase_pressure)

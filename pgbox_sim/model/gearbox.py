@@ -201,6 +201,13 @@ class Gearbox:
         """Indices of the friction clutches and brakes (the elements that take pressure)."""
         return tuple(i for i, f in enumerate(self.free_direction) if not f)
 
+    @property
+    def commanded_elements(self):
+        """Indices of the elements a transmission controller commands pressures to: the
+        friction elements, the lock-up clutch included, not the service brake."""
+        return tuple(i for i in self.friction_elements
+                     if i not in self.auxiliary or i in self.lockup)
+
     def label(self, gid):
         """The gear-table key of gear id `gid` (``'N'``, ``'R'``, ``'3'``, ``'1E'``)."""
         if self.gear_keys and gid in self.gear_keys:

@@ -19,12 +19,15 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
-from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftQuality, ShiftStatus
+from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, GearRequest, ShiftQuality,
+                            ShiftStatus, TorqueCommand)
 
 from ..control.shift_control import ShiftController, ShiftEvent
 from ..control.shift_plan import ShiftParams
 from ..control.shift_quality import LiveShiftMeter
-from ..model.gearbox_file import default_gearbox_path, load_gearbox
+from ..control.shift_schedule import load_schedule, schedule_path
+from ..model.gearbox_file import default_gearbox_path
+from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError
 from .node_main import run_node
 from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
@@ -49,18 +52,26 @@ class ShiftControllerNode(Node):
             description="pressure commands per simulated second when idle [Hz]"))
         self.declare_parameter("reply_every_state", False, ParameterDescriptor(
             description="command after every state, also when idle (for lockstep co-simulation)"))
+        self.declare_parameter("shift_schedule", "", ParameterDescriptor(
+            description="shift schedule file or bundled name (config/schedules/); empty: gear "
+                        "requests only"))
         for f in fields(ShiftParams):
             self.declare_parameter(f.name, float(f.default), ParameterDescriptor(
                 description=f"shift logic: {f.name} [{_unit(f.name)}]"))
         try:
-            self.gearbox = load_gearbox(self.get_parameter("gearbox_config").value
-                                        or str(default_gearbox_path()))
+            self.gearbox = load_powertrain(self.get_parameter("gearbox_config").value
+                                           or str(default_gearbox_path())).gearbox
             self.params = ShiftParams(**{f.name: float(self.get_parameter(f.name).value)
                                          for f in fields(ShiftParams)})
+            spec = self.get_parameter("shift_schedule").value
+            schedule = load_schedule(schedule_path(spec)) if spec else None
         except ConfigError as exc:
             raise SystemExit(f"shift_controller: {exc}") from None
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.ctl = ShiftController(self.gearbox, self.params, on_event=self._on_event)
+        self.ctl = ShiftController(self.gearbox, self.params, on_event=self._on_event,
+                                   schedule=schedule)
+        self._pedal = None   # the driver's pedal, from driver_input (for the schedule)
+        self._reduction_sent = 0.0
         self.meter = LiveShiftMeter(self.gearbox)
         self._last_keepalive = -math.inf
         self._phase = "idle"
@@ -69,7 +80,7 @@ class ShiftControllerNode(Node):
         self._keepalive_period = 1.0 / self.get_parameter("keepalive_rate_hz").value  # [s]
         self._names = list(self.gearbox.clutch_names)
         # the elements it commands: the friction ones (one-way clutches take no pressure)
-        self._commanded = self.gearbox.friction_elements
+        self._commanded = self.gearbox.commanded_elements
         self._commanded_names = [self._names[i] for i in self._commanded]
         self.rejected_states = 0
         self._warned = {}   # field -> monotonic time of its last warning [s]
@@ -77,6 +88,8 @@ class ShiftControllerNode(Node):
         self.status_pub = self.create_publisher(ShiftStatus, "shift_status", EVENT_QOS)
         self.quality_pub = self.create_publisher(ShiftQuality, "shift_quality", EVENT_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.reduction_pub = self.create_publisher(TorqueCommand, "torque_reduction", COMMAND_QOS)
+        self.create_subscription(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
         self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
@@ -87,9 +100,9 @@ class ShiftControllerNode(Node):
         names = {f.name for f in fields(ShiftParams)}
         changes = {p.name: p.value for p in params if p.name in names}
         for p in params:
-            if p.name == "gearbox_config":
+            if p.name in ("gearbox_config", "shift_schedule"):
                 return SetParametersResult(
-                    successful=False, reason="gearbox_config is fixed at start; restart the node")
+                    successful=False, reason=f"{p.name} is fixed at start; restart the node")
             if p.name == "keepalive_rate_hz" and not (isinstance(p.value, float) and p.value > 0):
                 return SetParametersResult(
                     successful=False, reason=f"keepalive_rate_hz: expected > 0, got {p.value!r}")
@@ -128,6 +141,10 @@ class ShiftControllerNode(Node):
                 self._publish_quality(unfinished, ev.t)
         self._publish_status(ev)
 
+    def _on_driver_input(self, msg):
+        if math.isfinite(msg.pedal) and 0.0 <= msg.pedal <= 1.0:
+            self._pedal = float(msg.pedal)
+
     def _state_problem(self, msg):
         """Why a state message cannot be used (another gearbox, bad values), or None."""
         if list(msg.clutch_name) != self._names:
@@ -163,7 +180,14 @@ class ShiftControllerNode(Node):
         report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
                                 msg.load_torque, gear)
         p = self.ctl.on_state(t, gear, w[self.gearbox.input_index],
-                              w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked)
+                              w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked,
+                              vehicle_speed=msg.vehicle_speed, pedal=self._pedal,
+                              engine_torque=msg.engine_torque)
+        if self.ctl.torque_reduction != self._reduction_sent:
+            self._reduction_sent = self.ctl.torque_reduction
+            cmd = TorqueCommand(torque=float(self._reduction_sent))
+            cmd.header.stamp = msg.header.stamp
+            self.reduction_pub.publish(cmd)
         if self.ctl.phase != self._phase:
             self._phase = self.ctl.phase
             if self._phase != "idle":
