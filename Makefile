@@ -20,10 +20,11 @@ STAMP_MSGS := $(VENV)/.stamp-msgs
 STAMP_PKG := $(VENV)/.stamp-pkg
 MSG_FILES := $(wildcard msg_defs/msg/*.msg msg_defs/srv/*.srv)
 
-.PHONY: help setup test demo offline bench clean
+.PHONY: help setup test demo demo-paper offline bench clean
 
 help:
-	@echo "make demo   - the main job (sets everything up first)"
+	@echo "make demo   - the main job (sets everything up first): a car with the ZF 8HP70"
+	@echo "make demo-paper - the paper's six-speed box through its shifts"
 	@echo "make test   - the tests (sets everything up first)"
 	@echo "make offline - one scenario through the model core, no ROS"
 	@echo "make bench  - benchmarks of the model core and the node"
@@ -61,9 +62,13 @@ $(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile
 test: setup
 	$(PY) -m pytest -q test
 
-# The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes.
+# The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes:
+# a car with the 8HP70 (GEARBOX=zf_8hp70: the bare box's drive; demo-paper: the paper's box).
 demo: setup
 	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo$(if $(GEARBOX), --gearbox $(GEARBOX))
+
+demo-paper: setup
+	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo-paper --gearbox six_speed
 
 # The model core alone: one scenario offline, CSV + plot + located events.
 offline: setup

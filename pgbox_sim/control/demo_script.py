@@ -9,9 +9,12 @@ from ..model.validate import ConfigError, load_yaml_file, number
 
 DEFAULT_BOX = "six_speed"
 RETRY_INTERVAL_S = 0.25  # [s] between repeats of a refused request with retry_for
-STEP_FIELDS = ("gear", "load_torque", "input_torque", "retry_for", "at_input_speed",
-               "until_input_below", "at_output_speed", "until_output_below", "note")
-ACTIONS = ("gear", "load_torque", "input_torque")
+STEP_FIELDS = ("gear", "load_torque", "input_torque", "pedal", "brake", "grade", "retry_for",
+               "at_input_speed", "until_input_below", "at_output_speed", "until_output_below",
+               "at_vehicle_speed", "until_vehicle_below", "until_gear", "wait", "note")
+ACTIONS = ("gear", "load_torque", "input_torque", "pedal", "brake", "grade")
+#: The actions that are a value sent at once (all but a gear request), by field.
+VALUE_ACTIONS = ("load_torque", "input_torque", "pedal", "brake", "grade")
 
 
 @dataclass
@@ -27,11 +30,35 @@ class Step:
     at_input_speed: float = None  # [rad/s] wait until the input is at least this fast
     until_input_below: float = None  # [rad/s] wait until the input is at most this fast
     at_output_speed: float = None  # [rad/s] wait until |output speed| is at least this
+    pedal: float = None      # the driver's pedal 0..1 (a powertrain with an engine)
+    brake: float = None      # the driver's brake 0..1 (a vehicle)
+    grade: float = None      # the road's grade, rise over run (a vehicle)
+    at_vehicle_speed: float = None   # [m/s] wait until the car is at least this fast
+    until_vehicle_below: float = None  # [m/s] wait until the car is at most this fast
+    until_gear: float = None  # wait until the box is in this gear
+    wait: float = 0.0        # [s] of simulated time after the step before, first
     until_output_below: float = None  # [rad/s] wait until |output speed| is at most this
     note: str = ""
 
-    def ready(self, input_speed, output_speed):
-        """Whether the step's speed conditions hold (speeds [rad/s], None: not known yet)."""
+    @property
+    def action(self):
+        """``(field, value)`` of a value action, or ``("gear", gear)``."""
+        for name in VALUE_ACTIONS:
+            if getattr(self, name) is not None:
+                return name, float(getattr(self, name))
+        return "gear", self.gear
+
+    def ready(self, input_speed, output_speed, vehicle_speed=None, gear=None):
+        """Whether the step's speed conditions hold (speeds [rad/s], vehicle [m/s]; None: not
+        known yet)."""
+        if self.at_vehicle_speed is not None and \
+                (vehicle_speed is None or not vehicle_speed >= self.at_vehicle_speed):
+            return False
+        if self.until_vehicle_below is not None and \
+                (vehicle_speed is None or not abs(vehicle_speed) <= self.until_vehicle_below):
+            return False
+        if self.until_gear is not None and gear != int(self.until_gear):
+            return False
         if self.at_input_speed is not None and \
                 (input_speed is None or input_speed < self.at_input_speed):
             return False
@@ -53,6 +80,7 @@ class DemoScript:
 
     gearbox_sim: dict = field(default_factory=dict)
     shift_controller: dict = field(default_factory=dict)
+    shift_controller_params: str = None   # a parameter file of config/params/<name>/
     dwell: float = 0.5
     steps: list = field(default_factory=list)
 
@@ -80,10 +108,16 @@ def load_demo(path=None):
 def _script_from_dict(data):
     if not isinstance(data, dict) or not isinstance(data.get("steps"), list):
         raise ConfigError("expected a mapping with a list `steps`")
-    unknown = set(data) - {"gearbox_sim", "shift_controller", "dwell", "steps"}
+    unknown = set(data) - {"gearbox_sim", "shift_controller", "shift_controller_params", "dwell",
+                           "steps"}
     if unknown:
         raise ConfigError(f"unknown key {sorted(unknown)[0]!r} (allowed: gearbox_sim, "
-                          "shift_controller, dwell, steps)")
+                          "shift_controller, shift_controller_params, dwell, steps)")
+    params_file = data.get("shift_controller_params")
+    if params_file is not None and \
+            not config_path("params", str(params_file), "shift_controller.yaml").is_file():
+        raise ConfigError(f"shift_controller_params: no config/params/{params_file}/"
+                          "shift_controller.yaml")
     for section in ("gearbox_sim", "shift_controller"):
         if not isinstance(data.get(section, {}), dict):
             raise ConfigError(f"{section}: expected a mapping of node parameters")
@@ -99,16 +133,19 @@ def _script_from_dict(data):
         values = {n: (None if item.get(n) is None else number(item[n], f"steps[{k}].{n}"))
                   for n in STEP_FIELDS[1:-1]}
         values["retry_for"] = values["retry_for"] or 0.0
+        values["wait"] = values["wait"] or 0.0
         steps.append(Step(gear=item.get("gear"), note=item.get("note", ""), **values))
     return DemoScript(gearbox_sim=dict(data.get("gearbox_sim", {})),
                       shift_controller=dict(data.get("shift_controller", {})),
+                      shift_controller_params=params_file,
                       dwell=float(data.get("dwell", 0.5)), steps=steps)
 
 
 class ScriptRunner:
     """Feeds the script to a controller: call :meth:`tick` with each new state time [s] and
     :meth:`on_status` with each shift-status event; each returns the actions to take now:
-    ``("request", gear)``, ``("load", torque)`` or ``("input_torque", torque)``."""
+    ``("request", gear)``, ``("load", torque)``, ``("input_torque", torque)``, ``("pedal",
+    0..1)``, ``("brake", 0..1)`` or ``("grade", rise over run)``."""
 
     def __init__(self, steps, dwell):
         self.steps, self.dwell = list(steps), dwell
@@ -118,6 +155,7 @@ class ScriptRunner:
         self.first_request = None
         self.outcomes = []        # (step, kind, message)
         self._t = 0.0
+        self._since = 0.0         # [s] when the current step became current
 
     @property
     def finished(self):
@@ -127,8 +165,9 @@ class ScriptRunner:
     def step(self):
         return None if self.finished else self.steps[self.index]
 
-    def tick(self, t, input_speed=None, output_speed=None):
-        """Actions for the state at `t` [s] with input and output speeds [rad/s]."""
+    def tick(self, t, input_speed=None, output_speed=None, vehicle_speed=None, gear=None):
+        """Actions for the state at `t` [s] with input and output speeds [rad/s], the vehicle
+        speed [m/s] and the gear, where known."""
         self._t = t
         actions = []
         while not self.finished:
@@ -140,29 +179,30 @@ class ScriptRunner:
                     actions.append(("request", self.step.gear))
                     self.wait = "reply"
                     break
-                self.index += 1
+                self._next(t)
                 continue
             if self.wait is not None:
                 break
             step = self.step
-            if not step.ready(input_speed, output_speed):
+            if t < self._since + step.wait - 1e-9 or \
+                    not step.ready(input_speed, output_speed, vehicle_speed, gear):
                 break   # a shift point or a speed to reach first
-            if step.load_torque is not None:
-                actions.append(("load", float(step.load_torque)))
-                self.outcomes.append((step, "load", f"load torque {step.load_torque:g} N*m"))
-                self.index += 1
-                continue
-            if step.input_torque is not None:
-                actions.append(("input_torque", float(step.input_torque)))
-                self.outcomes.append((step, "input_torque",
-                                      f"input torque {step.input_torque:g} N*m"))
-                self.index += 1
+            kind, value = step.action
+            if kind != "gear":
+                name = "load" if kind == "load_torque" else kind
+                actions.append((name, value))
+                self.outcomes.append((step, name, f"{kind.replace('_', ' ')} {value:g}"))
+                self._next(t)
                 continue
             actions.append(("request", int(step.gear)))
             self.first_request = t
             self.wait = "reply"
             break
         return actions
+
+    def _next(self, t):
+        self.index += 1
+        self._since = t
 
     def on_status(self, kind, to_gear, message):
         if self.finished or self.step.gear is None or to_gear != self.step.gear:

@@ -14,6 +14,9 @@ from .stamps import seconds
 
 MSG_PACKAGE = "pgbox_msgs"
 GEAR_NONE = -128   # GearboxState.GEAR_NONE
+#: Columns of a bag's stream beyond the run CSV's and the per-clutch pressures, command, fill.
+STATE_EXTRAS = ("engine_speed", "turbine_speed", "vehicle_speed", "vehicle_acceleration",
+                "engine_torque", "gear")
 SOURCE_MSG_DIR = SOURCE_TREE / "msg_defs" / "msg"
 
 
@@ -95,10 +98,17 @@ def read_run(path, namespace=None):
                     names = list(msg.clutch_name)
                     n_w = len(msg.speed)
                     box = msg.header.frame_id
+                command = msg.clutch_pressure_command if len(msg.clutch_pressure_command) \
+                    else msg.clutch_pressure
+                fill = msg.clutch_fill if len(msg.clutch_fill) else np.ones(len(names))
                 rows.append(np.concatenate([[seconds(msg.header)], msg.speed, msg.clutch_slip,
                                             msg.clutch_torque, msg.clutch_locked.astype(float),
                                             [msg.shaft_torque, msg.input_torque, msg.load_torque],
-                                            msg.clutch_pressure]))
+                                            msg.clutch_pressure, command, fill,
+                                            [msg.engine_speed, msg.turbine_speed,
+                                             msg.vehicle_speed, msg.vehicle_acceleration,
+                                             msg.engine_torque,
+                                             np.nan if msg.gear == GEAR_NONE else msg.gear]]))
             elif conn.topic.endswith("shift_status"):
                 if msg.event == "accepted":
                     requests.append((float(msg.request_time),
@@ -109,7 +119,9 @@ def read_run(path, namespace=None):
     if not rows:
         raise ValueError(f"{path}: {topic} holds no messages")
     data = np.array(rows)
-    cols = run_columns(n_w, names) + [f"pressure_{c}" for c in names]
+    cols = (run_columns(n_w, names) + [f"pressure_{c}" for c in names]
+            + [f"pressure_command_{c}" for c in names] + [f"fill_{c}" for c in names]
+            + list(STATE_EXTRAS))
     stream = {c: data[:, k] for k, c in enumerate(cols)}
     return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic,
                 gearbox=box)

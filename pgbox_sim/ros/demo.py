@@ -3,9 +3,10 @@
 
 Starts gearbox_sim in real time, the example shift_controller and pgbox-record as separate
 processes (logs in OUT/logs), drives the scripted sequence of ``config/demos/<BOX>.yaml``
-(default: the paper's six-speed) through the ``gear_request``, ``load_torque`` and
-``input_torque`` topics while printing a live status line, then stops the recorder and the
-nodes, prints the shift-quality table, reads the bag back and plots it.
+(default: the 8HP70 car; ``--gearbox six_speed`` the paper's box) through the
+``driver_input``, ``road_grade``, ``gear_request``, ``load_torque`` and ``input_torque``
+topics while printing a live status line, then stops the recorder and the nodes, prints the
+shift-quality table, reads the bag back and plots it.
 Exit status 0 when every step reached its gear, 1 otherwise, 2 on a set-up error.
 """
 import argparse
@@ -20,6 +21,7 @@ from pathlib import Path
 from .stamps import seconds
 
 NAMESPACE = "/pgbox"
+DEFAULT_DEMO = "zf_8hp70_car"   # make demo: the car; the paper's box: make demo-paper
 GEAR_NONE = -128       # GearboxState.GEAR_NONE
 STEP_TIMEOUT_S = 15.0  # [s] wall time a step may take before the demo gives up on it
 START_TIMEOUT_S = 30.0
@@ -64,7 +66,10 @@ def _status_line(msg, phase, gearbox):
     gear = "-" if msg.gear == GEAR_NONE else gearbox.label(msg.gear)
     locked = " ".join(c for c, v in zip(msg.clutch_name, msg.clutch_locked) if v)
     width = 3 * max(len(c) for c in gearbox.clutch_names) + 2
-    return (f"t {seconds(msg.header):6.2f} s  gear {gear:>2}  "
+    car = ""
+    if msg.vehicle_speed == msg.vehicle_speed:   # a vehicle: speed, engine
+        car = f"{msg.vehicle_speed * 3.6:5.1f} km/h  engine {msg.engine_speed:5.0f}  "
+    return (f"t {seconds(msg.header):6.2f} s  gear {gear:>2}  {car}"
             f"w_in {msg.speed[gearbox.input_index]:6.1f}  "
             f"w_out {msg.speed[gearbox.output_index]:6.1f} rad/s  locked {locked:<{width}}  "
             f"{phase:<8}")
@@ -78,8 +83,8 @@ class DemoClient:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-        from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQuality,
-                                    ShiftStatus, TorqueCommand)
+        from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, GearRequest,
+                                    RoadGrade, ShiftQuality, ShiftStatus, TorqueCommand)
 
         from .qos import COMMAND_QOS, EVENT_QOS
         self.procs, self.log_dir, self.gearbox = procs, log_dir, gearbox
@@ -101,6 +106,10 @@ class DemoClient:
         self.request_pub = self.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
         self.load_pub = self.node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
         self.input_pub = self.node.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS)
+        self.driver_pub = self.node.create_publisher(DriverInput, "driver_input", COMMAND_QOS)
+        self.grade_pub = self.node.create_publisher(RoadGrade, "road_grade", COMMAND_QOS)
+        self._DriverInput, self._RoadGrade = DriverInput, RoadGrade
+        self.driver = dict(pedal=0.0, brake=0.0)   # the pedals as last sent
         self.tty = sys.stdout.isatty()
 
     def _on_state(self, msg):
@@ -112,6 +121,7 @@ class DemoClient:
         return (self.request_pub.get_subscription_count() >= 2 and
                 self.load_pub.get_subscription_count() >= 2 and
                 self.input_pub.get_subscription_count() >= 2 and
+                self.driver_pub.get_subscription_count() >= 2 and
                 self._status_sub.get_publisher_count() >= 1)
 
     def _on_command(self, _msg):
@@ -150,14 +160,25 @@ class DemoClient:
             seen = len(self.statuses)
             gb = self.gearbox
             done_before = len(runner.outcomes)
-            actions = runner.tick(t, msg.speed[gb.input_index], msg.speed[gb.output_index])
+            gear = None if msg.gear == GEAR_NONE else int(msg.gear)
+            vehicle = msg.vehicle_speed if msg.vehicle_speed == msg.vehicle_speed else None
+            actions = runner.tick(t, msg.speed[gb.input_index], msg.speed[gb.output_index],
+                                  vehicle, gear)
             notes = iter(o[0].note for o in runner.outcomes[done_before:]
-                         if o[1] in ("load", "input_torque"))
+                         if o[1] not in ("done", "failed", "refused"))
             for kind, value in actions:
                 if kind == "request":
                     req = self._GearRequest(gear=int(value))
                     req.header.stamp = msg.header.stamp
                     self.request_pub.publish(req)
+                elif kind in ("pedal", "brake", "grade"):
+                    if kind == "grade":
+                        self.grade_pub.publish(self._RoadGrade(header=msg.header, grade=value))
+                    else:
+                        self.driver[kind] = value
+                        self.driver_pub.publish(self._DriverInput(header=msg.header,
+                                                                  **self.driver))
+                    self.say(f"{t:6.2f} s  {kind:<8} {value:g} ({next(notes, '')})")
                 else:
                     pub, what = ((self.load_pub, "load    ") if kind == "load"
                                  else (self.input_pub, "input   "))
@@ -192,15 +213,15 @@ def main(argv=None):
     os.environ.setdefault("ROS_DOMAIN_ID", "57")
 
     from ..control.demo_script import ScriptRunner, demo_boxes, demo_path, load_demo
-    from ..model.gearbox_file import load_gearbox
+    from ..model.powertrain import load_powertrain
     from ..model.validate import ConfigError
     if args.gearbox and args.gearbox not in demo_boxes():
         print(f"demo: --gearbox: no demo script for {args.gearbox!r} (there are: "
               f"{', '.join(demo_boxes())}); give --script", file=sys.stderr)
         return 2
     try:
-        script = load_demo(args.script or demo_path(args.gearbox))
-        gearbox = load_gearbox(script.gearbox)
+        script = load_demo(args.script or demo_path(args.gearbox or DEFAULT_DEMO))
+        gearbox = load_powertrain(script.gearbox).gearbox
     except ConfigError as exc:
         print(f"demo: {exc}", file=sys.stderr)
         return 2
@@ -217,6 +238,10 @@ def main(argv=None):
     ros = ["--ros-args", "-r", f"__ns:={NAMESPACE}"]
     params = [a for k, v in script.gearbox_sim.items() for a in ("-p", f"{k}:={v}")]
     ctl_params = [a for k, v in script.shift_controller.items() for a in ("-p", f"{k}:={v}")]
+    if script.shift_controller_params:
+        from ..model.config_files import config_path
+        ctl_params = ["--params-file", str(config_path("params", script.shift_controller_params,
+                                                       "shift_controller.yaml")), *ctl_params]
     client = DemoClient(procs, log_dir, gearbox)
     node = client.node
     ok = False
@@ -262,9 +287,8 @@ def main(argv=None):
 
 def _expected_outcome(step):
     """What a step must have ended with for the demo to pass."""
-    if step.gear is not None:
-        return "done"
-    return "load" if step.load_torque is not None else "input_torque"
+    kind, _ = step.action
+    return {"gear": "done", "load_torque": "load"}.get(kind, kind)
 
 
 def _report(out, bag_dir, png, reports, codes, ok, gb):

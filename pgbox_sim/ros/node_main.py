@@ -18,6 +18,11 @@ def run_node(make_node, args=None):
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a message taken while the context shuts down (SIGINT in the middle of a take):
+        # the end of the run, not an error; anything else is raised again
+        if rclpy.ok():
+            raise
     except SystemExit as exc:
         print(exc, flush=True)
         raise SystemExit(2) from None

@@ -34,13 +34,32 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=(), gearbox=N
     t = columns["t"]
     if pressures is None:
         pressures = {c[len("pressure_"):]: v for c, v in columns.items()
-                     if c.startswith("pressure_")}
+                     if c.startswith("pressure_") and not c.startswith("pressure_command_")}
+    commands = {c[len("pressure_command_"):]: v for c, v in columns.items()
+                if c.startswith("pressure_command_")}
     clutches = clutch_names(columns)
     speeds = [c for c in columns if c.startswith("omega_")]
-    panels = 5 if pressures else 4
+    car = "vehicle_speed" in columns and np.isfinite(columns["vehicle_speed"]).any()
+    panels = (5 if pressures else 4) + (2 if car else 0)
     fig, axes = plt.subplots(panels, 1, sharex=True, figsize=(11, 2.3 * panels + 1),
                              constrained_layout=True)
     ax = iter(axes)
+    if car:   # the car: speed and gear; engine and turbine
+        a = next(ax)
+        a.plot(t, np.asarray(columns["vehicle_speed"]) * 3.6, "k", lw=1.2, label="vehicle")
+        a.set_ylabel("speed [km/h]")
+        if "gear" in columns:
+            g = a.twinx()
+            g.step(t, columns["gear"], where="post", color="tab:red", lw=1, label="gear")
+            g.set_ylabel("gear", color="tab:red")
+        a.legend(**LEGEND)
+        a = next(ax)
+        for c, label in (("engine_speed", "engine"), ("turbine_speed", "turbine (input)")):
+            a.plot(t, columns[c], lw=1, label=label)
+        if "slip_TCC" in columns:
+            a.plot(t, columns["slip_TCC"], lw=1, label="TCC slip")
+        a.set_ylabel("speed [rad/s]")
+        a.legend(**LEGEND)
     a = next(ax)
     names = (list(gearbox.inertia_names) if gearbox is not None
              and len(gearbox.inertia_names) == len(speeds) else None)
@@ -62,9 +81,12 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=(), gearbox=N
     a.legend(**LEGEND)
     if pressures:
         a = next(ax)
-        for c, p in pressures.items():
-            a.plot(t, np.asarray(p) / 1e6, lw=1, label=c)
-        a.set_ylabel("pressure [MPa]")
+        for k, (c, p) in enumerate(pressures.items()):
+            color = f"C{k % 10}"
+            a.plot(t, np.asarray(p) / 1e6, lw=1, color=color, label=c)
+            if c in commands:   # the setpoint, dashed, where hydraulics make them differ
+                a.plot(t, np.asarray(commands[c]) / 1e6, lw=0.8, ls="--", color=color)
+        a.set_ylabel("pressure [MPa]" + ("  (dashed: setpoint)" if commands else ""))
         a.legend(**LEGEND)
     a = next(ax)
     for j, c in enumerate(clutches):

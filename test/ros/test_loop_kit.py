@@ -388,14 +388,12 @@ def _processes_with(text):
     return found
 
 
-def test_make_demo_runs_the_loop_in_real_time_and_leaves_nothing_behind(tmp_path):
+def run_demo(tmp_path, *args, timeout=150):
     out = tmp_path / "demo"
-    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.ros.demo", "--out", str(out)], env=ENV,
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.ros.demo", "--out", str(out), *args],
+                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     text = proc.stdout
-    for a, b in [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 3), (3, 4)]:
-        assert f"done     shift {a}->{b}" in text, text[-3000:]
     assert "shift quality (live" in text and "t   " in text      # the table and status lines
     assert "recorder exit 0, gearbox_sim exit 0, shift_controller exit 0" in text
     assert (out / "bag" / "metadata.yaml").is_file() and (out / "demo.png").stat().st_size > 10000
@@ -405,6 +403,39 @@ def test_make_demo_runs_the_loop_in_real_time_and_leaves_nothing_behind(tmp_path
     assert stamps[0] == pytest.approx(1e-3)
     np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
     assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
+    return text, [m for _, m in msgs["/pgbox/state"]]
+
+
+def test_make_demo_paper_runs_the_paper_box_in_real_time(tmp_path):
+    text, _ = run_demo(tmp_path, "--gearbox", "six_speed")
+    for a, b in [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 3), (3, 4)]:
+        assert f"done     shift {a}->{b}" in text, text[-3000:]
+
+
+def test_make_demo_drives_the_car_from_standstill_through_every_gear(tmp_path):
+    """What the issue's independent reader checks in the bag: a launch from 0 m/s with the
+    engine near idle, every forward gear reached, the lock-up clutch locked in a high gear,
+    actual pressures lagging their setpoints with a fill delay."""
+    text, states = run_demo(tmp_path, timeout=200)
+    first = states[0]
+    assert first.vehicle_speed == pytest.approx(0.0, abs=1e-6)
+    assert abs(first.engine_speed - 78.5) < 10.0
+    names = list(first.clutch_name)
+    tcc = names.index("TCC")
+    gears = {s.gear for s in states}
+    assert set(range(1, 9)) <= gears
+    assert any(s.clutch_locked[tcc] and s.gear >= 6 for s in states)
+    assert max(s.vehicle_speed for s in states) > 25.0 and states[-1].vehicle_speed < 0.1
+    # a fill delay: an on-coming element commanded well before its pressure rises
+    E = names.index("E")
+    t = np.array([stamp_s(s.header) for s in states])
+    command = np.array([s.clutch_pressure_command[E] for s in states])
+    actual = np.array([s.clutch_pressure[E] for s in states])
+    fill = np.array([s.clutch_fill[E] for s in states])
+    start = int(np.argmax(command > 0.0))
+    rise = start + int(np.argmax(actual[start:] > 0.0))
+    assert t[rise] - t[start] > 0.02 and np.all(fill[start:rise] < 1.0)
+    assert np.all(actual <= np.maximum.accumulate(command) + 1e-6)
 
 
 def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_factory):

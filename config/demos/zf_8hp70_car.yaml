@@ -1,0 +1,21 @@
+# `make demo`: a drive in a mid-size car with the ZF 8HP70 (config/powertrains/zf_8hp70_car.yaml:
+# engine, torque converter and lock-up clutch, hydraulics, 1800 kg, sensors). The example
+# controller runs its shift schedule (config/schedules/zf_8hp70.yaml): the script only drives,
+# as a driver would, through the pedal, the brake and the road.
+gearbox_sim: {gearbox_config: zf_8hp70_car, initial_gear: 1, initial_input_speed: 0.0,
+              initial_engine_speed: 78.5, initial_brake: 1.0, holding_pressure: 1.6e+6}
+shift_controller_params: zf_8hp70_car
+dwell: 0.0
+steps:
+  - {brake: 0.0, wait: 1.0, note: "standing in D at idle, then the brake is released"}
+  - {pedal: 0.4, wait: 0.5, note: "pedal 40 %: a launch on the converter"}
+  - {pedal: 0.55, at_vehicle_speed: 14.0, note: "a little more pedal on the open road"}
+  - {pedal: 0.15, at_vehicle_speed: 27.0, note: "tip-out: the schedule goes up to 8th"}
+  - {grade: 0.08, until_gear: 8, wait: 1.5, note: "an 8 % hill"}
+  - {pedal: 1.0, wait: 2.5, note: "kick-down at full pedal"}
+  - {pedal: 0.0, wait: 3.0, note: "pedal released: the car coasts and shifts down"}
+  - {grade: 0.0, wait: 2.0, note: "over the top of the hill"}
+  - {brake: 0.12, wait: 1.0, note: "braking to a stop (about 0.5 g)"}
+  - {brake: 0.6, until_vehicle_below: 2.0, note: "firmly for the last metres: idle creep pushes"}
+  - {brake: 0.6, until_vehicle_below: 0.05, note: "stopped: the brake holds the car in D"}
+  - {brake: 0.6, wait: 1.5, note: "standing at idle"}
