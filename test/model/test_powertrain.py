@@ -285,3 +285,13 @@ def test_a_launch_scenario_on_the_car_through_fill_and_lock_up(tmp_path):
     ratio = c["omega_1"][-1] / c["omega_8"][-1]
     assert ratio == pytest.approx(3.1304, rel=1e-3)            # in 2nd
     assert c["engine_speed"][-1] == pytest.approx(c["turbine_speed"][-1], abs=1e-6)  # locked up
+
+
+def test_a_gearbox_file_may_carry_the_sections_itself(write_yaml):
+    box = yaml.safe_load((CONFIG / "gearboxes" / "zf_8hp70.yaml").read_text())
+    box["vehicle"] = car_dict()["vehicle"]
+    pt = load_powertrain(write_yaml(box, "box_with_vehicle.yaml"))
+    assert pt.vehicle is not None and pt.engine is None and "BRAKE" in pt.gearbox.clutch_names
+    # and the gearbox alone ignores them
+    assert load_gearbox(write_yaml(box, "box_with_vehicle.yaml")).clutch_names == \
+        ("A", "B", "C", "D", "E")
