@@ -10,7 +10,7 @@ steps:
   - {brake: 0.0, wait: 1.0, note: "standing in D at idle, then the brake is released"}
   - {pedal: 0.4, wait: 0.5, note: "pedal 40 %: a launch on the converter"}
   - {pedal: 0.55, at_vehicle_speed: 14.0, note: "a little more pedal on the open road"}
-  - {pedal: 0.15, at_vehicle_speed: 27.0, note: "tip-out: the schedule goes up to 8th"}
+  - {pedal: 0.3, at_vehicle_speed: 27.0, note: "easing off: the schedule goes up to 7th and 8th"}
   - {grade: 0.08, until_gear: 8, wait: 1.5, note: "an 8 % hill"}
   - {pedal: 1.0, wait: 2.5, note: "kick-down at full pedal"}
   - {pedal: 0.0, wait: 3.0, note: "pedal released: the car coasts and shifts down"}

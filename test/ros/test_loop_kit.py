@@ -358,7 +358,10 @@ def test_recorder_writes_every_state_in_order(procs, driver_factory, tmp_path):
     pressures = [m.pressure[0] for _, m in msgs[f"{ns}/clutch_pressures"]]
     assert pressures == pytest.approx([0.05e6 * k for k in range(10)])
     # type hashes in metadata are those of the built interfaces (what ros2 bag checks)
-    share = Path(sys.prefix) / "share" / "pgbox_msgs" / "msg"
+    # the installed interface package's share directory, wherever it is installed (the venv
+    # here; a colcon workspace's install/ under `colcon test`)
+    from ament_index_python.packages import get_package_share_directory
+    share = Path(get_package_share_directory("pgbox_msgs")) / "msg"
     for name in ("GearboxState", "ClutchPressures"):
         want = json.loads((share / f"{name}.json").read_text())["type_hashes"][0]["hash_string"]
         assert want in meta, name
@@ -417,6 +420,8 @@ def test_make_demo_drives_the_car_from_standstill_through_every_gear(tmp_path):
     engine near idle, every forward gear reached, the lock-up clutch locked in a high gear,
     actual pressures lagging their setpoints with a fill delay."""
     text, states = run_demo(tmp_path, timeout=200)
+    for a, b in [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7), (7, 8)]:   # by the schedule
+        assert f"done     shift {a}->{b}" in text, text[-3000:]
     first = states[0]
     assert first.vehicle_speed == pytest.approx(0.0, abs=1e-6)
     assert abs(first.engine_speed - 78.5) < 10.0
