@@ -19,3 +19,4 @@
     realtime_priority: 0          # SCHED_FIFO priority of the loop; 0 = normal scheduling
     start_after_subscribers: 0    # hold the clock until state has this many matched subscriptions
     spin_wait_us: 0               # [us] spin this long before each deadline (0: sleep only)
+    executor: single_threaded     # single_threaded | events (C++ EventsExecutor) | inline (one thread)

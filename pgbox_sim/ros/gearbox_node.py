@@ -104,13 +104,18 @@ class GearboxSimNode(Node):
         self._held = held if held > 0 else None   # subscriptions to wait for, None: none
         if self._held:
             self.get_logger().info(f"clock held until {held} subscriptions of state match")
+        self.executor_kind = self.get_parameter("executor").value
+        if self.executor_kind not in gearbox_params.CHOICES["executor"]:
+            raise SystemExit(f"gearbox_sim: executor: expected single_threaded, events or inline, "
+                             f"got {self.executor_kind!r}")
         if mode == "realtime":
             self._loop = RealtimeLoop(
                 self.period, self._tick, self._stats, ready=self._subscribers_ready,
                 alive=rclpy.ok, logger=self.get_logger(),
                 priority=self.get_parameter("realtime_priority").value,
                 spin_wait_s=self.get_parameter("spin_wait_us").value * 1e-6)
-            self._loop.start()
+            if self.executor_kind != "inline":
+                self._loop.start()   # inline: run_node calls run_inline from its own thread
         elif mode == "sim_time":
             self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
         elif mode == "lockstep":
@@ -118,7 +123,13 @@ class GearboxSimNode(Node):
         else:
             raise SystemExit(f"gearbox_sim: clock_mode: expected realtime, sim_time or "
                              f"lockstep, got {mode!r}")
-        self.create_timer(1.0, self._publish_diagnostics)
+        # diagnostics at 1 Hz: a timer, except under the EventsExecutor, whose timers do not
+        # fire in the rclpy 7.1.6 wheels (measured): there, every rate_hz-th tick publishes
+        self._diag_every = None
+        if self.executor_kind == "events":
+            self._diag_every = max(1, int(round(self.rate_hz)))
+        else:
+            self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"{self.gearbox.name}: {self.rate_hz:g} Hz x {self.substeps} substeps, "
             f"clock {mode}, gear {self.sim.gear}, config {config}")
@@ -300,7 +311,10 @@ class GearboxSimNode(Node):
         self.state_pub.publish(msg)
         if readings is not None:
             self.sensor_pub.publish(readings)
-        return time.perf_counter() - t0
+        compute = time.perf_counter() - t0
+        if self._diag_every is not None and self._ticks % self._diag_every == 0:
+            self._publish_diagnostics()   # after the tick's work: not counted in it
+        return compute
 
     def _subscribers_ready(self):
         """Whether the clock may run: `state` has start_after_subscribers matched
@@ -382,6 +396,13 @@ class GearboxSimNode(Node):
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()
         self.diag_pub.publish(arr)
+
+    def run_inline(self, executor):
+        """Serve the callbacks and tick in this thread (``executor: inline``, realtime mode);
+        other clock modes just spin."""
+        if self._loop is None:
+            return executor.spin()
+        return self._loop.run_inline(lambda timeout: executor.spin_once(timeout_sec=timeout))
 
     def destroy_node(self):
         if self._loop is not None:

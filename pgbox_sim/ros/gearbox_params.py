@@ -56,13 +56,16 @@ PARAMETERS = (
               "many matched subscriptions (a recorder, the controller), so that they get the run "
               "from its first state; lockstep: ~/step answers not started, sim_time: /clock is "
               "ignored until then; 0: start at once", 0, 1000),
+    Parameter("executor", "single_threaded", "single_threaded (rclpy's, Python) | events "
+              "(rclpy's EventsExecutor, C++) | inline (realtime mode: the loop serves the "
+              "callbacks while it waits for each deadline, one thread)"),
     Parameter("spin_wait_us", 0, "realtime mode: sleep until this long before each deadline, "
               "then busy-wait to it [us]; 0: sleep only. Trades a CPU core for wake-up jitter",
               0, 100000),
 )
 
 #: Fixed at start: a change needs a restart of the node.
-FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode")
+FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor")
 #: Read on every tick: the node keeps their values in a cache updated on accepted changes.
 LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")
 #: Parameters with a fixed set of values.
@@ -70,6 +73,7 @@ CHOICES = {
     "clock_mode": ("realtime", "sim_time", "lockstep"),
     "input_torque_mode": ("auto", "characteristic", "command"),
     "stale_command_policy": ("hold", "release"),
+    "executor": ("single_threaded", "events", "inline"),
 }
 
 

@@ -1,6 +1,22 @@
-"""The entry-point shell shared by the pgbox_sim nodes: init, spin, clean shutdown."""
+"""The entry-point shell shared by the pgbox_sim nodes: init, the executor, clean shutdown.
+
+Executors (a node may ask for one with an ``executor_kind`` attribute): ``single_threaded``
+(rclpy's SingleThreadedExecutor, in Python), ``events`` (rclpy's EventsExecutor, in C++), or
+``inline``: no executor thread of its own; the node's realtime loop serves the callbacks while
+it waits for each deadline (``node.run_inline(executor)``), one thread for everything.
+"""
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+EXECUTORS = ("single_threaded", "events", "inline")
+
+
+def make_executor(kind):
+    """An executor of `kind` (one of :data:`EXECUTORS`; ``inline`` spins a single-threaded one)."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def run_node(make_node, args=None):
@@ -13,9 +29,13 @@ def run_node(make_node, args=None):
     node = None
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        kind = getattr(node, "executor_kind", "single_threaded")
+        executor = make_executor(kind)
         executor.add_node(node)
-        executor.spin()
+        if kind == "inline" and getattr(node, "run_inline", None) is not None:
+            node.run_inline(executor)
+        else:
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:

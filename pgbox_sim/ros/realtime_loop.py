@@ -61,11 +61,42 @@ class RealtimeLoop:
         """Whether :meth:`stop` has been called."""
         return self._stop.is_set()
 
-    def _run(self):
+    def run_inline(self, spin_once):
+        """Run the loop in the calling thread, serving callbacks with ``spin_once(timeout)``
+        (an executor's) while it waits for each deadline: one thread for everything, no GIL
+        handed between an executor thread and the loop."""
+        self._prepare()
+        while not self.ready():
+            if self._stop.is_set() or not self.alive():
+                return
+            spin_once(HOLD_POLL_S)
+        period = self.period_s
+        start = time.perf_counter()
+        k = 0
+        while not self._stop.is_set() and self.alive():
+            k += 1
+            deadline = start + k * period
+            while True:
+                left = deadline - time.perf_counter()
+                if left <= 0.0:
+                    break
+                spin_once(left)   # at most one callback, or the wait runs out at the deadline
+            try:
+                compute = self.tick()
+            except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
+                if self._stop.is_set() or not self.alive():
+                    return
+                raise
+            self.stats.record(time.perf_counter() - deadline, compute, period)
+
+    def _prepare(self):
         self._set_priority()
         set_timer_slack(1)
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's way
+
+    def _run(self):
+        self._prepare()
         while not self.ready():
             if self._stop.wait(HOLD_POLL_S) or not self.alive():
                 return

@@ -42,6 +42,9 @@ def main(argv=None):
     ap.add_argument("--realtime-priority", type=int, default=0)
     ap.add_argument("--spin-wait-us", type=int, default=0,
                     help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
+    ap.add_argument("--executor", default="single_threaded",
+                    choices=("single_threaded", "events", "inline"),
+                    help="the node's executor parameter")
     ap.add_argument("--floor-seconds", type=float, default=None,
                     help="duration of the machine-floor loop (default: a quarter of --seconds)")
     args = ap.parse_args(argv)
@@ -59,7 +62,7 @@ def main(argv=None):
     node_proc = subprocess.Popen(
         [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-r", "__ns:=/bench",
          "-p", f"realtime_priority:={args.realtime_priority}", "-p", "command_timeout:=100.0",
-         "-p", f"spin_wait_us:={args.spin_wait_us}"])
+         "-p", f"spin_wait_us:={args.spin_wait_us}", "-p", f"executor:={args.executor}"])
     rclpy.init()
     node = rclpy.create_node("bench_client", namespace="/bench")
     arrivals, stamps, latency, diags = [], [], [], []
@@ -106,7 +109,12 @@ def main(argv=None):
     cpu = 100.0 * (_proc_cpu_s(node_proc.pid) - cpu0) / wall
     rss1 = _rss_mib(node_proc.pid)
     node_proc.send_signal(2)
-    node_proc.wait(timeout=10)
+    try:
+        node_proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:   # the EventsExecutor of the 7.1.6 wheels ignores SIGINT
+        print("node did not stop on SIGINT within 10 s: killed", file=sys.stderr)
+        node_proc.kill()
+        node_proc.wait()
     node.destroy_node()
     rclpy.try_shutdown()
 
