@@ -358,10 +358,13 @@ def test_recorder_writes_every_state_in_order(procs, driver_factory, tmp_path):
     pressures = [m.pressure[0] for _, m in msgs[f"{ns}/clutch_pressures"]]
     assert pressures == pytest.approx([0.05e6 * k for k in range(10)])
     # type hashes in metadata are those of the built interfaces (what ros2 bag checks)
-    # the installed interface package's share directory, wherever it is installed (the venv
-    # here; a colcon workspace's install/ under `colcon test`)
-    from ament_index_python.packages import get_package_share_directory
-    share = Path(get_package_share_directory("pgbox_msgs")) / "msg"
+    # the installed interface package's share directory, wherever it is installed: through
+    # the ament index (a colcon workspace, a ROS install), else the venv's prefix (here)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory("pgbox_msgs")) / "msg"
+    except (OSError, LookupError, ImportError):
+        share = Path(sys.prefix) / "share" / "pgbox_msgs" / "msg"
     for name in ("GearboxState", "ClutchPressures"):
         want = json.loads((share / f"{name}.json").read_text())["type_hashes"][0]["hash_string"]
         assert want in meta, name
