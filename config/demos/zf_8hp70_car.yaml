@@ -15,7 +15,7 @@ steps:
   - {pedal: 1.0, wait: 2.5, note: "kick-down at full pedal"}
   - {pedal: 0.0, wait: 3.0, note: "pedal released: the car coasts and shifts down"}
   - {grade: 0.0, wait: 2.0, note: "over the top of the hill"}
-  - {brake: 0.12, wait: 1.0, note: "braking to a stop (about 0.5 g)"}
+  - {brake: 0.16, wait: 1.0, note: "braking to a stop (about 0.65 g)"}
   - {brake: 0.6, until_vehicle_below: 2.0, note: "firmly for the last metres: idle creep pushes"}
   - {brake: 0.6, until_vehicle_below: 0.05, note: "stopped: the brake holds the car in D"}
   - {brake: 0.6, wait: 1.5, note: "standing at idle"}

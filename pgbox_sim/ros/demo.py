@@ -23,7 +23,7 @@ from .stamps import seconds
 NAMESPACE = "/pgbox"
 DEFAULT_DEMO = "zf_8hp70_car"   # make demo: the car; the paper's box: make demo-paper
 GEAR_NONE = -128       # GearboxState.GEAR_NONE
-STEP_TIMEOUT_S = 15.0  # [s] wall time a step may take before the demo gives up on it
+STEP_TIMEOUT_S = 40.0  # [s] wall time a step may take before the demo gives up on it
 START_TIMEOUT_S = 30.0
 
 

@@ -2,8 +2,9 @@
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 # State stream: reliable, so `ros2 bag record` and a reliable controller get every state, with
-# a deep queue (1 s at 1 kHz) so a briefly slow subscriber does not lose samples.
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+# a deep queue (5 s at 1 kHz) so a subscriber slowed down for a while (a recorder on a loaded
+# machine) does not lose samples.
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
 # Commands: reliable, and only the newest matters (a queue of stale set-points is useless).

@@ -81,13 +81,20 @@ class RealtimeLoop:
                 if left <= 0.0:
                     break
                 spin_once(left)   # at most one callback, or the wait runs out at the deadline
-            try:
-                compute = self.tick()
-            except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
-                if self._stop.is_set() or not self.alive():
-                    return
-                raise
-            self.stats.record(time.perf_counter() - deadline, compute, period)
+            if not self._tick_at(deadline):
+                return
+
+    def _tick_at(self, deadline):
+        """One tick due at `deadline`, its lateness (publish time behind the deadline) and
+        work recorded; False when the loop is ending (the context went away under it)."""
+        try:
+            compute = self.tick()
+        except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
+            if self._stop.is_set() or not self.alive():
+                return False
+            raise
+        self.stats.record(time.perf_counter() - deadline, compute, self.period_s)
+        return True
 
     def _prepare(self):
         self._set_priority()
@@ -111,14 +118,8 @@ class RealtimeLoop:
                 time.sleep(deadline - spin_s - now)
             while time.perf_counter() < deadline:  # spin_wait_s > 0: the last stretch,
                 pass  # busy (the core stays warm); the GIL still goes to the executor thread
-            try:
-                compute = self.tick()
-            except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
-                if self._stop.is_set() or not self.alive():
-                    return
-                raise
-            # lateness: publish time behind the deadline; compute: the tick's work
-            self.stats.record(time.perf_counter() - deadline, compute, period)
+            if not self._tick_at(deadline):
+                return
 
     def _set_priority(self):
         if self.priority <= 0:

@@ -462,7 +462,7 @@ def test_the_node_drives_a_car_powertrain(node_factory):
                         grade.get_subscription_count() >= 1)
     assert ctl.step.wait_for_service(timeout_sec=10.0)
 
-    def step(n):   # in rounds of 100 ticks: the state queue (1000 deep) never overflows
+    def step(n):   # in rounds of 100 ticks: the state queue never overflows
         for _ in range(n // 100):
             fut = ctl.step.call_async(Step.Request(ticks=100))
             ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
