@@ -77,6 +77,11 @@ class Actuator:
         self.pressure = pressure if filled else 0.0   # [Pa] in the piston chamber
         self.setpoint = pressure
 
+    @property
+    def clamp_pressure(self):
+        """The pressure clamping the plates [Pa]: max(0, p - p_spring) once filled, else 0."""
+        return max(0.0, self.pressure - self.data.spring_pressure) if self.fill >= 1.0 else 0.0
+
     def advance(self, setpoint):
         """One step with `setpoint` [Pa] commanded; returns the clamp pressure [Pa] at its end."""
         d, dt = self.data, self.dt
@@ -106,4 +111,4 @@ class Actuator:
             if self.pressure < d.spring_pressure and acting < d.spring_pressure:
                 # below the kiss point the spring pushes the piston back: a new fill next time
                 self.fill = max(0.0, 1.0 - dt / d.return_time)
-        return max(0.0, self.pressure - d.spring_pressure) if self.fill >= 1.0 else 0.0
+        return self.clamp_pressure

@@ -84,7 +84,8 @@ class PowertrainSimulator:
         w = self.sim.speeds
         self._w_out_prev = w[gb.output_index]
         self.acceleration = 0.0
-        self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensor_speeds(w))
+        self._sensed = self._sensor_speeds(w)   # the sensed members' speeds now
+        self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensed)
 
     def _output_speed_guess(self, gear, input_speed, output_speed):
         if output_speed is not None:
@@ -124,7 +125,6 @@ class PowertrainSimulator:
             self.engine.advance(self.dt, w[pt.engine_index])
         if pt.vehicle is not None:
             load_torque = pt.vehicle.load_torque(w[gb.output_index], self.grade)
-        w0 = w
         sim.step(clamp, input_torque, load_torque)
         w1 = sim.speeds
         if pt.vehicle is not None:
@@ -132,20 +132,17 @@ class PowertrainSimulator:
             self.acceleration = (v.speed(w1[gb.output_index]) - v.speed(self._w_out_prev)) / self.dt
             self._w_out_prev = w1[gb.output_index]
         if self.sensors:
-            now = self._sensor_speeds(w1)
-            before = self._sensor_speeds(w0)
+            before, now = self._sensed, self._sensor_speeds(w1)
             for name, sensor in self.sensors.items():
                 sensor.advance(sim.t, before[name], now[name], self.dt)
+            self._sensed = now
 
     def _clamp(self, setpoints, advance):
         """The pressures the model sees [Pa]: clamp pressures of the actuated elements, the
         setpoints of the others, the brake's from the brake input."""
         out = list(setpoints)
         for i, act in self.actuators.items():
-            if advance:
-                out[i] = act.advance(setpoints[i])
-            else:
-                out[i] = max(0.0, act.pressure - act.data.spring_pressure) if act.fill >= 1 else 0.0
+            out[i] = act.advance(setpoints[i]) if advance else act.clamp_pressure
         if self.brake_index is not None:
             out[self.brake_index] = self.brake * BRAKE_PRESSURE
         return out

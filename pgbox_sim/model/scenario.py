@@ -7,6 +7,7 @@ import numpy as np
 from .gearbox_file import default_gearbox_path, gearbox_path
 from .powertrain import Powertrain, load_powertrain
 from .validate import ConfigError, load_yaml_file, mapping, non_negative, number, positive, sequence
+from .vehicle import BRAKE
 
 TOP_KEYS_REQUIRED = ("duration", "dt", "initial")
 TOP_KEYS_OPTIONAL = ("pressures", "gearbox", "input_torque", "load_torque")
@@ -193,7 +194,7 @@ def _pressures(data, gearbox):
         if gearbox.free_direction[gearbox.clutch_index(clutch)]:
             raise ConfigError(f"{field}: {clutch!r} is a one-way clutch: it takes no pressure "
                               "(it locks and frees by itself)")
-        if gearbox.clutch_index(clutch) in gearbox.auxiliary and clutch == "BRAKE":
+        if clutch == BRAKE and gearbox.clutch_index(clutch) in gearbox.auxiliary:
             raise ConfigError(f"{field}: the service brake takes the scenario's brake input "
                               "(0..1), not a pressure")
         tables[gearbox.clutch_index(clutch)] = _table(table, field, "pressure", non_negative)

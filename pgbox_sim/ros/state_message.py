@@ -28,7 +28,7 @@ class StateMessages:
         msg.clutch_slip = sim.slips
         msg.clutch_torque = sim.torques
         msg.clutch_capacity = sim.capacities
-        msg.clutch_pressure = sim.pressures
+        msg.clutch_pressure = sim.pressures        # actual (the piston's where hydraulics)
         msg.clutch_locked = sim.locked
         msg.shaft_torque = sim.shaft_torque
         msg.input_torque = sim.input_torque
@@ -36,12 +36,11 @@ class StateMessages:
         gear = sim.gear
         msg.gear = GearboxState.GEAR_NONE if gear is None else gear
         pt = sim.powertrain
-        msg.clutch_pressure = sim.pressures        # actual (the piston's where hydraulics)
         msg.clutch_pressure_command = list(sim.setpoints)
         msg.clutch_fill = sim.fill
         msg.turbine_speed = sim.turbine_speed
         msg.engine_speed = sim.engine_speed if pt.engine is not None else self._nan
-        msg.engine_torque = sim.input_torque
+        msg.engine_torque = msg.input_torque
         if pt.vehicle is not None:
             msg.vehicle_speed, msg.vehicle_acceleration = sim.vehicle_speed, sim.acceleration
         else:

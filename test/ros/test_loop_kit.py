@@ -150,20 +150,23 @@ def driver_factory():
 PARAMS = ROOT / "config" / "params"
 
 
-def gearbox_args(ns, **params):
-    args = ["pgbox_sim.ros.gearbox_node", "--ros-args", "-r", f"__ns:={ns}",
-            "--params-file", str(PARAMS / "gearbox_sim.yaml"), "-p", "clock_mode:=lockstep"]
+def node_args(module, ns, params_file, **params):
+    """``python -m`` arguments of a pgbox_sim node under `ns` with its parameter file and
+    `params` on top."""
+    args = [module, "--ros-args", "-r", f"__ns:={ns}", "--params-file", str(PARAMS / params_file)]
     for k, v in params.items():
         args += ["-p", f"{k}:={v}"]
     return args
+
+
+def gearbox_args(ns, **params):
+    return node_args("pgbox_sim.ros.gearbox_node", ns, "gearbox_sim.yaml",
+                     **{"clock_mode": "lockstep", **params})
 
 
 def controller_args(ns, **params):
-    args = ["pgbox_sim.ros.shift_controller_node", "--ros-args", "-r", f"__ns:={ns}",
-            "--params-file", str(PARAMS / "shift_controller.yaml"), "-p", "reply_every_state:=true"]
-    for k, v in params.items():
-        args += ["-p", f"{k}:={v}"]
-    return args
+    return node_args("pgbox_sim.ros.shift_controller_node", ns, "shift_controller.yaml",
+                     **{"reply_every_state": "true", **params})
 
 
 def drive_script(drv, script, t_end):
