@@ -20,3 +20,5 @@
     start_after_subscribers: 0    # hold the clock until state has this many matched subscriptions
     spin_wait_us: 0               # [us] spin this long before each deadline (0: sleep only)
     executor: single_threaded     # single_threaded | events (C++ EventsExecutor) | inline (one thread)
+    publish_serialized: true      # publish the state's packed CDR bytes (no message object per tick)
+    gc_every_ticks: 1000          # the collector runs after every this many ticks, off the tick's work

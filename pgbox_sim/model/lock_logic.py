@@ -83,6 +83,11 @@ class ClutchLocks:
         self.mask = mask
         self.mode = self.modes.mode(mask)
 
+    @property
+    def capacity_per_pa(self):
+        """Static capacity per pressure c_F*mu_s of each element [N*m/Pa] (0: one-way)."""
+        return self._cap_per_pa
+
     def capacity(self, i, pressure):
         """Static capacity c_F*mu_s*p [N*m] of clutch `i` at `pressure` [Pa] (0 for a one-way
         clutch: it carries only its reaction, in one direction)."""

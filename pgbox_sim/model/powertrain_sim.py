@@ -188,6 +188,36 @@ class PowertrainSimulator:
             return float("nan")
         return v.speed(self.sim.speeds[self.powertrain.gearbox.output_index])
 
+    def outputs(self):
+        """What a state message carries, at once (a real-time publisher's read per tick).
+
+        Returns
+        -------
+        dict
+            ``speeds, slips, torques, capacities, pressures`` (actual), ``locked,
+            shaft_torque, input_torque, load_torque, gear`` as
+            :meth:`GearboxSimulator.outputs <pgbox_sim.model.simulator.GearboxSimulator.outputs>`,
+            and ``setpoints, fill, engine_speed`` (NaN without an engine), ``turbine_speed``,
+            ``vehicle_speed, acceleration`` (NaN without a vehicle).
+        """
+        (speeds, slips, torques, caps, pressures, locked, shaft, t_in, t_load,
+         gear) = self.sim.outputs()
+        pt = self.powertrain
+        fill = [1.0] * len(pressures)
+        for i, act in self.actuators.items():
+            pressures[i] = act.pressure
+            fill[i] = act.fill
+        nan = float("nan")
+        v = pt.vehicle
+        return {"speeds": speeds, "slips": slips, "torques": torques, "capacities": caps,
+                "pressures": pressures, "locked": locked, "shaft_torque": shaft,
+                "input_torque": t_in, "load_torque": t_load, "gear": gear,
+                "setpoints": list(self.setpoints), "fill": fill,
+                "engine_speed": speeds[pt.engine_index] if pt.engine is not None else nan,
+                "turbine_speed": speeds[pt.turbine_index],
+                "vehicle_speed": v.speed(speeds[pt.gearbox.output_index]) if v else nan,
+                "acceleration": self.acceleration if v else nan}
+
     def __getattr__(self, name):
         # everything else (t, speeds, slips, torques, locked, gear, events, ...) is the model's
         return getattr(self.__dict__["sim"], name)

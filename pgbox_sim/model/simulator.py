@@ -65,6 +65,7 @@ class GearboxSimulator:
         self.locks = ClutchLocks(gearbox, self.modes)
         self._dir = self.locks.direction  # the same list: friction reads the lock logic's directions
         self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
+        self._mask_outputs = {}  # locked-set bitmask -> (locked list, locked indices)
         self._x = None
 
     # ---- set-up -------------------------------------------------------------------------
@@ -507,6 +508,33 @@ class GearboxSimulator:
     def state(self):
         """State vector x = (q, Mc): generalized speeds [rad/s] and elastic torque [N*m]."""
         return np.array(self._x)
+
+    def outputs(self):
+        """Everything a state message carries, at once and without a property per field
+        (what a real-time publisher reads each tick).
+
+        Returns
+        -------
+        tuple
+            ``(speeds, slips, torques, capacities, pressures, locked, shaft_torque,
+            input_torque, load_torque, gear)``: lists as the properties of the same names
+            (locked: a list shared per locked set, not to be changed), then floats and the gear
+            id or None.
+        """
+        u, T, nc, obs, mask = self._u, self._T, self._nc, self._obs, self._mask
+        info = self._mask_outputs.get(mask)
+        if info is None:
+            info = self._mask_outputs[mask] = (
+                [bool(mask >> i & 1) for i in range(nc)],
+                tuple(i for i in range(nc) if mask >> i & 1))
+        locked, locked_idx = info
+        torques = u[2:2 + nc]
+        for i in locked_idx:
+            torques[i] = T[i]
+        p = self._p
+        return (obs[nc + 1:], obs[:nc], torques,
+                [c * q for c, q in zip(self.locks.capacity_per_pa, p)], list(p), locked,
+                obs[nc], u[0], u[1], self.gear)
 
     @property
     def gear(self):

@@ -96,6 +96,14 @@ class GearboxSimNode(Node):
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetGear, "~/set_gear", self._on_set_gear)
         self._messages = StateMessages(self.gearbox)
+        # the hot path publishes the state's bytes, packed in place of building a message,
+        # where they are exactly what rclpy makes of the message (publish_serialized: false,
+        # or another middleware's encoding: message objects)
+        self._serialized = (self.get_parameter("publish_serialized").value
+                            and self._messages.wire_matches(self.sim))
+        if self.get_parameter("publish_serialized").value and not self._serialized:
+            self.get_logger().warning("the state's packed bytes differ from rclpy's "
+                                      "serialization here: publishing message objects")
         self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)
         self._not_commanded = ({BRAKE: "is the service brake: command it on driver_input.brake"}
                                if self.powertrain.vehicle is not None else {})
@@ -113,7 +121,8 @@ class GearboxSimNode(Node):
                 self.period, self._tick, self._stats, ready=self._subscribers_ready,
                 alive=rclpy.ok, logger=self.get_logger(),
                 priority=self.get_parameter("realtime_priority").value,
-                spin_wait_s=self.get_parameter("spin_wait_us").value * 1e-6)
+                spin_wait_s=self.get_parameter("spin_wait_us").value * 1e-6,
+                gc_every=self.get_parameter("gc_every_ticks").value)
             if self.executor_kind != "inline":
                 self._loop.start()   # inline: run_node calls run_inline from its own thread
         elif mode == "sim_time":
@@ -306,7 +315,8 @@ class GearboxSimNode(Node):
                 sim.step(pressures, in_cmd, load)
             self._ticks += 1
             stamp = sim.t + (self._time_offset or 0.0)
-            msg = self._messages.fill(sim, stamp)
+            msg = (self._messages.serialized if self._serialized
+                   else self._messages.fill)(sim, stamp)
             readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
         self.state_pub.publish(msg)
         if readings is not None:
@@ -389,6 +399,8 @@ class GearboxSimNode(Node):
                   "tick_compute_us_p50_run": f"{s['run_compute_p50'] * 1e6:.0f}",
                   "tick_compute_us_p99_run": f"{s['run_compute_p99'] * 1e6:.0f}",
                   "deadline_overruns": str(s["overruns"]),
+                  "loop_collections": str(s["collections"]),
+                  "loop_collection_us_max": f"{s['collect_max'] * 1e6:.0f}",
                   "rejected_commands": str(sum(self._rejected.values()))}
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})

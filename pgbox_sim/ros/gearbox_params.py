@@ -62,10 +62,17 @@ PARAMETERS = (
     Parameter("spin_wait_us", 0, "realtime mode: sleep until this long before each deadline, "
               "then busy-wait to it [us]; 0: sleep only. Trades a CPU core for wake-up jitter",
               0, 100000),
+    Parameter("publish_serialized", True, "publish the state as its CDR bytes packed in place "
+              "(checked at start against rclpy's serialization) instead of building a message "
+              "object each tick"),
+    Parameter("gc_every_ticks", 1000, "realtime mode: the collector is off in the loop; it "
+              "runs after every this many ticks' publish, outside the tick's work (0: Python's "
+              "own thresholds)", 0, 1000000),
 )
 
 #: Fixed at start: a change needs a restart of the node.
-FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor")
+FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor",
+         "publish_serialized", "gc_every_ticks")
 #: Read on every tick: the node keeps their values in a cache updated on accepted changes.
 LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")
 #: Parameters with a fixed set of values.

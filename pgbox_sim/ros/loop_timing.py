@@ -12,6 +12,7 @@ import numpy as np
 
 HIST_BIN_S = 10e-6  # lateness histogram resolution [s]
 HIST_BINS = 20000   # 0 .. 200 ms; later ticks go to the last bin (the max is kept exactly)
+WINDOW_TICKS = 20000  # ticks kept per diagnostics window (older ones of a longer window drop)
 
 
 class LatenessHistogram:
@@ -49,13 +50,17 @@ class LatenessHistogram:
 class LoopStats:
     """Timing of a real-time loop: per diagnostics window and over the whole run.
 
-    Thread-safe: the loop thread records, the diagnostics timer takes snapshots.
+    Thread-safe: the loop thread records, the diagnostics timer takes snapshots. Recording
+    allocates nothing: the window's ticks go into preallocated arrays, the run's into
+    fixed histograms.
     """
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._late, self._compute = [], []
+        self._late, self._compute = np.zeros(WINDOW_TICKS), np.zeros(WINDOW_TICKS)
+        self._n = 0          # ticks recorded in this window
         self._overruns = 0
+        self.collections, self.collect_max = 0, 0.0   # the loop's own collector runs, [s]
         self._t0 = time.perf_counter()
         self.run = LatenessHistogram()          # publish behind the deadline
         self.run_wake = LatenessHistogram()     # start of the tick's work behind the deadline
@@ -65,27 +70,37 @@ class LoopStats:
         """One tick: `late_s` is the publish time behind the tick's deadline [s], `compute_s`
         the tick's work [s]. A tick that finishes after the next deadline is an overrun."""
         with self._lock:
-            self._late.append(late_s)
-            self._compute.append(compute_s)
+            i = self._n % WINDOW_TICKS
+            self._late[i] = late_s
+            self._compute[i] = compute_s
+            self._n += 1
             self.run.add(late_s)
             self.run_wake.add(late_s - compute_s)
             self.run_compute.add(compute_s)
             if late_s > period_s:
                 self._overruns += 1
 
+    def record_collection(self, seconds):
+        """One run of the collector by the loop [s], between ticks."""
+        with self._lock:
+            self.collections += 1
+            self.collect_max = max(self.collect_max, seconds)
+
     def snapshot(self):
         """Figures of the window since the last snapshot, and of the run so far (dict, [s])."""
         with self._lock:
-            late, compute = np.array(self._late), np.array(self._compute)
-            self._late, self._compute = [], []
+            kept = min(self._n, WINDOW_TICKS)
+            late, compute = self._late[:kept].copy(), self._compute[:kept].copy()
+            n, self._n = self._n, 0
             now = time.perf_counter()
-            rate = late.size / (now - self._t0) if now > self._t0 else 0.0
+            rate = n / (now - self._t0) if now > self._t0 else 0.0
             self._t0 = now
             out = dict(overruns=self._overruns, run_p50=self.run.percentile(50),
                        run_p99=self.run.percentile(99), run_max=self.run.max, run_n=self.run.n,
                        run_wake_p99=self.run_wake.percentile(99),
                        run_compute_p50=self.run_compute.percentile(50),
-                       run_compute_p99=self.run_compute.percentile(99))
+                       run_compute_p99=self.run_compute.percentile(99),
+                       collections=self.collections, collect_max=self.collect_max)
         if late.size == 0:
             out.update(rate=0.0, compute_mean=0.0, compute_max=0.0, late_p50=0.0,
                        late_p99=0.0, late_max=0.0)

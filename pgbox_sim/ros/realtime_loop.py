@@ -4,6 +4,8 @@ deadlines and records how late each one was (:class:`~pgbox_sim.ros.loop_timing.
 A late tick is counted and run at once; time is never stretched. The thread lowers its timer
 slack to 1 ns, freezes the long-lived objects out of the collector's way, and asks for
 SCHED_FIFO where a priority is given (a warning and normal scheduling where the OS refuses).
+It can keep the collector out of the ticks: off, and run by the loop after a tick has
+published (``gc_every``).
 """
 import ctypes
 import gc
@@ -36,13 +38,18 @@ class RealtimeLoop:
         SCHED_FIFO priority of the thread; 0 for normal scheduling.
     spin_wait_s : float
         Sleep until this long before each deadline, then busy-wait to it [s]; 0: sleep only.
+    gc_every : int
+        The collector is switched off while the loop runs and run by the loop after every
+        `gc_every` ticks, once the tick has published (timed into `stats`); 0 leaves it to
+        Python's thresholds, which can start a collection in the middle of a tick.
     """
 
     def __init__(self, period_s, tick, stats, ready=lambda: True, alive=lambda: True,
-                 logger=None, priority=0, spin_wait_s=0.0):
+                 logger=None, priority=0, spin_wait_s=0.0, gc_every=0):
         self.period_s, self.tick, self.stats = period_s, tick, stats
         self.ready, self.alive, self.logger = ready, alive, logger
         self.priority, self.spin_wait_s = priority, spin_wait_s
+        self.gc_every, self._ticks = gc_every, 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="realtime_loop", daemon=True)
 
@@ -94,6 +101,11 @@ class RealtimeLoop:
                 return False
             raise
         self.stats.record(time.perf_counter() - deadline, compute, self.period_s)
+        self._ticks += 1
+        if self.gc_every and self._ticks % self.gc_every == 0:
+            t0 = time.perf_counter()
+            gc.collect()
+            self.stats.record_collection(time.perf_counter() - t0)
         return True
 
     def _prepare(self):
@@ -101,6 +113,8 @@ class RealtimeLoop:
         set_timer_slack(1)
         gc.collect()
         gc.freeze()  # long-lived objects out of the collector's way
+        if self.gc_every:
+            gc.disable()   # from now on only the loop collects, between ticks
 
     def _run(self):
         self._prepare()

@@ -1,50 +1,82 @@
-"""``pgbox_msgs/GearboxState`` from the simulator: what ``gearbox_sim`` publishes each tick."""
+"""``pgbox_msgs/GearboxState`` from the simulator: what ``gearbox_sim`` publishes each tick,
+as a message object or (the node's hot path) as its serialized bytes
+(:mod:`~pgbox_sim.ros.state_wire`)."""
 from pgbox_msgs.msg import GearboxState, SpeedSensors
 
-from .stamps import set_stamp
+from .stamps import set_stamp, split
+from .state_wire import CdrLayout
+
+# the fields that change from tick to tick; the rest (frame id, names, lengths) are fixed
+VARIABLE = ("header.stamp.sec", "header.stamp.nanosec", "speed", "clutch_slip",
+            "clutch_torque", "clutch_capacity", "clutch_pressure", "clutch_locked",
+            "shaft_torque", "input_torque", "load_torque", "gear", "engine_speed",
+            "turbine_speed", "vehicle_speed", "vehicle_acceleration", "engine_torque",
+            "clutch_pressure_command", "clutch_fill")
+_NAN = float("nan")
 
 
 class StateMessages:
-    """Fills a ``GearboxState`` from a :class:`~pgbox_sim.model.simulator.GearboxSimulator`.
+    """Fills a ``GearboxState`` from a :class:`~pgbox_sim.model.powertrain_sim.PowertrainSimulator`.
 
     The names (frame id = the gearbox's name, inertia and clutch names) are made once; the
-    arrays follow the gearbox file.
+    arrays follow the gearbox file. :meth:`values` gives one tick's numbers;
+    :meth:`fill` builds the message from them, :meth:`serialized` packs its bytes.
     """
 
     def __init__(self, gearbox):
         self.frame_id = gearbox.name
         self.inertia_name = list(gearbox.inertia_names)
         self.clutch_name = list(gearbox.clutch_names)
-        self._nan = float("nan")
+        nw, nc = len(self.inertia_name), len(self.clutch_name)
+        proto = self._message({**{k: 0.0 for k in VARIABLE}, "header.stamp.sec": 0,
+                               "header.stamp.nanosec": 0, "gear": 0, "speed": [0.0] * nw,
+                               "clutch_locked": [False] * nc,
+                               **{k: [0.0] * nc for k in VARIABLE if k.startswith("clutch_")
+                                  and k != "clutch_locked"}})
+        self.layout = CdrLayout(proto, VARIABLE)
+
+    @staticmethod
+    def values(sim, t):
+        """The variable fields of the state of `sim` at stamp `t` [s] (simulated time plus
+        any clock offset), by their paths in the message."""
+        sec, nsec = split(t)
+        o = sim.outputs()
+        gear = o["gear"]
+        return {"header.stamp.sec": sec, "header.stamp.nanosec": nsec,
+                "speed": o["speeds"], "clutch_slip": o["slips"], "clutch_torque": o["torques"],
+                "clutch_capacity": o["capacities"],
+                "clutch_pressure": o["pressures"],   # actual (the piston's where hydraulics)
+                "clutch_locked": o["locked"], "shaft_torque": o["shaft_torque"],
+                "input_torque": o["input_torque"], "load_torque": o["load_torque"],
+                "gear": GearboxState.GEAR_NONE if gear is None else gear,
+                "engine_speed": o["engine_speed"], "turbine_speed": o["turbine_speed"],
+                "vehicle_speed": o["vehicle_speed"],
+                "vehicle_acceleration": o["acceleration"],
+                "engine_torque": o["input_torque"],
+                "clutch_pressure_command": o["setpoints"], "clutch_fill": o["fill"]}
 
     def fill(self, sim, t):
-        """The state of `sim` stamped at `t` [s] (simulated time plus any clock offset)."""
+        """The state of `sim` stamped at `t` [s], as a message object."""
+        return self._message(self.values(sim, t))
+
+    def serialized(self, sim, t):
+        """The same state as its CDR bytes (``Publisher.publish`` takes them as they are)."""
+        return self.layout.pack(self.values(sim, t))
+
+    def wire_matches(self, sim):
+        """Whether :meth:`serialized` gives exactly the bytes rclpy makes of :meth:`fill`."""
+        values = self.values(sim, sim.t)
+        return self.layout.check(self._message(values), values)
+
+    def _message(self, v):
         msg = GearboxState()
-        set_stamp(msg.header, t)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = (v["header.stamp.sec"],
+                                                          v["header.stamp.nanosec"])
         msg.header.frame_id = self.frame_id
         msg.inertia_name = self.inertia_name
         msg.clutch_name = self.clutch_name
-        msg.speed = sim.speeds
-        msg.clutch_slip = sim.slips
-        msg.clutch_torque = sim.torques
-        msg.clutch_capacity = sim.capacities
-        msg.clutch_pressure = sim.pressures        # actual (the piston's where hydraulics)
-        msg.clutch_locked = sim.locked
-        msg.shaft_torque = sim.shaft_torque
-        msg.input_torque = sim.input_torque
-        msg.load_torque = sim.load_torque
-        gear = sim.gear
-        msg.gear = GearboxState.GEAR_NONE if gear is None else gear
-        pt = sim.powertrain
-        msg.clutch_pressure_command = list(sim.setpoints)
-        msg.clutch_fill = sim.fill
-        msg.turbine_speed = sim.turbine_speed
-        msg.engine_speed = sim.engine_speed if pt.engine is not None else self._nan
-        msg.engine_torque = msg.input_torque
-        if pt.vehicle is not None:
-            msg.vehicle_speed, msg.vehicle_acceleration = sim.vehicle_speed, sim.acceleration
-        else:
-            msg.vehicle_speed = msg.vehicle_acceleration = self._nan
+        for name in VARIABLE[2:]:
+            setattr(msg, name, v[name])
         return msg
 
     def sensors(self, sim, t):
@@ -55,6 +87,6 @@ class StateMessages:
         msg = SpeedSensors()
         set_stamp(msg.header, t)
         msg.engine_speed, msg.turbine_speed, msg.output_speed = (
-            sim.sensors[n].reading if n in sim.sensors else self._nan
+            sim.sensors[n].reading if n in sim.sensors else _NAN
             for n in ("engine", "turbine", "output"))
         return msg

@@ -2,12 +2,16 @@
 of about one period (as in the real-time loop). ``python -m pgbox_sim.tools.bench_tick [--ticks N]``
 
 The node runs in lockstep mode here (no loop thread, no subscriber), so the figures are the
-tick's own work: model step, state message, publish. Prints the median and p99 of each part.
+tick's own work: model step, state message, publish. Prints the median and p99 of each part,
+the message object's path beside the packed bytes the node publishes, then what a tick
+allocates (tracemalloc): the memory still held after many ticks, and the peak within one.
 """
 import argparse
+import gc
 import os
 import sys
 import time
+import tracemalloc
 
 import numpy as np
 
@@ -25,6 +29,31 @@ def _times_us(fn, n, sleep_s):
     return out * 1e6
 
 
+def _allocations(tick, n):
+    """Print what `n` ticks leave allocated and the peak of one tick (tracemalloc)."""
+    for _ in range(100):   # caches (per locked set, per gear) filled before counting
+        tick()
+    gc.collect()
+    own = (tracemalloc.Filter(False, tracemalloc.__file__),)   # not tracemalloc's own
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot().filter_traces(own)
+    for _ in range(n):
+        tick()
+    gc.collect()
+    growth = tracemalloc.take_snapshot().filter_traces(own).compare_to(before, "lineno")
+    held = sum(g.size_diff for g in growth)
+    tracemalloc.reset_peak()
+    start, _ = tracemalloc.get_traced_memory()
+    tick()
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    print(f"allocation: {held} B held after {n} ticks "
+          f"({held / n:.2f} B per tick); peak within one tick {peak - start} B "
+          "(temporaries freed by the tick's end)")
+    for stat in [g for g in growth if g.size_diff > 0][:3]:
+        print(f"  held: {stat.size_diff:+d} B at {stat.traceback[0]}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--ticks", type=int, default=3000, help="ticks per measurement")
@@ -38,17 +67,24 @@ def main(argv=None):
     node = GearboxSimNode()
     sim = node.sim
     pressures, in_cmd, load = node._inputs()
-    msg = node._messages.fill(sim, sim.t)
+    messages = node._messages
+    msg = messages.fill(sim, sim.t)
+    data = messages.serialized(sim, sim.t)
+    print(f"publishing {'packed bytes' if node._serialized else 'message objects'} "
+          f"({len(data)} B per state)")
     parts = {"model step": lambda: sim.step(pressures, in_cmd, load),
-             "state message": lambda: node._messages.fill(sim, sim.t),
-             "publish": lambda: node.state_pub.publish(msg),
+             "message object": lambda: messages.fill(sim, sim.t),
+             "publish object": lambda: node.state_pub.publish(msg),
+             "packed bytes": lambda: messages.serialized(sim, sim.t),
+             "publish bytes": lambda: node.state_pub.publish(data),
              "whole tick": node._tick}
-    print(f"{'[us]':<14} {'hot p50':>8} {'hot p99':>8} {'after sleep p50':>16} {'p99':>8}")
+    print(f"{'[us]':<15} {'hot p50':>8} {'hot p99':>8} {'after sleep p50':>16} {'p99':>8}")
     for name, fn in parts.items():
         hot = _times_us(fn, args.ticks, 0.0)
         cold = _times_us(fn, args.ticks, 0.9 * PERIOD_S)
-        print(f"{name:<14} {np.percentile(hot, 50):8.1f} {np.percentile(hot, 99):8.1f} "
+        print(f"{name:<15} {np.percentile(hot, 50):8.1f} {np.percentile(hot, 99):8.1f} "
               f"{np.percentile(cold, 50):16.1f} {np.percentile(cold, 99):8.1f}")
+    _allocations(node._tick, args.ticks)
     node.destroy_node()
     rclpy.try_shutdown()
     return 0

@@ -1,6 +1,7 @@
 """gearbox_sim in its own process, driven from this process as a controller would."""
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -331,13 +332,22 @@ def test_lockstep_step_refused_until_enough_subscribers_match(node_factory):
     assert ctl.wait_for(lambda: len(second) == 5 and len(ctl.states) == 5)
 
 
-def test_tick_benchmark_runs_and_reports_every_part():
-    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.tools.bench_tick", "--ticks", "20"],
-                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=60)
+def test_tick_benchmark_reports_every_part_and_a_tick_that_keeps_nothing():
+    """bench_tick times each part, and tracemalloc finds what 1000 ticks leave allocated: a
+    list growing by one float a tick would hold 32 kB; the tick's own state (the model's last
+    lists, replaced each step) is a few hundred bytes whatever the count."""
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.tools.bench_tick", "--ticks", "1000"],
+                          env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = {line[:14].strip(): line.split()[-4:] for line in proc.stdout.splitlines()[1:]}
-    assert set(rows) == {"model step", "state message", "publish", "whole tick"}
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("publishing packed bytes")
+    table = lines[2:lines.index(next(x for x in lines if x.startswith("allocation:")))]
+    rows = {line[:15].strip(): line.split()[-4:] for line in table}
+    assert set(rows) == {"model step", "message object", "publish object", "packed bytes",
+                         "publish bytes", "whole tick"}
     assert all(float(v) > 0 for values in rows.values() for v in values)
+    held = int(re.search(r"allocation: (-?\d+) B held after 1000 ticks", proc.stdout).group(1))
+    assert held < 8000, proc.stdout
 
 
 def test_lockstep_8hp70_through_one_to_eight_equals_the_offline_closed_loop(node_factory):

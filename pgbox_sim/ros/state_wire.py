@@ -1,0 +1,171 @@
+"""A ROS message serialized without building it: its CDR bytes packed by one precompiled
+``struct.Struct`` from the numbers of the tick, published with ``Publisher.publish(bytes)``.
+
+Every sequence of a ``GearboxState`` has a length fixed by the gearbox file and every string
+(frame id, inertia and clutch names) is fixed too, so the whole serialized message has one
+layout: the constants (lengths, names, alignment padding) are laid out once, the numbers are
+packed each tick. That saves building a Python message (about 30 us with its per-field checks
+and array conversions) and rclpy's conversion of it to C (about 8 us) on each tick.
+
+The layout is plain CDR, little endian, as the ROS 2 middlewares put it on the wire (an
+encapsulation header ``00 01 00 00``, then each primitive aligned to its size, counted from
+after that header). :meth:`CdrLayout.check` compares the packed bytes with
+``rclpy.serialization.serialize_message`` of the same message; the node falls back to
+publishing message objects when they differ (another middleware's encoding).
+"""
+import importlib
+import struct
+
+from .stamps import split
+
+ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, no options
+_PRIMITIVES = {"double": ("d", 8), "float": ("f", 4), "int8": ("b", 1), "uint8": ("B", 1),
+               "boolean": ("?", 1), "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4),
+               "uint32": ("I", 4), "int64": ("q", 8), "uint64": ("Q", 8), "octet": ("B", 1),
+               "char": ("B", 1), "byte": ("B", 1)}
+
+
+class LayoutError(ValueError):
+    """A message field whose serialized size is not fixed by the prototype."""
+
+
+def _message_class(type_name):
+    pkg, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class CdrLayout:
+    """The serialized layout of messages shaped like `prototype` (same strings, same sequence
+    lengths), as a format of one ``struct.Struct`` and the order of the fields it packs.
+
+    Parameters
+    ----------
+    prototype : ROS message
+        Strings and sequence lengths as every message will have them; its strings are the
+        constants of the layout.
+    variable : iterable of str
+        Dotted paths of the fields given on each `pack` (``header.stamp.sec``, ``speed``);
+        every other field is packed as the prototype has it.
+
+    Attributes
+    ----------
+    pack : callable
+        ``pack(values) -> bytes``: the serialized message (for ``Publisher.publish``) with
+        `values`, a dict of each variable field's value (a number, or a sequence of the
+        prototype's length).
+    padding : list of (int, int)
+        Byte ranges of the alignment gaps (zero here).
+    """
+
+    def __init__(self, prototype, variable):
+        self._variable = frozenset(variable)
+        self._fmt, self._plan, self._offset = ["<"], [], 0
+        self.padding = []   # (start, end) of each alignment gap, in the whole message's bytes
+        self._const, self._scalars = [], set()
+        self._walk(prototype, "")
+        self._flush()
+        self.struct = struct.Struct("".join(self._fmt))
+        self.size = len(ENCAPSULATION) + self.struct.size
+        missing = self._variable - {p for kind, p, _ in self._plan if kind == "field"}
+        if missing:
+            raise LayoutError(f"not fields of {type(prototype).__name__}: {sorted(missing)}")
+        self.order = tuple((p, n) for kind, p, n in self._plan if kind == "field")
+        self.pack = self._compile(self._scalars)
+
+    # ---- building -------------------------------------------------------------------------
+    def _align(self, size):
+        pad = -self._offset % size
+        if pad:
+            self._fmt.append(f"{pad}x")
+            start = len(ENCAPSULATION) + self._offset
+            self.padding.append((start, start + pad))
+            self._offset += pad
+
+    def _put(self, code, size, value):
+        self._align(size)
+        self._fmt.append(code)
+        self._offset += size
+        self._const.append(value)
+
+    def _flush(self):
+        if self._const:
+            self._plan.append(("const", tuple(self._const), len(self._const)))
+            self._const = []
+
+    def _string(self, text):
+        data = text.encode() + b"\x00"
+        self._put("I", 4, len(data))
+        self._fmt.append(f"{len(data)}s")
+        self._offset += len(data)
+        self._const.append(data)
+
+    def _walk(self, msg, prefix):
+        for name, kind in type(msg).get_fields_and_field_types().items():
+            path, value = prefix + name, getattr(msg, name)
+            if kind in _PRIMITIVES:
+                code, size = _PRIMITIVES[kind]
+                if path in self._variable:
+                    self._align(size)
+                    self._flush()
+                    self._fmt.append(code)
+                    self._offset += size
+                    self._plan.append(("field", path, 1))
+                    self._scalars.add(path)
+                else:
+                    self._put(code, size, value)
+            elif kind == "string":
+                self._string(value)
+            elif kind.startswith("sequence<") and kind.endswith(">"):
+                inner = kind[len("sequence<"):-1]
+                self._put("I", 4, len(value))
+                if inner == "string":
+                    for text in value:
+                        self._string(text)
+                elif inner in _PRIMITIVES:
+                    code, size = _PRIMITIVES[inner]
+                    if not len(value):
+                        continue
+                    self._align(size)
+                    if path in self._variable:
+                        self._flush()
+                        self._fmt.append(f"{len(value)}{code}")
+                        self._plan.append(("field", path, len(value)))
+                    else:
+                        self._fmt.append(f"{len(value)}{code}")
+                        self._const.extend(value)
+                    self._offset += size * len(value)
+                else:
+                    raise LayoutError(f"{path}: sequences of {inner} are not laid out")
+            elif "/" in kind and "<" not in kind:
+                self._walk(value, path + ".")
+            else:
+                raise LayoutError(f"{path}: a field of type {kind} has no fixed layout")
+
+    # ---- packing --------------------------------------------------------------------------
+    def _compile(self, scalars):
+        """``pack(values)`` as one expression: the constants spread from tuples, the values
+        looked up by path (a loop over the plan costs twice as much per tick)."""
+        env, args = {"_struct": self.struct, "_head": ENCAPSULATION}, []
+        for j, (kind, item, n) in enumerate(self._plan):
+            if kind == "const":
+                env[f"_c{j}"] = item
+                args.append(f"*_c{j}")
+            else:
+                args.append(f"values[{item!r}]" if item in scalars else f"*values[{item!r}]")
+        return eval(f"lambda values: _head + _struct.pack({', '.join(args)})", env)  # noqa: S307
+
+    def check(self, message, values):
+        """Whether `pack` of `values` gives the bytes rclpy serializes `message` (the
+        same message built as an object) to, alignment gaps aside (rclpy leaves them
+        uninitialized; they are zero here); the middleware's encoding decides."""
+        from rclpy.serialization import serialize_message
+        theirs, ours = bytearray(serialize_message(message)), bytearray(self.pack(values))
+        for start, end in self.padding:
+            theirs[start:end] = ours[start:end]
+        return theirs == ours
+
+
+def stamp_values(t):
+    """The ``header.stamp`` fields of time `t` [s]."""
+    sec, nsec = split(t)
+    return {"header.stamp.sec": sec, "header.stamp.nanosec": nsec}

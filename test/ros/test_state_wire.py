@@ -1,0 +1,83 @@
+"""The state packed as CDR bytes (the node's hot path) against rclpy's own serialization."""
+import math
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+
+from pgbox_msgs.msg import GearboxState  # noqa: E402
+from pgbox_sim.model.gearbox_file import bundled_gearboxes  # noqa: E402
+from pgbox_sim.model.powertrain import load_powertrain  # noqa: E402
+from pgbox_sim.model.powertrain_sim import PowertrainSimulator  # noqa: E402
+from pgbox_sim.ros.state_message import VARIABLE, StateMessages  # noqa: E402
+from pgbox_sim.ros.state_wire import CdrLayout, LayoutError  # noqa: E402
+
+
+def _sim_in_a_shift(name):
+    """A simulator stepped into its first upshift: clutches locked and slipping, pressures
+    ramping, a stamp with nanoseconds."""
+    pt = load_powertrain(name)
+    gb = pt.gearbox
+    sim = PowertrainSimulator(pt, 1e-3)
+    first = min(g for g in gb.gears if g > 0)
+    hold = [2e6 if i in gb.gears[first] else 0.0 for i in range(gb.n_clutches)]
+    sim.reset(first, 120.0, engine_speed=130.0 if pt.converter else None, setpoints=hold)
+    onto = sorted(set(gb.gears[first + 1]) - set(gb.gears[first]))
+    for k in range(40):
+        sp = list(hold)
+        for i in onto:
+            sp[i] = 5e4 * k
+        sim.step(sp, 300.0 if pt.engine is None else None,
+                 100.0 if pt.vehicle is None else None)
+    return pt, sim
+
+
+def _fields(msg):
+    return {k: getattr(msg, k) for k in GearboxState.get_fields_and_field_types()}
+
+
+def _same(a, b):
+    if isinstance(a, float):
+        return (math.isnan(a) and math.isnan(b)) or a == b
+    if hasattr(a, "__len__") and not isinstance(a, str):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+@pytest.mark.parametrize("name", sorted(bundled_gearboxes()) + ["zf_8hp70_car"])
+def test_packed_bytes_are_rclpys_serialization_and_read_back_as_the_message(name):
+    pt, sim = _sim_in_a_shift(name)
+    messages = StateMessages(pt.gearbox)
+    t = sim.t + 12345.000678901
+    msg, data = messages.fill(sim, t), messages.serialized(sim, t)
+    assert messages.wire_matches(sim)
+    theirs = serialize_message(msg)
+    assert len(data) == len(theirs) == messages.layout.size
+    gaps = {i for a, b in messages.layout.padding for i in range(a, b)}
+    assert [x for i, x in enumerate(data) if i not in gaps] == \
+        [x for i, x in enumerate(theirs) if i not in gaps]
+    back = deserialize_message(data, GearboxState)
+    for field, value in _fields(msg).items():
+        if field != "header":
+            assert _same(getattr(back, field), value), field
+    assert (back.header.stamp.sec, back.header.stamp.nanosec) == divmod(round(t * 1e9), 10**9)
+    assert back.header.stamp.sec == 12345
+    assert back.header.frame_id == pt.gearbox.name
+
+
+def test_a_changed_value_changes_only_its_own_bytes():
+    pt, sim = _sim_in_a_shift("six_speed")
+    messages = StateMessages(pt.gearbox)
+    values = messages.values(sim, sim.t)
+    before = messages.layout.pack(values)
+    values["clutch_torque"] = list(values["clutch_torque"])
+    values["clutch_torque"][2] = -777.25
+    back = deserialize_message(messages.layout.pack(values), GearboxState)
+    assert back.clutch_torque[2] == -777.25
+    assert list(back.speed) == list(deserialize_message(before, GearboxState).speed)
+
+
+def test_the_layout_refuses_a_path_that_is_not_a_field():
+    with pytest.raises(LayoutError, match="clutch_temperature"):
+        CdrLayout(GearboxState(), VARIABLE + ("clutch_temperature",))
