@@ -6,7 +6,7 @@ for tests and for tuning the :class:`~pgbox_sim.control.shift_plan.ShiftParams`.
 """
 from dataclasses import dataclass
 
-from .shift_plan import ClutchToClutchShift, refusal
+from .shift_plan import ClutchToClutchShift, recovery_gear, refusal
 
 REREQUEST_S = 0.25   # [s] between the schedule's requests of a gear it was refused
 LOCKUP = "TCC"       # the converter's lock-up clutch, where the box has one
@@ -85,8 +85,12 @@ class ShiftController:
 
     def on_state(self, t, gear, input_speed, output_speed, slips, locked, vehicle_speed=None,
                  pedal=None, engine_torque=None):
-        """Pressures [Pa] to command after the state at `t` [s], or None when idle with no
-        gear of its own to hold (nothing to command yet).
+        """Pressures [Pa] to command after the state at `t` [s].
+
+        Idle in a gear, it holds that gear (after a failed shift: its target, which holding
+        pressure closes); idle in no gear of the table with no gear of its own (started in the
+        middle of another controller's shift) it starts a recovery into the gear nearest the
+        speeds (:func:`~pgbox_sim.control.shift_plan.recovery_gear`).
 
         `vehicle_speed` [m/s], `pedal` 0..1 and `engine_torque` [N*m], where the plant has
         them, drive the schedule, the lock-up and the torque reduction.
@@ -96,11 +100,14 @@ class ShiftController:
                 vehicle_speed is not None and pedal is not None and gear > 0 and \
                 vehicle_speed == vehicle_speed:
             self._follow_schedule(t, gear, vehicle_speed, pedal)
+        if self.shift is None and gear is None and self.gear is None:
+            self._recover(t, input_speed, output_speed, locked)
         if self.shift is None:
             self.torque_reduction = 0.0
-            if gear is None:
-                return None
-            self.gear = gear
+            if gear is not None:
+                self.gear = gear
+            else:   # after a failed shift: its target's elements at holding pressure close
+                gear = self.gear
             closed, free = self.gearbox.gears[gear], self.gearbox.free_direction
             self._commanded = [self.params.holding_pressure if i in closed and not free[i]
                                else 0.0 for i in range(self.gearbox.n_clutches)]
@@ -129,6 +136,16 @@ class ShiftController:
                             f"{', '.join(stuck) or 'none'}); on-coming put at holding pressure",
                             request_time=s.t0)
         return p
+
+    def _recover(self, t, input_speed, output_speed, locked):
+        """Idle with no gear of its own, and the box is in no gear (this controller started in
+        the middle of another's shift): engage the gear nearest the speeds, as a shift from
+        the locked set (reported accepted, from no gear)."""
+        target = recovery_gear(self.gearbox, input_speed, output_speed, self.params)
+        closed = [i for i, v in enumerate(locked) if v]
+        self.shift = ClutchToClutchShift(self.gearbox, None, target, t, self.params,
+                                         start_pressures=self._commanded, closed_from=closed)
+        self._event(t, "accepted", None, target, self.shift.label, request_time=t)
 
     def _follow_schedule(self, t, gear, vehicle_speed, pedal):
         """Ask for the schedule's gear when it differs (a refused one again every 0.25 s)."""

@@ -148,8 +148,15 @@ class ClutchToClutchShift:
     Call :meth:`update` with each measured state; it returns the pressures of every element.
     """
 
-    def __init__(self, gearbox, from_gear, to_gear, t0, params, start_pressures=None):
-        closed_from, closed_to = gearbox.gears[from_gear], gearbox.gears[to_gear]
+    def __init__(self, gearbox, from_gear, to_gear, t0, params, start_pressures=None,
+                 closed_from=None):
+        """`from_gear` None is a recovery: the box is in no gear of the table (a controller
+        restarted in the middle of a shift); `closed_from` is then its locked set, which the
+        shift leaves as the off-going elements (those not in `to_gear`) and keeps (those in it)."""
+        if from_gear is None and closed_from is None:
+            raise ValueError("a shift from no gear needs the locked set (closed_from)")
+        closed_from = gearbox.gears[from_gear] if from_gear is not None else set(closed_from)
+        closed_to = gearbox.gears[to_gear]
         self.gearbox, self.params = gearbox, params
         self.from_gear, self.to_gear, self.t0 = from_gear, to_gear, t0
         free = gearbox.free_direction
@@ -158,8 +165,10 @@ class ClutchToClutchShift:
         self.on_coming = sorted(i for i in closed_to - closed_from if not free[i])
         self.kept = sorted(i for i in closed_from & closed_to if not free[i])
         self.freewheels_on = sorted(i for i in closed_to - closed_from if free[i])
-        r_from, r_to = gearbox.ratio(from_gear), gearbox.ratio(to_gear)
-        self.upshift = bool(from_gear > 0 and to_gear > 0 and r_from and r_to and r_to < r_from)
+        r_from = gearbox.ratio(from_gear) if from_gear is not None else None
+        r_to = gearbox.ratio(to_gear)
+        self.upshift = bool(from_gear is not None and from_gear > 0 and to_gear > 0 and r_from
+                            and r_to and r_to < r_from)
         n = gearbox.n_clutches
         self._start = list(start_pressures) if start_pressures is not None else \
             [params.holding_pressure if i in closed_from else 0.0 for i in range(n)]
@@ -174,6 +183,8 @@ class ClutchToClutchShift:
 
     @property
     def label(self):
+        if self.from_gear is None:
+            return f"recovery into {self.gearbox.label(self.to_gear)}"
         return f"shift {shift_label(self.from_gear, self.to_gear, self.gearbox)}"
 
     @property
@@ -280,6 +291,34 @@ class ClutchToClutchShift:
             self._integral[i] -= error * dt
             return prm.fill_pressure
         return p
+
+
+def recovery_gear(gearbox, input_speed, output_speed, params):
+    """The forward gear to engage when the box is found in no gear: the one whose ratio is
+    nearest the measured input/output speed ratio (the least slip to take out), among those
+    that keep the input under ``max_input_speed``; the lowest forward gear when the output
+    hardly turns (below ``max_reverse_speed``) or none fits.
+
+    Parameters
+    ----------
+    gearbox : Gearbox
+    input_speed, output_speed : float
+        Measured speeds [rad/s].
+    params : ShiftParams
+
+    Returns
+    -------
+    int
+        Gear id.
+    """
+    forward = sorted(g for g in gearbox.gears if 0 < g < 64 and gearbox.ratio(g))
+    if abs(output_speed) < params.max_reverse_speed or not forward:
+        return forward[0] if forward else min(gearbox.gears, key=abs)
+    fits = [g for g in forward if abs(gearbox.ratio(g) * output_speed) <= params.max_input_speed]
+    if not fits:
+        return forward[-1]
+    measured = input_speed / output_speed
+    return min(fits, key=lambda g: abs(gearbox.ratio(g) - measured))
 
 
 def _ramp(frac, start, end):

@@ -157,3 +157,35 @@ def test_after_a_shift_the_controller_holds_the_gear_the_gearbox_is_in(six_speed
     run_closed_loop(sim, ctl, [], 0.3)
     assert sim.gear == 3
     assert sim.pressures == pytest.approx(expected_pressures(six_speed, 3))
+
+
+def test_a_controller_started_in_the_middle_of_a_shift_recovers_into_the_nearest_gear(six_speed):
+    """The first controller dies in the inertia phase of 3->4 (the box in no gear, the
+    off-going open, the on-coming slipping); a fresh controller engages the gear whose ratio
+    is nearest the measured speed ratio, as a shift from the locked set, and holds it."""
+    from pgbox_sim.control.shift_plan import recovery_gear
+    sim, first = start(six_speed, 3, 150.0)
+    run_closed_loop(sim, first, [(0.02, 4)], 0.25)
+    assert first.phase == "inertia" and sim.gear is None
+    w = sim.speeds
+    measured = w[six_speed.input_index] / w[six_speed.output_index]
+    r3, r4 = six_speed.ratio(3), six_speed.ratio(4)
+    assert r4 < measured < r3
+    nearest = 3 if abs(measured - r3) < abs(measured - r4) else 4
+    assert recovery_gear(six_speed, w[six_speed.input_index], w[six_speed.output_index],
+                         PRM) == nearest
+    second = ShiftController(six_speed, PRM)
+    run_closed_loop(sim, second, [], 1.5)
+    kinds = [(e.kind, e.from_gear, e.to_gear) for e in second.events]
+    assert kinds == [("accepted", None, nearest), ("done", None, nearest)], \
+        [e.message for e in second.events]
+    assert "recovery into" in second.events[0].message
+    assert sim.gear == nearest and second.phase == "idle"
+
+
+def test_recovery_gear_is_the_lowest_forward_gear_when_the_output_stands(six_speed):
+    from pgbox_sim.control.shift_plan import recovery_gear
+    assert recovery_gear(six_speed, 80.0, 0.0, PRM) == 1
+    # the speeds of 6th: 6th
+    r6 = six_speed.ratio(6)
+    assert recovery_gear(six_speed, 200.0, 200.0 / r6, PRM) == 6
