@@ -76,6 +76,10 @@ def read_run(path, namespace=None):
     from rosbags.highlevel import AnyReader
     path = Path(path)
     if not (path / "metadata.yaml").is_file():
+        from .bag_repair import unfinished
+        if unfinished(path):
+            raise ValueError(f"{path}: an unfinished bag (no metadata.yaml: the recorder was "
+                             f"killed?); make it whole with: pgbox-sim bag-repair {path}")
         raise ValueError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
     with AnyReader([path], default_typestore=typestore()) as reader:
         state_topics = [c.topic for c in reader.connections

@@ -108,3 +108,33 @@ def torque_reduction(value):
         raise CommandError("out_of_range", f"torque_reduction.torque: {value!r} N*m is not a "
                                            "reduction (finite, >= 0)")
     return float(value)
+
+
+class CommandTally:
+    """Commands of one topic taken by the node, and those the middleware dropped before it
+    took them (a queue overrun under a flood), from the gaps in the publisher's sequence
+    numbers.
+
+    Exact for one publisher per topic (the controller); a publisher that starts again (its
+    sequence restarts) is followed from its first message; with several publishers at once
+    the gaps of each other's messages count as drops (an over-count, never an under-count).
+    """
+
+    __slots__ = ("taken", "dropped", "_last")
+
+    def __init__(self):
+        self.taken = self.dropped = 0
+        self._last = None
+
+    def take(self, sequence):
+        """One command taken; `sequence` is its publication sequence number (None where
+        the middleware gives none: drops are then not seen)."""
+        self.taken += 1
+        if sequence is None:
+            return
+        last = self._last
+        if last is None or sequence <= last:   # the first, or a publisher started again
+            self.dropped += sequence - 1
+        else:
+            self.dropped += sequence - last - 1
+        self._last = sequence

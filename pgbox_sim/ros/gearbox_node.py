@@ -82,15 +82,13 @@ class GearboxSimNode(Node):
 
         self.state_pub = self.create_publisher(GearboxState, "state", STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(ClutchPressures, "clutch_pressures", self._on_pressures,
-                                 COMMAND_QOS)
-        self.create_subscription(TorqueCommand, "input_torque", self._on_input_torque,
-                                 COMMAND_QOS)
-        self.create_subscription(TorqueCommand, "load_torque", self._on_load_torque, COMMAND_QOS)
-        self.create_subscription(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS)
-        self.create_subscription(RoadGrade, "road_grade", self._on_road_grade, COMMAND_QOS)
-        self.create_subscription(TorqueCommand, "torque_reduction", self._on_torque_reduction,
-                                 COMMAND_QOS)
+        self._tallies = {}   # topic -> CommandTally (taken, dropped by the middleware)
+        self._subscribe(ClutchPressures, "clutch_pressures", self._on_pressures)
+        self._subscribe(TorqueCommand, "input_torque", self._on_input_torque)
+        self._subscribe(TorqueCommand, "load_torque", self._on_load_torque)
+        self._subscribe(DriverInput, "driver_input", self._on_driver_input)
+        self._subscribe(RoadGrade, "road_grade", self._on_road_grade)
+        self._subscribe(TorqueCommand, "torque_reduction", self._on_torque_reduction)
         self.sensor_pub = (self.create_publisher(SpeedSensors, "sensors", STATE_QOS)
                            if self.powertrain.sensors else None)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -203,6 +201,17 @@ class GearboxSimNode(Node):
         return response
 
     # ---- commands --------------------------------------------------------------------------
+    def _subscribe(self, msg_type, topic, handler):
+        """A command subscription whose messages are counted (and the middleware's drops seen
+        from the sequence numbers) before `handler` checks and stores them."""
+        tally = self._tallies[topic] = commands.CommandTally()
+
+        def take(msg, info):
+            tally.take(info.get("publication_sequence_number"))
+            handler(msg)
+
+        self.create_subscription(msg_type, topic, take, COMMAND_QOS)
+
     def _reject(self, kind, message):
         self._rejected[kind] = self._rejected.get(kind, 0) + 1
         now = time.monotonic()
@@ -404,6 +413,10 @@ class GearboxSimNode(Node):
                   "rejected_commands": str(sum(self._rejected.values()))}
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})
+        for topic, tally in self._tallies.items():
+            if tally.taken:
+                values[f"commands_taken_{topic}"] = str(tally.taken)
+                values[f"commands_dropped_{topic}"] = str(tally.dropped)
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr = DiagnosticArray(status=[st])
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -14,6 +14,7 @@ import threading
 import time
 
 PR_SET_TIMERSLACK = 29  # prctl(2): the thread's sleeps end on time, not up to 50 us late
+GC_GENERATION = 0       # the loop's collections: the youngest generation (a full one costs ms)
 HOLD_POLL_S = 0.01      # [s] between checks of the start condition while the clock is held
 
 
@@ -104,7 +105,7 @@ class RealtimeLoop:
         self._ticks += 1
         if self.gc_every and self._ticks % self.gc_every == 0:
             t0 = time.perf_counter()
-            gc.collect()
+            gc.collect(GC_GENERATION)
             self.stats.record_collection(time.perf_counter() - t0)
         return True
 

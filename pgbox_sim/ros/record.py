@@ -1,13 +1,16 @@
 """``pgbox-record``: record the gearbox topics to a rosbag2 directory without ``ros2 bag``.
 
     pgbox-record [--out DIR] [--namespace NS] [--storage mcap|sqlite3] [--duration S]
-                 [--topic NAME ...]
+                 [--topic NAME ...] [--flush-interval S]
 
 A real rosbag2 (metadata.yaml plus MCAP storage with the message definitions embedded, so that
 ``ros2 bag info/play`` and Foxglove open it), written with the rosbags library. Messages are
 taken serialized (no conversion) and stamped with their receive time on the node's clock (the
 wall clock, or /clock with ``--ros-args -p use_sim_time:=true``). Stops on Ctrl-C / SIGTERM or
-after ``--duration``, and always closes the bag so that it is complete.
+after ``--duration``, and always closes the bag so that it is complete. Every
+``--flush-interval`` (0.5 s) what it holds goes to the file, so that a recorder killed with
+SIGKILL loses at most that much: ``pgbox-sim bag-repair DIR`` makes such a bag whole
+(:mod:`~pgbox_sim.ros.bag_repair`).
 """
 import argparse
 import signal
@@ -67,6 +70,9 @@ def main(argv=None):
     ap.add_argument("--namespace", default="/", help="namespace of gearbox_sim (default /)")
     ap.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    ap.add_argument("--flush-interval", type=float, default=0.5, metavar="S",
+                    help="write what is held to the file this often [s] (what a killed "
+                         "recorder can lose)")
     ap.add_argument("--topic", action="append", default=None, metavar="NAME",
                     help=f"record only these (default: {', '.join(GEARBOX_TOPICS)})")
     args, ros_args = ap.parse_known_args(argv)
@@ -81,6 +87,10 @@ def main(argv=None):
         print(f"pgbox-record: --out {out}: exists already; give a new directory",
               file=sys.stderr)
         return 2
+    if not args.flush_interval > 0:
+        print(f"pgbox-record: --flush-interval {args.flush_interval}: must be > 0",
+              file=sys.stderr)
+        return 2
     if args.duration is not None and not args.duration > 0:
         print(f"pgbox-record: --duration {args.duration}: must be > 0", file=sys.stderr)
         return 2
@@ -90,6 +100,7 @@ def main(argv=None):
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     from .bag import typestore
+    from .bag_repair import flush
 
     store = typestore()
     qos = _qos_profiles()
@@ -123,9 +134,17 @@ def main(argv=None):
     executor.add_node(node)
     print(f"pgbox-record: recording {len(topics)} topics to {out} ({args.storage})", flush=True)
     end = None if args.duration is None else time.monotonic() + args.duration
+    next_flush = time.monotonic() + args.flush_interval
     try:
         while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
             executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() >= next_flush:
+                if not flush(writer):
+                    print("pgbox-record: this rosbags writer cannot be flushed; a killed "
+                          "recorder loses its bag", file=sys.stderr)
+                    next_flush = float("inf")
+                else:
+                    next_flush += args.flush_interval
         # take what is already delivered, then close
         drain = time.monotonic() + 0.2
         while rclpy.ok() and time.monotonic() < drain:

@@ -1,6 +1,9 @@
 """Benchmark of gearbox_sim at its rate with a subscriber in another process.
 
-    python -m pgbox_sim.tools.bench_node [--seconds 60] [--realtime-priority 0]
+    python -m pgbox_sim.tools.bench_node [--seconds 60] [--executor single_threaded]
+    python -m pgbox_sim.tools.bench_node --compare-executors [--seconds 20]
+    python -m pgbox_sim.tools.bench_node --rates 1000,2000,5000 [--seconds 10]
+    python -m pgbox_sim.tools.bench_node --soak 600
 
 The node runs in its own process; this process subscribes to the state stream (period seen by
 the subscriber, steps missing from the stamps), commands a tiny F6 pressure every 50 ms with a
@@ -10,8 +13,14 @@ CPU and memory from /proc.
 
 Before the node starts, the same loop shape runs with no ROS and no model
 (:func:`pgbox_sim.ros.loop_timing.machine_floor`): the lateness this machine gives any 1 kHz
-user-space loop. On a VM whose host preempts the vCPUs, that floor is far above the targets,
-and the node cannot be better than it.
+user-space loop in this run. The targets are judged against it (the last line): in-node
+lateness p99 <= max(1.5 x floor p99, floor p99 + 0.3 ms), tick work p50 <= 60 us, node CPU
+<= 15 %, command-to-state latency p99 <= 2.5 ms, rate 100 %, no state missing.
+
+``--soak S`` runs the node with the example shift controller for S seconds, shifting 3->4->3
+without end (a request on each shift's end): states missing, RSS growth after the first
+minute, the drift of simulated against wall time, the diagnostics' lateness windows at the
+start and the end; one line of figures.
 """
 import argparse
 import os
@@ -20,6 +29,13 @@ import sys
 import time
 
 import numpy as np
+
+EXECUTORS = ("single_threaded", "events", "inline")
+TARGET_TICK_P50_US = 60.0
+TARGET_CPU_PCT = 15.0
+TARGET_LATENCY_P99_MS = 2.5
+SOAK_WARM_S = 60.0     # RSS growth counts from here
+DRIFT_WINDOW_S = 10.0  # drift: median offset of the last window against the first
 
 
 def _proc_cpu_s(pid):
@@ -36,125 +52,290 @@ def _rss_mib(pid):
     return float("nan")
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--realtime-priority", type=int, default=0)
-    ap.add_argument("--spin-wait-us", type=int, default=0,
-                    help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
-    ap.add_argument("--executor", default="single_threaded",
-                    choices=("single_threaded", "events", "inline"),
-                    help="the node's executor parameter")
-    ap.add_argument("--floor-seconds", type=float, default=None,
-                    help="duration of the machine-floor loop (default: a quarter of --seconds)")
-    args = ap.parse_args(argv)
+def _stop(proc, name):
+    proc.send_signal(2)
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:   # the EventsExecutor of the 7.1.6 wheels ignores SIGINT
+        print(f"{name} did not stop on SIGINT within 10 s: killed", file=sys.stderr)
+        proc.kill()
+        proc.wait()
+
+
+def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seconds=None,
+            priority=0, spin_wait_us=0, soak=False, params=()):
+    """One run: the machine floor, then the node for `seconds` with this process subscribed.
+
+    Parameters
+    ----------
+    executor : str
+        The node's ``executor`` parameter.
+    seconds : float
+        Measured duration [s] (after the first state and half a second of warm-up).
+    rate_hz : float
+        The node's ``rate_hz``.
+    floor_seconds : float, optional
+        Duration of the machine-floor loop [s] (default: a quarter of `seconds`, at most 30).
+    priority, spin_wait_us : int
+        The node's ``realtime_priority`` and ``spin_wait_us``.
+    soak : bool
+        Run the example shift controller as well and keep it shifting 3->4->3.
+    params : sequence of str
+        More ``name:=value`` parameters of the node (the levers: ``publish_serialized:=false``,
+        ``gc_every_ticks:=0``).
+
+    Returns
+    -------
+    dict
+        The figures (see :func:`report`).
+    """
     from pgbox_sim.ros.loop_timing import machine_floor
-    floor_s = args.floor_seconds if args.floor_seconds is not None else args.seconds / 4.0
-    floor = machine_floor(floor_s) if floor_s > 0 else None
+    floor_s = floor_seconds if floor_seconds is not None else min(30.0, seconds / 4.0)
+    floor = machine_floor(floor_s, rate_hz=rate_hz) if floor_s > 0 else None
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", "59")
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from pgbox_msgs.msg import ClutchPressures, GearboxState
-    from pgbox_sim.ros.qos import COMMAND_QOS, STATE_QOS
-    from pgbox_sim.ros.stamps import seconds, set_stamp
+    from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftStatus
+    from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
+    from pgbox_sim.ros.stamps import seconds as stamp_s, set_stamp
 
+    ros = ["--ros-args", "-r", "__ns:=/bench"]
     node_proc = subprocess.Popen(
-        [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-r", "__ns:=/bench",
-         "-p", f"realtime_priority:={args.realtime_priority}", "-p", "command_timeout:=100.0",
-         "-p", f"spin_wait_us:={args.spin_wait_us}", "-p", f"executor:={args.executor}"])
-    rclpy.init()
+        [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", *ros,
+         "-p", f"realtime_priority:={priority}", "-p", "command_timeout:=100.0",
+         "-p", f"spin_wait_us:={spin_wait_us}", "-p", f"executor:={executor}",
+         "-p", f"rate_hz:={float(rate_hz)}", *(a for p in params for a in ("-p", p))])
+    ctl_proc = None
+    if soak:
+        ctl_proc = subprocess.Popen([sys.executable, "-m", "pgbox_sim.ros.shift_controller_node",
+                                     *ros], stdout=subprocess.DEVNULL)
+    if not rclpy.ok():
+        rclpy.init()
     node = rclpy.create_node("bench_client", namespace="/bench")
     arrivals, stamps, latency, diags = [], [], [], []
     received, latency_rx = [], []   # the same at the subscriber's DDS receive, before Python
     pending = {}
+    shifts = {"done": 0, "failed": 0, "refused": 0}
+    want = {"gear": 4, "at": None}
 
     def on_state(msg, info):
         now = time.time()
         arrivals.append(time.perf_counter())
         received.append(info["received_timestamp"] * 1e-9)  # [s] DDS receive, system clock
-        stamps.append(seconds(msg.header))
+        stamps.append(stamp_s(msg.header))
         p6 = msg.clutch_pressure[5]
         if p6 in pending:
             sent = pending.pop(p6)
             latency.append(now - sent)
             latency_rx.append(received[-1] - sent)
 
+    def on_status(msg):
+        if msg.event in shifts:
+            shifts[msg.event] += 1
+            want["gear"] = 3 if msg.to_gear == 4 else 4
+            want["at"] = time.monotonic() + (0.2 if msg.event == "done" else 1.0)
+
     node.create_subscription(GearboxState, "state", on_state, STATE_QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics",
-                             lambda m: diags.append({kv.key: kv.value for kv in m.status[0].values})
+                             lambda m: diags.append((time.monotonic(), {
+                                 kv.key: kv.value for kv in m.status[0].values}))
                              if m.status and m.status[0].name == "gearbox_sim: loop" else None, 10)
     pub = node.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
+    req_pub = node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
+    node.create_subscription(ShiftStatus, "shift_status", on_status, EVENT_QOS)
     end = time.monotonic() + 30.0
     while not arrivals and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.01)
-    warm = time.monotonic() + 0.5  # keep spinning: states queued now must not count later
+    warm = time.monotonic() + (2.0 if soak else 0.5)   # states queued now must not count
     while time.monotonic() < warm:
         rclpy.spin_once(node, timeout_sec=0.002)
     arrivals.clear(), stamps.clear(), diags.clear(), received.clear()
     cpu0, rss0, t0 = _proc_cpu_s(node_proc.pid), _rss_mib(node_proc.pid), time.monotonic()
+    rss_warm = None
+    want["at"] = t0
     k, next_cmd = 0, time.monotonic()
-    while time.monotonic() - t0 < args.seconds:
-        if time.monotonic() >= next_cmd:
+    while time.monotonic() - t0 < seconds:
+        now = time.monotonic()
+        if soak:
+            if want["at"] is not None and now >= want["at"]:
+                req_pub.publish(GearRequest(gear=want["gear"]))
+                want["at"] = now + 3.0   # asked again unless the shift reports first
+            if rss_warm is None and now - t0 >= SOAK_WARM_S:
+                rss_warm = _rss_mib(node_proc.pid)
+        elif now >= next_cmd:
             k += 1
             value = float(k)  # [Pa]: negligible friction on the open brake F6
             msg = ClutchPressures(name=["F6"], pressure=[value])
-            now = time.time()
-            set_stamp(msg.header, now)
-            pending[value] = seconds(msg.header)
+            set_stamp(msg.header, time.time())
+            pending[value] = stamp_s(msg.header)
             pub.publish(msg)
             next_cmd += 0.05
         rclpy.spin_once(node, timeout_sec=0.002)
     wall = time.monotonic() - t0
     cpu = 100.0 * (_proc_cpu_s(node_proc.pid) - cpu0) / wall
     rss1 = _rss_mib(node_proc.pid)
-    node_proc.send_signal(2)
-    try:
-        node_proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:   # the EventsExecutor of the 7.1.6 wheels ignores SIGINT
-        print("node did not stop on SIGINT within 10 s: killed", file=sys.stderr)
-        node_proc.kill()
-        node_proc.wait()
+    for proc, name in ((ctl_proc, "shift_controller"), (node_proc, "gearbox_sim")):
+        if proc is not None:
+            _stop(proc, name)
     node.destroy_node()
-    rclpy.try_shutdown()
 
-    period = np.diff(arrivals) * 1e3
-    period_rx = np.diff(received) * 1e3
-    lat_rx = np.array(latency_rx) * 1e3
-    st = np.array(stamps)
-    missing = int(np.sum(np.round(np.diff(st) / 1e-3) - 1))
-    last = diags[-1] if diags else {}
-    run_late = {q: float(last.get(f"publish_lateness_us_{q}_run", "nan"))
-                for q in ("p50", "p99", "max")}
-    overruns = int(last.get("deadline_overruns", -1))
-    lat = np.array(latency) * 1e3
-    print(f"{len(st)} states in {wall:.1f} s: {len(st) / wall:.1f} Hz received; "
-          f"{missing} steps missing from the stream")
-    print(f"in-node publish lateness [us] (whole run): p50 {run_late['p50']:.0f}  "
-          f"p99 {run_late['p99']:.0f}  max {run_late['max']:.0f}; overruns {overruns}")
-    print(f"  of which: wake-up behind the deadline p99 {last.get('wake_lateness_us_p99_run')}, "
-          f"tick work (step + message + publish) p50 {last.get('tick_compute_us_p50_run')} "
-          f"p99 {last.get('tick_compute_us_p99_run')}")
+    st, rx = np.array(stamps), np.array(received)
+    last = diags[-1][1] if diags else {}
+    out = dict(executor=executor, rate_hz=rate_hz, wall=wall, states=len(st),
+               missing=int(np.sum(np.round(np.diff(st) * rate_hz) - 1)) if len(st) > 1 else -1,
+               cpu=cpu, rss0=rss0, rss1=rss1, floor=floor, floor_s=floor_s, diag=last,
+               period=np.diff(arrivals) * 1e3, period_rx=np.diff(rx) * 1e3,
+               latency=np.array(latency) * 1e3, latency_rx=np.array(latency_rx) * 1e3)
+    for q in ("p50", "p99", "max"):
+        out[f"late_{q}"] = float(last.get(f"publish_lateness_us_{q}_run", "nan"))
+    out["tick_p50"] = float(last.get("tick_compute_us_p50_run", "nan"))
+    out["tick_p99"] = float(last.get("tick_compute_us_p99_run", "nan"))
+    out["wake_p99"] = float(last.get("wake_lateness_us_p99_run", "nan"))
+    out["overruns"] = int(last.get("deadline_overruns", -1))
+    if soak:
+        offset = rx - st   # [s] wall (receive) minus simulated time of each state
+        window = (rx - rx[0]) if len(rx) else rx
+        first = offset[window <= DRIFT_WINDOW_S]
+        final = offset[window >= window[-1] - DRIFT_WINDOW_S] if len(rx) else offset
+        out.update(rss_warm=rss_warm if rss_warm is not None else rss0,
+                   drift_ms=(np.median(final) - np.median(first)) * 1e3 if len(rx) else np.nan,
+                   shifts=dict(shifts),
+                   windows=[(t - t0, float(d.get("period_jitter_us_p99", "nan")),
+                             float(d.get("step_compute_us_mean", "nan"))) for t, d in diags])
+    return out
+
+
+def _pct(a, q):
+    return float(np.percentile(a, q)) if len(a) else float("nan")
+
+
+def targets(r):
+    """The targets of one run against its own machine floor: ``{name: (value, limit, ok)}``."""
+    floor = r["floor"]["p99"] * 1e6 if r["floor"] else float("nan")
+    late_limit = max(1.5 * floor, floor + 300.0)
+    rate = 100.0 * r["states"] / r["wall"] / r["rate_hz"]
+    return {"late_us_p99": (r["late_p99"], late_limit, r["late_p99"] <= late_limit),
+            "tick_us_p50": (r["tick_p50"], TARGET_TICK_P50_US, r["tick_p50"] <= TARGET_TICK_P50_US),
+            "cpu_pct": (r["cpu"], TARGET_CPU_PCT, r["cpu"] <= TARGET_CPU_PCT),
+            "latency_ms_p99": (_pct(r["latency"], 99), TARGET_LATENCY_P99_MS,
+                               _pct(r["latency"], 99) <= TARGET_LATENCY_P99_MS),
+            "rate_pct": (rate, 99.9, rate >= 99.9),
+            "missing": (r["missing"], 0, r["missing"] == 0)}
+
+
+def report(r):
+    """Print one run's figures; the last line is the targets, each with its limit."""
+    wall, st = r["wall"], r["states"]
+    print(f"executor {r['executor']}, {r['rate_hz']:g} Hz: {st} states in {wall:.1f} s: "
+          f"{st / wall:.1f} Hz received; {r['missing']} steps missing from the stream")
+    print(f"in-node publish lateness [us] (whole run): p50 {r['late_p50']:.0f}  "
+          f"p99 {r['late_p99']:.0f}  max {r['late_max']:.0f}; overruns {r['overruns']}")
+    print(f"  of which: wake-up behind the deadline p99 {r['wake_p99']:.0f}, tick work (step + "
+          f"state + publish) p50 {r['tick_p50']:.0f} p99 {r['tick_p99']:.0f}; collector runs "
+          f"between ticks {r['diag'].get('loop_collections')} (longest "
+          f"{r['diag'].get('loop_collection_us_max')} us)")
+    floor = r["floor"]
     if floor is not None:
-        print(f"machine floor, same loop without ROS or model ({floor_s:.0f} s) [us]: "
+        print(f"machine floor, same loop without ROS or model ({r['floor_s']:.0f} s) [us]: "
               f"p50 {floor['p50'] * 1e6:.0f}  p99 {floor['p99'] * 1e6:.0f}  "
               f"max {floor['max'] * 1e6:.0f}; overruns {floor['overruns']}; "
               f"longest gap of a busy loop {floor['longest_gap'] * 1e3:.1f} ms")
-    print(f"subscriber period [ms]: p50 {np.percentile(period, 50):.3f}  p99 "
-          f"{np.percentile(period, 99):.3f}  max {period.max():.3f}")
-    print(f"command-to-state latency [ms]: p50 {np.percentile(lat, 50):.3f}  "
-          f"p99 {np.percentile(lat, 99):.3f}  ({lat.size} commands)")
-    print(f"  at the subscriber's DDS receive (before its Python callback): period p50 "
-          f"{np.percentile(period_rx, 50):.3f} p99 {np.percentile(period_rx, 99):.3f} ms; "
-          f"latency p50 {np.percentile(lat_rx, 50):.3f} p99 {np.percentile(lat_rx, 99):.3f} ms")
-    print(f"node CPU {cpu:.0f} %, RSS {rss0:.1f} -> {rss1:.1f} MiB")
-    print(f"rate_pct={100.0 * len(st) / wall / 1000.0:.2f} missing={missing} "
-          f"late_us_p99={run_late['p99']:.0f} "
-          f"floor_late_us_p99={floor['p99'] * 1e6 if floor else float('nan'):.0f} "
-          f"sub_period_ms_p99={np.percentile(period, 99):.3f} latency_ms_p99={np.percentile(lat, 99):.3f} "
-          f"cpu_pct={cpu:.0f} rss_growth_mib={rss1 - rss0:.1f}")
+    print(f"subscriber period [ms]: p50 {_pct(r['period'], 50):.3f}  p99 "
+          f"{_pct(r['period'], 99):.3f}  max {np.max(r['period'], initial=0):.3f}")
+    if len(r["latency"]):
+        print(f"command-to-state latency [ms]: p50 {_pct(r['latency'], 50):.3f}  "
+              f"p99 {_pct(r['latency'], 99):.3f}  ({r['latency'].size} commands)")
+        print(f"  at the subscriber's DDS receive (before its Python callback): period p50 "
+              f"{_pct(r['period_rx'], 50):.3f} p99 {_pct(r['period_rx'], 99):.3f} ms; "
+              f"latency p50 {_pct(r['latency_rx'], 50):.3f} p99 {_pct(r['latency_rx'], 99):.3f} ms")
+    print(f"node CPU {r['cpu']:.0f} %, RSS {r['rss0']:.1f} -> {r['rss1']:.1f} MiB")
+    parts = [f"{name}={value:.{0 if name in ('missing', 'late_us_p99', 'tick_us_p50') else 2}f}"
+             f"({'<=' if name not in ('rate_pct',) else '>='}{limit:g} {'ok' if ok else 'MISSED'})"
+             for name, (value, limit, ok) in targets(r).items()]
+    print("targets: " + " ".join(parts))
+
+
+def soak_report(r):
+    """Print the soak's figures: one line."""
+    w = r["windows"]
+    first = [p for t, p, _ in w if t <= SOAK_WARM_S]
+    final = [p for t, p, _ in w if t >= r["wall"] - SOAK_WARM_S]
+    print(f"soak_s={r['wall']:.0f} states={r['states']} missing={r['missing']} "
+          f"shifts_done={r['shifts']['done']} failed={r['shifts']['failed']} "
+          f"refused={r['shifts']['refused']} "
+          f"rss_growth_after_{SOAK_WARM_S:.0f}s_mib={r['rss1'] - r['rss_warm']:.2f} "
+          f"drift_ms={r['drift_ms']:.3f} "
+          f"window_late_us_p99_first_min={np.median(first) if first else float('nan'):.0f} "
+          f"last_min={np.median(final) if final else float('nan'):.0f} "
+          f"late_us_p99_run={r['late_p99']:.0f} overruns={r['overruns']} cpu_pct={r['cpu']:.0f}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rate-hz", type=float, default=1000.0, help="the node's rate_hz")
+    ap.add_argument("--realtime-priority", type=int, default=0)
+    ap.add_argument("--spin-wait-us", type=int, default=0,
+                    help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
+    ap.add_argument("--executor", default="single_threaded", choices=EXECUTORS,
+                    help="the node's executor parameter")
+    ap.add_argument("--compare-executors", action="store_true",
+                    help="one run of each executor, then a table of the three")
+    ap.add_argument("--rates", default=None,
+                    help="comma-separated rates [Hz]: the highest with no state missing and "
+                         "lateness p99 under one period")
+    ap.add_argument("--soak", type=float, default=None, metavar="SECONDS",
+                    help="soak with the shift controller shifting 3->4->3 for this long")
+    ap.add_argument("--floor-seconds", type=float, default=None,
+                    help="duration of the machine-floor loop (default: a quarter of --seconds)")
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="another parameter of the node (repeatable)")
+    args = ap.parse_args(argv)
+    common = dict(priority=args.realtime_priority, spin_wait_us=args.spin_wait_us,
+                  floor_seconds=args.floor_seconds, params=args.param)
+    if args.soak is not None:
+        r = measure(args.executor, args.soak, args.rate_hz, soak=True,
+                    **{**common, "floor_seconds": args.floor_seconds or 10.0})
+        soak_report(r)
+        return 0
+    if args.rates:
+        best = None
+        for rate in (float(x) for x in args.rates.split(",")):
+            r = measure(args.executor, args.seconds, rate, **common)
+            period_us = 1e6 / rate
+            ok = r["missing"] == 0 and r["late_p99"] < period_us
+            print(f"{rate:g} Hz: {100.0 * r['states'] / r['wall'] / rate:.2f} % of the rate, "
+                  f"{r['missing']} missing, lateness p99 {r['late_p99']:.0f} us "
+                  f"(period {period_us:.0f} us; floor p99 {r['floor']['p99'] * 1e6:.0f} us), "
+                  f"tick p50 {r['tick_p50']:.0f} us, CPU {r['cpu']:.0f} %: "
+                  f"{'ok' if ok else 'too fast'}")
+            if ok:
+                best = rate
+        print(f"highest_rate_hz={best if best is not None else 0:g}")
+        return 0
+    if args.compare_executors:
+        rows = []
+        for ex in EXECUTORS:
+            r = measure(ex, args.seconds, args.rate_hz, **common)
+            report(r)
+            rows.append(r)
+            print()
+        print(f"{'executor':<16} {'rate %':>7} {'missing':>7} {'late p99':>9} {'floor p99':>9} "
+              f"{'tick p50':>8} {'CPU %':>6} {'lat p99':>8}   [us, latency ms]")
+        for r in rows:
+            t = targets(r)
+            print(f"{r['executor']:<16} {t['rate_pct'][0]:7.2f} {r['missing']:7d} "
+                  f"{r['late_p99']:9.0f} {r['floor']['p99'] * 1e6:9.0f} {r['tick_p50']:8.0f} "
+                  f"{r['cpu']:6.0f} {t['latency_ms_p99'][0]:8.2f}")
+        return 0
+    report(measure(args.executor, args.seconds, args.rate_hz, **common))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    finally:
+        import rclpy
+        rclpy.try_shutdown()

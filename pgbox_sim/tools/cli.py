@@ -158,6 +158,19 @@ def _info(args):
     return 0
 
 
+def _bag_repair(args):
+    from ..ros.bag_repair import RepairError, repair
+    try:
+        done = repair(args.bag)
+    except RepairError as exc:
+        raise ConfigError(str(exc)) from None
+    total = sum(done["messages"].values())
+    print(f"{args.bag}: {total} messages recovered ("
+          + ", ".join(f"{k} {v}" for k, v in done["messages"].items())
+          + f"); the unfinished file kept as {done['moved']}")
+    return 0
+
+
 def build_parser():
     """The argparse parser of ``pgbox-sim``."""
     ap = argparse.ArgumentParser(prog="pgbox-sim", description=__doc__.split("\n")[0])
@@ -193,6 +206,10 @@ def build_parser():
     i.add_argument("gearbox", help="gearbox YAML, or a bundled box by name (zf_8hp70)")
     i.add_argument("--json", action="store_true", help="the same as JSON")
     i.set_defaults(func=_info)
+    f = sub.add_parser("bag-repair", help="make a bag whole that a killed recorder left "
+                                          "unfinished (no metadata.yaml)")
+    f.add_argument("bag", help="the bag directory")
+    f.set_defaults(func=_bag_repair)
     return ap
 
 

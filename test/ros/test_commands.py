@@ -44,3 +44,16 @@ def test_a_one_way_clutch_takes_no_pressure():
     assert new == [1e6, 0.0, 2e5, 0.0, 0.0]
     with pytest.raises(CommandError, match="one per friction element: FWD, DIR, B2, LR"):
         clutch_pressures(names, [], [0.0] * 5, [0.0] * 5, one_way={"OWC"})
+
+
+def test_command_tally_counts_the_gaps_of_a_publisher_and_follows_a_restart():
+    from pgbox_sim.ros.commands import CommandTally
+    tally = CommandTally()
+    for seq in (3, 4, 7, 8, 20):        # 1, 2 lost before the first; 5, 6; 9..19
+        tally.take(seq)
+    assert (tally.taken, tally.dropped) == (5, 2 + 2 + 11)
+    for seq in (1, 2, 4):               # the publisher started again: from its first message
+        tally.take(seq)
+    assert (tally.taken, tally.dropped) == (8, 15 + 0 + 0 + 1)
+    tally.take(None)                    # no sequence from the middleware: counted, no drops
+    assert (tally.taken, tally.dropped) == (9, 16)

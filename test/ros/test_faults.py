@@ -1,0 +1,348 @@
+"""gearbox_sim under faults, with real processes: a controller killed in the middle of a shift
+and started again, a recorder killed, a peer flooding commands at 20 kHz, 50 subscribers
+joining and leaving, parameters changed while it runs."""
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.srv import SetParameters  # noqa: E402
+
+from pgbox_msgs.msg import GearboxState, GearRequest, ShiftStatus  # noqa: E402
+from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
+from pgbox_sim.ros.stamps import seconds  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
+PY = sys.executable
+GEAR_NONE = GearboxState.GEAR_NONE
+
+
+def _start(module, ns, *args, params=()):
+    cmd = [PY, "-m", module, *args, "--ros-args", "-r", f"__ns:={ns}"]
+    for p in params:
+        cmd += ["-p", p]
+    return subprocess.Popen(cmd, env=ENV, cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class Probe:
+    """States, diagnostics and shift events of one namespace, gear requests into it."""
+
+    def __init__(self, ns):
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("fault_probe", namespace=ns, context=self.ctx)
+        self.stamps, self.arrivals, self.gears, self.diags, self.events = [], [], [], [], []
+        self.node.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+        self.node.create_subscription(ShiftStatus, "shift_status", self.events.append, EVENT_QOS)
+        self.requests = self.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
+        self.params = self.node.create_client(SetParameters, "gearbox_sim/set_parameters")
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def _on_state(self, msg):
+        self.stamps.append(seconds(msg.header))
+        self.arrivals.append(time.monotonic())
+        self.gears.append(msg.gear)
+
+    def _on_diag(self, msg):
+        for st in msg.status:
+            if st.name == "gearbox_sim: loop":
+                self.diags.append((time.monotonic(), st.level, st.message,
+                                   {kv.key: kv.value for kv in st.values}))
+
+    def spin(self, seconds_):
+        self.wait_for(lambda: False, seconds_)
+
+    def wait_for(self, predicate, timeout):
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+            if predicate():
+                return True
+        return False
+
+    def request(self, gear):
+        self.requests.publish(GearRequest(gear=gear))
+
+    def set_parameter(self, name, value):
+        kind = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+                float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
+        pv = ParameterValue(type=kind[type(value)])
+        setattr(pv, {bool: "bool_value", int: "integer_value", float: "double_value",
+                     str: "string_value"}[type(value)], value)
+        assert self.params.wait_for_service(timeout_sec=10.0)
+        future = self.params.call_async(SetParameters.Request(
+            parameters=[Parameter(name=name, value=pv)]))
+        assert self.wait_for(future.done, 10.0)
+        return future.result().results[0]
+
+    def missing(self, since=0.0):
+        """Steps missing from the stamps received after monotonic time `since`."""
+        st = np.array([s for s, a in zip(self.stamps, self.arrivals) if a >= since])
+        return int(np.sum(np.round(np.diff(st) / 1e-3) - 1)), len(st)
+
+    def close(self):
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+@pytest.fixture
+def processes():
+    started = []
+
+    def start(module, ns, *args, params=()):
+        proc = _start(module, ns, *args, params=params)
+        started.append(proc)
+        return proc
+    yield start
+    for proc in started:
+        _stop(proc)
+
+
+@pytest.fixture
+def probe_factory():
+    probes = []
+
+    def make(ns):
+        probes.append(Probe(ns))
+        return probes[-1]
+    yield make
+    for p in probes:
+        p.close()
+
+
+def _wait_running(probe, timeout=30.0):
+    assert probe.wait_for(lambda: len(probe.stamps) > 200, timeout), "no states from gearbox_sim"
+
+
+def test_controller_killed_mid_shift_the_node_keeps_its_rate_warns_and_a_new_one_takes_over(
+        processes, probe_factory):
+    ns = "/fault_ctl"
+    processes("pgbox_sim.ros.gearbox_node", ns, params=("command_timeout:=0.2",))
+    first = processes("pgbox_sim.ros.shift_controller_node", ns)
+    probe = probe_factory(ns)
+    _wait_running(probe)
+    assert probe.wait_for(lambda: probe.node.count_subscribers(f"{ns}/gear_request") >= 1, 20)
+    probe.spin(1.0)   # the controller holds gear 3
+    probe.request(4)
+    assert probe.wait_for(lambda: any(e.event == "phase" and e.phase == "inertia"
+                                      for e in probe.events), 10), \
+        [(e.event, e.message) for e in probe.events]
+    first.kill()      # SIGKILL in the inertia phase of 3->4
+    killed_at = time.monotonic()
+    probe.spin(2.0)
+    missing, n = probe.missing(since=killed_at + 0.1)
+    assert missing == 0 and n >= 1700, (missing, n)
+    assert probe.wait_for(lambda: any(d[0] > killed_at + 1.0 for d in probe.diags), 5.0)
+    late = [d for d in probe.diags if d[0] > killed_at + 1.0]
+    assert late[-1][1] == DiagnosticStatus.WARN, late[-1]
+    assert "stale commands: clutch_pressures" in late[-1][2], late[-1][2]
+    gear_when_restarted = probe.gears[-1]
+    probe.events.clear()
+    processes("pgbox_sim.ros.shift_controller_node", ns)
+    if gear_when_restarted == GEAR_NONE:   # still between 3 and 4: the new one recovers
+        assert probe.wait_for(lambda: any(e.event == "done" for e in probe.events), 20), \
+            [(e.event, e.message) for e in probe.events]
+        assert probe.events[0].event == "accepted" and probe.events[0].from_gear == GEAR_NONE
+        assert "recovery into" in probe.events[0].message
+    else:   # locked into 4 under the held pressures: the new one holds it once it hears a state
+        assert probe.wait_for(lambda: probe.node.count_subscribers(f"{ns}/gear_request") >= 1,
+                              20)
+    held = probe.gears[-1]
+    assert held in (3, 4), held
+    target = held + 1   # an upshift: the box speeds up under the default load
+    for _ in range(30):   # as any client: asked again while it has not heard a state yet
+        probe.events.clear()
+        probe.request(target)
+        probe.wait_for(lambda: probe.events, 1.0)
+        if probe.events and "no gearbox state" not in probe.events[0].message:
+            break
+        probe.spin(0.5)
+    assert probe.events[0].event == "accepted", probe.events[0].message
+    assert probe.wait_for(lambda: any(e.event == "done" for e in probe.events), 10), \
+        [(e.event, e.message) for e in probe.events]
+    probe.spin(0.5)
+    assert probe.gears[-1] == target
+    assert probe.diags[-1][1] == DiagnosticStatus.OK or "stale" not in probe.diags[-1][2]
+
+
+def test_recorder_killed_the_bag_loses_at_most_a_second_and_is_made_whole(
+        processes, probe_factory, tmp_path):
+    ns = "/fault_rec"
+    processes("pgbox_sim.ros.gearbox_node", ns, params=("start_after_subscribers:=2",))
+    bag = tmp_path / "killed"
+    recorder = processes("pgbox_sim.ros.record", ns, "--out", str(bag), "--namespace", ns)
+    probe = probe_factory(ns)
+    _wait_running(probe)
+    probe.spin(3.0)
+    recorder.kill()
+    seen_last = probe.stamps[-1]
+    recorder.wait()
+    assert not (bag / "metadata.yaml").exists()
+    plot = subprocess.run([PY, "-m", "pgbox_sim.tools.cli", "plot", str(bag), "--out",
+                           str(tmp_path / "p.png")], env=ENV, capture_output=True, text=True)
+    assert plot.returncode == 2 and "pgbox-sim bag-repair" in plot.stderr, plot.stderr
+    fixed = subprocess.run([PY, "-m", "pgbox_sim.tools.cli", "bag-repair", str(bag)], env=ENV,
+                           capture_output=True, text=True)
+    assert fixed.returncode == 0, fixed.stderr
+    from pgbox_sim.ros.bag import read_run
+    run = read_run(bag)
+    t = run["stream"]["t"]
+    assert np.allclose(np.diff(t), 1e-3, atol=1e-9), "a step missing inside the bag"
+    assert t[0] == pytest.approx(1e-3) and seen_last - t[-1] <= 1.0, (t[-1], seen_last)
+    for cmd in (["plot", str(bag), "--out", str(tmp_path / "p.png")], ["quality", str(bag)]):
+        proc = subprocess.run([PY, "-m", "pgbox_sim.tools.cli", *cmd], env=ENV,
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "p.png").stat().st_size > 10000
+
+
+def _window_p99(probe, start, end):
+    return [float(d[3]["period_jitter_us_p99"]) for d in probe.diags if start < d[0] <= end]
+
+
+# the node's parameters in the flood test (PGBOX_FLOOD_NODE="executor:=inline realtime_priority:=50"
+# to measure the levers); the lateness under the flood against the calm part is printed (-s)
+FLOOD_NODE = tuple(os.environ.get("PGBOX_FLOOD_NODE", "").split())
+
+
+def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is_counted(
+        processes, probe_factory):
+    ns = "/fault_flood"
+    processes("pgbox_sim.ros.gearbox_node", ns, params=("command_timeout:=100.0",) + FLOOD_NODE)
+    probe = probe_factory(ns)
+    _wait_running(probe)
+    t0 = time.monotonic()
+    probe.spin(6.0)
+    calm = _window_p99(probe, t0 + 1.5, time.monotonic())
+    flood = processes("pgbox_sim.tools.flood", ns, "--seconds", "10", "--namespace", ns)
+    assert probe.wait_for(lambda: probe.node.count_publishers(f"{ns}/clutch_pressures") >= 1, 20)
+    t1 = time.monotonic() + 1.0
+    assert probe.wait_for(lambda: flood.poll() is not None, 40)
+    t2 = time.monotonic() - 1.5
+    sent = int(re.search(r"sent=(\d+)", flood.stdout.read()).group(1))
+    probe.spin(2.5)
+    missing, n = probe.missing(since=t1)
+    assert missing == 0, missing
+    flooded = _window_p99(probe, t1 + 1.0, t2)
+    # the 2x target of issue 11 is not met on this 2-core VM (docs/measured.md): reported
+    print(f"\nflood {' '.join(FLOOD_NODE) or 'defaults'}: window lateness p99 median "
+          f"{np.median(calm):.0f} us calm, {np.median(flooded):.0f} us flooded "
+          f"({np.median(flooded) / np.median(calm):.1f}x); {sent} commands sent")
+    last = probe.diags[-1][3]
+    taken = int(last["commands_taken_clutch_pressures"])
+    dropped = int(last["commands_dropped_clutch_pressures"])
+    assert sent > 150000 and taken + dropped == sent, (sent, taken, dropped)
+
+
+def _rss_mib(pid):
+    with open(f"/proc/{pid}/status") as f:
+        return next(int(x.split()[1]) for x in f if x.startswith("VmRSS")) / 1024.0
+
+
+_SUBSCRIBERS = """
+import sys, time, rclpy
+from pgbox_msgs.msg import GearboxState
+from pgbox_sim.ros.qos import STATE_QOS
+rclpy.init()
+ns, rounds = sys.argv[1], int(sys.argv[2])
+for r in range(rounds):
+    nodes = [rclpy.create_node(f"sub_{k}", namespace=ns) for k in range(50)]
+    got = [0] * 50
+    for k, n in enumerate(nodes):
+        n.create_subscription(GearboxState, "state", lambda m, k=k: got.__setitem__(k, got[k] + 1),
+                              STATE_QOS)
+    ex = rclpy.executors.SingleThreadedExecutor()
+    for n in nodes:
+        ex.add_node(n)
+    end = time.monotonic() + 3.0
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    for n in nodes:
+        ex.remove_node(n)
+        n.destroy_node()
+    ex.shutdown()
+    print(f"round {r}: {sum(1 for g in got if g > 0)} of 50 got states", flush=True)
+    time.sleep(1.0)
+rclpy.shutdown()
+"""
+
+
+def test_fifty_subscribers_joining_and_leaving_leak_nothing_and_stall_nothing(
+        processes, probe_factory):
+    ns = "/fault_subs"
+    node = processes("pgbox_sim.ros.gearbox_node", ns)
+    probe = probe_factory(ns)
+    _wait_running(probe)
+    # the first rounds: the state writer's history (5000 deep, kept until every reliable
+    # reader has it) and DDS's pools grow to their size once
+    subs = subprocess.Popen([PY, "-c", _SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
+                            text=True)
+    while subs.poll() is None:
+        probe.spin(0.2)
+    subs_out = subs.stdout.read()
+    assert "round 2: 50 of 50" in subs_out, subs_out
+    probe.spin(1.0)
+    rss0 = _rss_mib(node.pid)
+    start = time.monotonic()
+    subs = subprocess.Popen([PY, "-c", _SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
+                            text=True)
+    while subs.poll() is None:
+        probe.spin(0.2)
+    out = subs.stdout.read()
+    assert all(f"round {r}: 50 of 50" in out for r in range(3)), out
+    probe.spin(1.0)
+    rss1 = _rss_mib(node.pid)
+    missing, n = probe.missing(since=start)
+    gaps = np.diff([a for a in probe.arrivals if a >= start])
+    assert missing == 0 and gaps.max() < 0.2, (missing, gaps.max())
+    print(f"\n50 subscribers x 3 rounds after 3 rounds of warm-up: RSS {rss0:.1f} -> {rss1:.1f} MiB")
+    assert rss1 - rss0 <= 3.0, (rss0, rss1)   # 150 readers x a leaked 20 kB would be 3 MiB
+
+
+def test_parameters_changed_while_running_valid_taken_invalid_refused_with_the_reason(
+        processes, probe_factory):
+    ns = "/fault_params"
+    processes("pgbox_sim.ros.gearbox_node", ns)
+    probe = probe_factory(ns)
+    _wait_running(probe)
+    start = time.monotonic()
+    changes = [("command_timeout", 0.05, True, None),
+               ("stale_command_policy", "release", True, None),
+               ("stale_command_policy", "drain", False, "expected hold or release"),
+               ("rate_hz", 500.0, False, "fixed at start"),
+               ("gc_every_ticks", 10, False, "fixed at start"),
+               ("command_timeout", "soon", False, None),
+               ("input_torque_mode", "command", True, None),
+               ("stale_command_policy", "hold", True, None)]
+    for name, value, ok, reason in changes:
+        result = probe.set_parameter(name, value)
+        assert result.successful == ok, (name, value, result.reason)
+        if reason:
+            assert reason in result.reason, result.reason
+        probe.spin(0.2)
+    probe.spin(1.0)
+    missing, n = probe.missing(since=start)
+    assert missing == 0 and n > 1000
