@@ -35,7 +35,10 @@ TARGET_TICK_P50_US = 60.0
 TARGET_CPU_PCT = 15.0
 TARGET_LATENCY_P99_MS = 2.5
 SOAK_WARM_S = 60.0     # RSS growth counts from here
-DRIFT_WINDOW_S = 10.0  # drift: median offset of the last window against the first
+DRIFT_WINDOW_S = 10.0
+# [N*m] load after each soak shift: in 4th the box slows down until 4->3 fits (input under the
+# controller's 240 rad/s), in 3rd it speeds up again (the paper box's input characteristic)
+SOAK_LOAD_NM = {4: 9000.0, 3: 2500.0}  # drift: median offset of the last window against the first
 
 
 def _proc_cpu_s(pid):
@@ -96,7 +99,8 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     os.environ.setdefault("ROS_DOMAIN_ID", "59")
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from pgbox_msgs.msg import ClutchPressures, GearboxState, GearRequest, ShiftStatus
+    from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftStatus,
+                                TorqueCommand)
     from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
     from pgbox_sim.ros.stamps import seconds as stamp_s, set_stamp
 
@@ -133,8 +137,12 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     def on_status(msg):
         if msg.event in shifts:
             shifts[msg.event] += 1
-            want["gear"] = 3 if msg.to_gear == 4 else 4
-            want["at"] = time.monotonic() + (0.2 if msg.event == "done" else 1.0)
+            if msg.event == "done":   # a load that takes the speeds to where the next shift fits
+                load = TorqueCommand(torque=SOAK_LOAD_NM[msg.to_gear])
+                set_stamp(load.header, time.time())
+                load_pub.publish(load)
+                want["gear"] = 3 if msg.to_gear == 4 else 4
+            want["at"] = time.monotonic() + (0.5 if msg.event == "done" else 1.0)
 
     node.create_subscription(GearboxState, "state", on_state, STATE_QOS)
     node.create_subscription(DiagnosticArray, "/diagnostics",
@@ -143,6 +151,7 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
                              if m.status and m.status[0].name == "gearbox_sim: loop" else None, 10)
     pub = node.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
     req_pub = node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
+    load_pub = node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS)
     node.create_subscription(ShiftStatus, "shift_status", on_status, EVENT_QOS)
     end = time.monotonic() + 30.0
     while not arrivals and time.monotonic() < end:
