@@ -157,10 +157,13 @@ class PowertrainSimulator:
     def pressures(self):
         """Actual pressure of each element [Pa]: the piston's where it has hydraulics, else the
         setpoint (the brake's: its equivalent pressure)."""
-        out = list(self.sim.pressures)
+        return self._actual(list(self.sim.pressures))
+
+    def _actual(self, pressures):
+        """`pressures` [Pa] with each actuated element's piston pressure put in (in place)."""
         for i, act in self.actuators.items():
-            out[i] = act.pressure
-        return out
+            pressures[i] = act.pressure
+        return pressures
 
     @property
     def fill(self):
@@ -203,16 +206,12 @@ class PowertrainSimulator:
         (speeds, slips, torques, caps, pressures, locked, shaft, t_in, t_load,
          gear) = self.sim.outputs()
         pt = self.powertrain
-        fill = [1.0] * len(pressures)
-        for i, act in self.actuators.items():
-            pressures[i] = act.pressure
-            fill[i] = act.fill
         nan = float("nan")
         v = pt.vehicle
         return {"speeds": speeds, "slips": slips, "torques": torques, "capacities": caps,
-                "pressures": pressures, "locked": locked, "shaft_torque": shaft,
+                "pressures": self._actual(pressures), "locked": locked, "shaft_torque": shaft,
                 "input_torque": t_in, "load_torque": t_load, "gear": gear,
-                "setpoints": list(self.setpoints), "fill": fill,
+                "setpoints": list(self.setpoints), "fill": self.fill,
                 "engine_speed": speeds[pt.engine_index] if pt.engine is not None else nan,
                 "turbine_speed": speeds[pt.turbine_index],
                 "vehicle_speed": v.speed(speeds[pt.gearbox.output_index]) if v else nan,

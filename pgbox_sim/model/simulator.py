@@ -65,7 +65,7 @@ class GearboxSimulator:
         self.locks = ClutchLocks(gearbox, self.modes)
         self._dir = self.locks.direction  # the same list: friction reads the lock logic's directions
         self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
-        self._mask_outputs = {}  # locked-set bitmask -> (locked list, locked indices)
+        self._lock_patterns = {}  # locked-set bitmask -> (locked list, locked indices)
         self._x = None
 
     # ---- set-up -------------------------------------------------------------------------
@@ -458,16 +458,30 @@ class GearboxSimulator:
         """Clutch slips s_i [rad/s]."""
         return self._obs[:self._nc]
 
+    def _lock_pattern(self):
+        """(locked list, locked indices) of the current locked set, made once per set."""
+        mask = self._mask
+        pattern = self._lock_patterns.get(mask)
+        if pattern is None:
+            nc = self._nc
+            pattern = self._lock_patterns[mask] = (
+                [bool(mask >> i & 1) for i in range(nc)],
+                tuple(i for i in range(nc) if mask >> i & 1))
+        return pattern
+
     @property
     def torques(self):
         """Clutch torques [N*m], opposing positive slip: reaction if locked, else friction."""
-        u, T, mask = self._u, self._T, self._mask
-        return [T[i] if mask >> i & 1 else u[2 + i] for i in range(self._nc)]
+        T = self._T
+        torques = self._u[2:2 + self._nc]
+        for i in self._lock_pattern()[1]:
+            torques[i] = T[i]
+        return torques
 
     @property
     def locked(self):
         """Lock state of each clutch (list of bool)."""
-        return [bool(self._mask >> i & 1) for i in range(self._nc)]
+        return list(self._lock_pattern()[0])
 
     @property
     def locked_mask(self):
@@ -477,7 +491,7 @@ class GearboxSimulator:
     @property
     def capacities(self):
         """Static capacities c_F*mu_s*p [N*m] at the current pressures."""
-        return [self.locks.capacity(i, p) for i, p in enumerate(self._p)]
+        return [c * p for c, p in zip(self.locks.capacity_per_pa, self._p)]
 
     @property
     def pressures(self):
@@ -510,8 +524,8 @@ class GearboxSimulator:
         return np.array(self._x)
 
     def outputs(self):
-        """Everything a state message carries, at once and without a property per field
-        (what a real-time publisher reads each tick).
+        """Everything a state message carries, in one call (what a real-time publisher reads
+        each tick).
 
         Returns
         -------
@@ -521,20 +535,9 @@ class GearboxSimulator:
             (locked: a list shared per locked set, not to be changed), then floats and the gear
             id or None.
         """
-        u, T, nc, obs, mask = self._u, self._T, self._nc, self._obs, self._mask
-        info = self._mask_outputs.get(mask)
-        if info is None:
-            info = self._mask_outputs[mask] = (
-                [bool(mask >> i & 1) for i in range(nc)],
-                tuple(i for i in range(nc) if mask >> i & 1))
-        locked, locked_idx = info
-        torques = u[2:2 + nc]
-        for i in locked_idx:
-            torques[i] = T[i]
-        p = self._p
-        return (obs[nc + 1:], obs[:nc], torques,
-                [c * q for c, q in zip(self.locks.capacity_per_pa, p)], list(p), locked,
-                obs[nc], u[0], u[1], self.gear)
+        nc, obs, u = self._nc, self._obs, self._u
+        return (obs[nc + 1:], obs[:nc], self.torques, self.capacities, list(self._p),
+                self._lock_pattern()[0], obs[nc], u[0], u[1], self.gear)
 
     @property
     def gear(self):

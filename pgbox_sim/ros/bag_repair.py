@@ -7,7 +7,6 @@ its data out every ``--flush-interval`` (0.5 s), so the file holds every message
 not; SQLite: every committed row), moves the unfinished file aside (``*.unfinished``) and
 writes a complete bag with the same name in its place, with rosbags.
 """
-import io
 import sqlite3
 import struct
 import tempfile
@@ -149,14 +148,12 @@ def flush(writer):
     MCAP chunk being filled and flush the file, or commit SQLite's transaction. Returns False
     where the storage offers neither (a rosbags version that stores otherwise)."""
     storage = getattr(writer, "storage", None)
-    if hasattr(storage, "close_chunk") and hasattr(storage, "bio"):
-        chunk = getattr(storage, "chunk", None)
-        if chunk is not None and isinstance(getattr(chunk, "bio", None), io.BytesIO) and \
-                chunk.msgs:
+    if hasattr(storage, "close_chunk") and hasattr(storage, "bio"):   # MCAP
+        if storage.chunk.msgs:
             storage.close_chunk()
         storage.bio.flush()
         return True
-    if hasattr(storage, "conn"):
+    if hasattr(storage, "conn"):   # SQLite
         storage.conn.commit()
         return True
     return False

@@ -97,9 +97,9 @@ class GearboxSimNode(Node):
         # the hot path publishes the state's bytes, packed in place of building a message,
         # where they are exactly what rclpy makes of the message (publish_serialized: false,
         # or another middleware's encoding: message objects)
-        self._serialized = (self.get_parameter("publish_serialized").value
-                            and self._messages.wire_matches(self.sim))
-        if self.get_parameter("publish_serialized").value and not self._serialized:
+        wanted = self.get_parameter("publish_serialized").value
+        self._serialized = wanted and self._messages.wire_matches(self.sim)
+        if wanted and not self._serialized:
             self.get_logger().warning("the state's packed bytes differ from rclpy's "
                                       "serialization here: publishing message objects")
         self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)

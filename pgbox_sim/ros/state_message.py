@@ -12,6 +12,9 @@ VARIABLE = ("header.stamp.sec", "header.stamp.nanosec", "speed", "clutch_slip",
             "shaft_torque", "input_torque", "load_torque", "gear", "engine_speed",
             "turbine_speed", "vehicle_speed", "vehicle_acceleration", "engine_torque",
             "clutch_pressure_command", "clutch_fill")
+# the float arrays with one entry per clutch
+PER_CLUTCH = ("clutch_slip", "clutch_torque", "clutch_capacity", "clutch_pressure",
+              "clutch_pressure_command", "clutch_fill")
 _NAN = float("nan")
 
 
@@ -28,11 +31,10 @@ class StateMessages:
         self.inertia_name = list(gearbox.inertia_names)
         self.clutch_name = list(gearbox.clutch_names)
         nw, nc = len(self.inertia_name), len(self.clutch_name)
-        proto = self._message({**{k: 0.0 for k in VARIABLE}, "header.stamp.sec": 0,
-                               "header.stamp.nanosec": 0, "gear": 0, "speed": [0.0] * nw,
-                               "clutch_locked": [False] * nc,
-                               **{k: [0.0] * nc for k in VARIABLE if k.startswith("clutch_")
-                                  and k != "clutch_locked"}})
+        proto = GearboxState(inertia_name=self.inertia_name, clutch_name=self.clutch_name,
+                             speed=[0.0] * nw, clutch_locked=[False] * nc,
+                             **{k: [0.0] * nc for k in PER_CLUTCH})
+        proto.header.frame_id = self.frame_id
         self.layout = CdrLayout(proto, VARIABLE)
 
     @staticmethod

@@ -13,10 +13,7 @@ after that header). :meth:`CdrLayout.check` compares the packed bytes with
 ``rclpy.serialization.serialize_message`` of the same message; the node falls back to
 publishing message objects when they differ (another middleware's encoding).
 """
-import importlib
 import struct
-
-from .stamps import split
 
 ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, no options
 _PRIMITIVES = {"double": ("d", 8), "float": ("f", 4), "int8": ("b", 1), "uint8": ("B", 1),
@@ -29,14 +26,9 @@ class LayoutError(ValueError):
     """A message field whose serialized size is not fixed by the prototype."""
 
 
-def _message_class(type_name):
-    pkg, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
-
-
 class CdrLayout:
     """The serialized layout of messages shaped like `prototype` (same strings, same sequence
-    lengths), as a format of one ``struct.Struct`` and the order of the fields it packs.
+    lengths), as one ``struct.Struct`` and a packing function compiled for it.
 
     Parameters
     ----------
@@ -69,7 +61,6 @@ class CdrLayout:
         missing = self._variable - {p for kind, p, _ in self._plan if kind == "field"}
         if missing:
             raise LayoutError(f"not fields of {type(prototype).__name__}: {sorted(missing)}")
-        self.order = tuple((p, n) for kind, p, n in self._plan if kind == "field")
         self.pack = self._compile(self._scalars)
 
     # ---- building -------------------------------------------------------------------------
@@ -164,8 +155,3 @@ class CdrLayout:
             theirs[start:end] = ours[start:end]
         return theirs == ours
 
-
-def stamp_values(t):
-    """The ``header.stamp`` fields of time `t` [s]."""
-    sec, nsec = split(t)
-    return {"header.stamp.sec": sec, "header.stamp.nanosec": nsec}
