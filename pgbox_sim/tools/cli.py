@@ -171,6 +171,32 @@ def _bag_repair(args):
     return 0
 
 
+def _sweep(args):
+    from .sweep_file import load_sweep
+    from .sweep_run import run_sweep
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    sweep = load_sweep(args.sweep)
+    done = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler,
+                     serial=args.serial, progress=not args.quiet, sweep_file=args.sweep)
+    rate = done["ran"] / done["seconds"] if done["seconds"] > 0 and done["ran"] else 0.0
+    print(f"{sweep.name}: {done['cases']} cases ({done['skipped']} done before, {done['ran']} "
+          f"run in {done['seconds']:.1f} s, {rate:.1f} cases/s on {done['workers']} worker"
+          f"{'s' if done['workers'] != 1 else ''}; {done['errors']} with an error); "
+          f"{done['rows']} rows in {Path(args.out) / 'results.parquet'}")
+    return 0
+
+
+def _sweep_report(args):
+    from .sweep_report import heatmaps, read_results, summary_lines
+    df = read_results(args.dir)
+    print("\n".join(summary_lines(df)))
+    if not args.no_plots:
+        for path in heatmaps(df, args.dir, args.x, args.y):
+            print(f"wrote {path}")
+    return 0
+
+
 def build_parser():
     """The argparse parser of ``pgbox-sim``."""
     ap = argparse.ArgumentParser(prog="pgbox-sim", description=__doc__.split("\n")[0])
@@ -210,6 +236,21 @@ def build_parser():
                                           "unfinished (no metadata.yaml)")
     f.add_argument("bag", help="the bag directory")
     f.set_defaults(func=_bag_repair)
+    w = sub.add_parser("sweep", help="run a sweep file's cases (Dask) into a Parquet table")
+    w.add_argument("sweep", help="sweep YAML (docs/sweeps.md)")
+    w.add_argument("--out", required=True, help="results directory (a rerun resumes it)")
+    where = w.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local worker processes (default: cores)")
+    where.add_argument("--scheduler", help="address of a running Dask scheduler")
+    where.add_argument("--serial", action="store_true", help="in this process, no Dask")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(func=_sweep)
+    rr = sub.add_parser("sweep-report", help="summary table and heatmaps of a sweep's results")
+    rr.add_argument("dir", help="the sweep's --out directory")
+    rr.add_argument("--x", help="factor on the maps' x axis (default: the first)")
+    rr.add_argument("--y", help="factor on the maps' y axis (default: the second)")
+    rr.add_argument("--no-plots", action="store_true", help="the table only")
+    rr.set_defaults(func=_sweep_report)
     return ap
 
 

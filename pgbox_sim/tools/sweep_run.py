@@ -1,0 +1,149 @@
+"""A sweep's cases run on Dask, each result kept as it comes, the table in Parquet.
+
+``pgbox-sim sweep SWEEP.yaml --out DIR [--workers N | --scheduler ADDRESS | --serial]``
+
+- By default a local cluster of worker processes (one thread each: the model is Python and
+  holds the interpreter), ``--scheduler`` an existing cluster (its workers need pgbox_sim
+  installed; no ROS), ``--serial`` this process alone.
+- Each case's rows go to ``DIR/cases/<key>.parquet`` as soon as the case ends, written to a
+  temporary name and renamed, so a sweep killed in the middle loses only the cases that were
+  running; a rerun skips every case whose key (a hash of its full input) has a file.
+- At the end ``DIR/results.parquet`` holds the rows of this sweep's cases (one per case and
+  shift: the factors, the metrics, ``status``, ``error``, ``failing``), and
+  ``DIR/sweep.yaml`` a copy of the sweep file.
+"""
+import logging
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from .sweep_case import run_case
+from .sweep_file import case_input, case_key
+
+CASES_DIR = "cases"
+RESULTS = "results.parquet"
+
+
+def case_specs(sweep):
+    """Every case of `sweep` as the plain input a worker runs, with its key."""
+    specs = []
+    for values in sweep.cases():
+        spec = case_input(sweep, values)
+        spec["key"] = case_key(spec)
+        specs.append(spec)
+    return specs
+
+
+def _write_case(out_dir, key, rows):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    folder = out_dir / CASES_DIR
+    tmp = folder / f".{key}.{os.getpid()}.tmp"
+    pq.write_table(pa.Table.from_pylist(rows), tmp)
+    tmp.replace(folder / f"{key}.parquet")   # atomic: a file is there whole or not at all
+
+
+def _combine(out_dir, keys):
+    """``results.parquet`` from the case files of `keys` (in case order)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    tables = [pq.read_table(out_dir / CASES_DIR / f"{k}.parquet") for k in keys
+              if (out_dir / CASES_DIR / f"{k}.parquet").exists()]
+    if not tables:
+        return None
+    table = pa.concat_tables(tables, promote_options="default")
+    pq.write_table(table, out_dir / RESULTS)
+    return table
+
+
+# The workers' statistical profiler samples every thread's stack every 10 ms, holding the
+# interpreter the case runs in: measured 30 % slower cases with it (bench_sweep)
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
+def _client(workers, scheduler):
+    import dask
+    from distributed import Client, LocalCluster
+    if scheduler:   # its workers keep their own configuration
+        return Client(scheduler), None
+    with dask.config.set(WORKER_CONFIG):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progress=True,
+              sweep_file=None):
+    """Run every case of `sweep` not done yet in `out_dir`; returns a summary dict.
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out_dir : str or Path
+    workers : int, optional
+        Local worker processes (default: the machine's cores).
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:8786``).
+    serial : bool
+        Run in this process, one case after another (no Dask).
+    progress : bool
+        A progress bar with rate and ETA (tqdm, on stderr).
+    sweep_file : Path, optional
+        Copied into `out_dir` as ``sweep.yaml``.
+
+    Returns
+    -------
+    dict
+        ``cases``, ``skipped`` (done before), ``ran``, ``errors``, ``seconds``, ``rows``,
+        ``workers``.
+    """
+    from tqdm import tqdm
+    out_dir = Path(out_dir)
+    (out_dir / CASES_DIR).mkdir(parents=True, exist_ok=True)
+    if sweep_file is not None:
+        shutil.copyfile(sweep_file, out_dir / "sweep.yaml")
+    specs = case_specs(sweep)
+    keys = list(dict.fromkeys(s["key"] for s in specs))
+    done = {p.stem for p in (out_dir / CASES_DIR).glob("*.parquet")}
+    todo = list({s["key"]: s for s in specs if s["key"] not in done}.values())
+    bar = tqdm(total=len(todo), unit="case", disable=not progress, file=sys.stderr,
+               desc=sweep.name)
+    errors, t0, n_workers = 0, time.perf_counter(), 1
+    try:
+        if serial or not todo:
+            for spec in todo:
+                rows = run_case(spec)
+                errors += rows[0]["status"] == "error"
+                _write_case(out_dir, spec["key"], rows)
+                bar.update()
+        else:
+            from distributed import as_completed
+            client, cluster = _client(workers or os.cpu_count(), scheduler)
+            try:
+                n_workers = len(client.scheduler_info()["workers"])
+                futures = client.map(run_case, todo, key=[f"case-{s['key']}" for s in todo],
+                                     pure=False)
+                by_key = {f.key: s for f, s in zip(futures, todo)}
+                for future in as_completed(futures):
+                    spec = by_key[future.key]
+                    try:
+                        rows = future.result()
+                    except Exception as exc:  # noqa: BLE001 - a worker lost with its case
+                        rows = [{"key": spec["key"], **spec["factors"], "shift": 0,
+                                 "status": "error", "passed": False, "completed": False,
+                                 "failing": "error", "error": f"{type(exc).__name__}: {exc}"}]
+                    errors += rows[0]["status"] == "error"
+                    _write_case(out_dir, spec["key"], rows)
+                    bar.update()
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    table = _combine(out_dir, keys)
+    return dict(cases=len(keys), skipped=len(keys) - len(todo), ran=len(todo), errors=errors,
+                seconds=seconds, rows=0 if table is None else table.num_rows, workers=n_workers)
