@@ -161,6 +161,12 @@ def score(report, limits, clutches):
     return row
 
 
+def error_row(spec, message):
+    """The row of a case that could not be scored (its key, factors and the message)."""
+    return {"key": spec["key"], **spec["factors"], "shift": 0, "status": "error",
+            "passed": False, "completed": False, "failing": "error", "error": message}
+
+
 def run_case(spec):
     """Run one case and score it; never raises: a case that fails is a row with its error.
 
@@ -193,10 +199,8 @@ def run_case(spec):
             rows.append(row)
     except Exception as exc:  # noqa: BLE001 - any failure of a case is its result
         where = traceback.extract_tb(exc.__traceback__)[-1]
-        rows = [{**base, "shift": 0, "status": "error", "passed": False, "completed": False,
-                 "failing": "error",
-                 "error": f"{type(exc).__name__}: {exc} ({where.filename.rsplit('/', 1)[-1]}:"
-                          f"{where.lineno})"}]
+        rows = [error_row(spec, f"{type(exc).__name__}: {exc} "
+                                f"({where.filename.rsplit('/', 1)[-1]}:{where.lineno})")]
     took = time.perf_counter() - t0
     for row in rows:
         row["seconds"] = took

@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from .sweep_case import run_case
+from .sweep_case import error_row, run_case
 from .sweep_file import case_input, case_key
 
 CASES_DIR = "cases"
@@ -131,9 +131,7 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progre
                     try:
                         rows = future.result()
                     except Exception as exc:  # noqa: BLE001 - a worker lost with its case
-                        rows = [{"key": spec["key"], **spec["factors"], "shift": 0,
-                                 "status": "error", "passed": False, "completed": False,
-                                 "failing": "error", "error": f"{type(exc).__name__}: {exc}"}]
+                        rows = [error_row(spec, f"{type(exc).__name__}: {exc}")]
                     errors += rows[0]["status"] == "error"
                     _write_case(out_dir, spec["key"], rows)
                     bar.update()
