@@ -278,8 +278,8 @@ for r in range(rounds):
     ex = rclpy.executors.SingleThreadedExecutor()
     for n in nodes:
         ex.add_node(n)
-    end = time.monotonic() + 3.0
-    while time.monotonic() < end:
+    end = time.monotonic() + 20.0   # until every one has states (discovery takes seconds)
+    while time.monotonic() < end and min(got) < 100:
         ex.spin_once(timeout_sec=0.01)
     for n in nodes:
         ex.remove_node(n)

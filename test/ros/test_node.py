@@ -231,6 +231,7 @@ def test_sim_time_follows_clock(node_factory):
     proc, ctl = node_factory("/st", "clock_mode:=sim_time")
     t0 = 100.0
     ctl.wait_matched(clock=True)
+    ctl.spin(0.5)   # matched on our side; give the node's side its match of us too
     for k in range(0, 31):
         msg = Clock()
         t = t0 + 0.01 * k
