@@ -13,7 +13,6 @@ OUT := out
 # DDS stays on this machine's loopback, in a domain of its own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 57
-export PYTHONDONTWRITEBYTECODE := 1
 
 STAMP_DEPS := $(VENV)/.stamp-deps
 STAMP_MSGS := $(VENV)/.stamp-msgs
@@ -53,10 +52,13 @@ $(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_
 	$(PY) -c "import pgbox_msgs.msg"
 	touch $@
 
-$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile
-	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
-	@# scripts go to lib/pgbox_sim (where `ros2 run` looks); link them into the venv's bin too
-	for f in $(VENV)/lib/pgbox_sim/*; do ln -sf ../lib/pgbox_sim/$$(basename $$f) $(VENV)/bin/; done
+# pgbox_sim itself, editable (PEP 660: pip's plain launchers in .venv/bin start without
+# importlib.metadata's entry-point search, 30 ms a process); setup.py builds the C step kernel
+# in place (pgbox_sim/model/_step_kernel.c). colcon installs put the scripts in lib/pgbox_sim.
+$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile pgbox_sim/model/_step_kernel.c
+	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+	    --use-pep517 -e .
+	$(PY) -m pgbox_sim.model.step_kernel
 	touch $@
 
 test: setup
@@ -78,6 +80,7 @@ offline: setup
 
 bench: setup
 	$(VENV)/bin/pgbox-sim bench
+	$(PY) -m pgbox_sim.tools.bench_offline
 	$(PY) -m pgbox_sim.tools.bench_boxes
 	$(PY) -m pgbox_sim.tools.bench_tick
 	$(PY) -m pgbox_sim.tools.bench_sweep

@@ -2,7 +2,7 @@
 from glob import glob
 from pathlib import Path
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "pgbox_sim"
 
@@ -13,10 +13,16 @@ def config_files():
     return [(f"share/{PACKAGE}/{folder}", glob(f"{folder}/*.yaml")) for folder in folders]
 
 
+# The nominal model step in C (pgbox_sim/model/step_kernel.py). Optional: where it cannot be
+# built, the package installs without it and the simulator runs its Python path.
+STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel", ["pgbox_sim/model/_step_kernel.c"],
+                        extra_compile_args=["-O2", "-std=c99", "-fno-fast-math"], optional=True)
+
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    ext_modules=[STEP_KERNEL],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -1,6 +1,7 @@
 """The package's layout keeps its promise: the model core and the control logic run without ROS,
 and each subpackage imports only what lies below it."""
 import ast
+import importlib.machinery
 import shutil
 import subprocess
 import sys
@@ -36,8 +37,12 @@ def test_model_and_control_import_with_ros_unimportable():
     proc = subprocess.run([sys.executable, "-c", BLOCKED_IMPORT.format(ros=ROS_MODULES)],
                           capture_output=True, text=True, cwd=PACKAGE.parent)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    n_modules = len(list((PACKAGE / "model").glob("*.py")) + list((PACKAGE / "control").glob("*.py")))
-    assert int(proc.stdout.strip()) == n_modules - 2   # all but the two __init__.py
+    folders = (PACKAGE / "model", PACKAGE / "control")
+    n_modules = sum(len(list(f.glob("*.py"))) for f in folders) - 2   # not the __init__.py
+    # and the compiled ones (the step kernel, where it is built)
+    n_modules += sum(1 for f in folders for p in f.iterdir()
+                     if p.name.endswith(tuple(importlib.machinery.EXTENSION_SUFFIXES)))
+    assert int(proc.stdout.strip()) == n_modules
 
 
 def test_the_blocked_import_check_does_catch_a_ros_import(tmp_path):

@@ -32,9 +32,13 @@ class ModeTable:
         The topology (see :mod:`pgbox_sim.model.gearbox`).
     dt : float
         Nominal step [s]; :meth:`step_matrix` builds other step sizes on demand (events).
+    eager : bool, optional
+        Build every mode now (a real-time loop: no first-use cost in a tick) or each on first
+        use (an offline run visits a few). Default: now up to
+        :data:`EAGER_MODES_MAX_CLUTCHES` clutches.
     """
 
-    def __init__(self, gearbox, dt):
+    def __init__(self, gearbox, dt, eager=None):
         self.gearbox = gearbox
         self.dt = float(dt)
         n, nc = gearbox.n_speeds, gearbox.n_clutches
@@ -54,7 +58,8 @@ class ModeTable:
         kin[nc + 1:, :n] = gearbox.S
         self.kin = kin
         self._modes = {}
-        if nc <= EAGER_MODES_MAX_CLUTCHES:
+        build_all = nc <= EAGER_MODES_MAX_CLUTCHES if eager is None else eager
+        if build_all:
             for mask in range(1 << nc):
                 self.mode(mask)
 

@@ -3,9 +3,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .modes import ModeTable
 from .powertrain_sim import PowertrainSimulator
 from .run_csv import csv_columns, powertrain_columns
 from .simulator import GearboxSimulator
+
+#: From this many values on, a CSV is written by polars (its import, about 0.15 s, pays for
+#: itself: it writes about 5x faster than Python's formatting; tools/bench.py measures both).
+POLARS_MIN_VALUES = 1_000_000
 
 
 @dataclass
@@ -27,9 +32,9 @@ class RunResult:
         return {c: self.data[:, i] for i, c in enumerate(self.columns)}
 
     def write_csv(self, path):
-        """Write the CSV contract (header line, one row per step)."""
-        np.savetxt(path, self.data, delimiter=",", header=",".join(self.columns), comments="",
-                   fmt="%.12g")
+        """Write the CSV contract (header line, one row per step); each value as the shortest
+        text that reads back as the same double."""
+        write_table_csv(path, self.columns, self.data)
 
     def write_events(self, path):
         """Write the located lock/unlock events like the reference ``*.events.csv``."""
@@ -39,11 +44,26 @@ class RunResult:
                 f.write(f"{t:.12g},{clutch},{kind},{torque:.10g},{cap:.10g},\n")
 
 
+def write_table_csv(path, columns, data):
+    """Write `data` (2-D float array) under the header `columns` as CSV, every value in the
+    shortest form that reads back exactly (Python's ``repr`` of a float; polars writes the
+    same numbers for large tables, in the same or an equivalent exponent notation)."""
+    if data.size >= POLARS_MIN_VALUES:
+        try:
+            import polars
+        except ImportError:
+            polars = None
+        if polars is not None:
+            polars.from_numpy(data, schema=list(columns)).write_csv(path)
+            return
+    with open(path, "w") as f:
+        f.write(",".join(columns) + "\n")
+        f.writelines(",".join(map(repr, row)) + "\n" for row in data.tolist())
+
+
 def state_row(sim):
     """One CSV row (list of float) of the simulator's current state."""
-    return ([sim.t] + sim.speeds + sim.slips + sim.torques
-            + [1.0 if v else 0.0 for v in sim.locked]
-            + [sim.shaft_torque, sim.input_torque, sim.load_torque])
+    return sim.row()
 
 
 def run_scenario(scenario, progress=None):
@@ -62,26 +82,25 @@ def run_scenario(scenario, progress=None):
     if scenario.powertrain is not None and scenario.powertrain.has_parts:
         return run_powertrain(scenario, progress)
     gb = scenario.gearbox
-    sim = GearboxSimulator(gb, scenario.dt)
+    # offline: each mode's matrices built when the run first enters it
+    sim = GearboxSimulator(gb, scenario.dt, modes=ModeTable(gb, scenario.dt, eager=False))
     n = scenario.n_steps
     times = scenario.dt * np.arange(n + 1)
     pressures = scenario.pressures.at(times)
-    p_rows = pressures.tolist()
     sim.reset(scenario.gear, scenario.input_speed, output_speed=scenario.output_speed,
-              shaft_torque=scenario.shaft_torque, pressures=p_rows[0],
+              shaft_torque=scenario.shaft_torque, pressures=pressures[0].tolist(),
               input_torque=scenario.input_torque, load_torque=scenario.load_torque)
     cols = csv_columns(gb)
     data = np.empty((n + 1, len(cols)))
-    data[0] = state_row(sim)
-    every = max(1, n // 10)
-    step, load = sim.step, scenario.load_torque
+    sim.write_row(data[0])
     torque = scenario.input_torque_at(times)
-    in_cmd = [None] * (n + 1) if torque is None else torque.tolist()
-    for k in range(1, n + 1):
-        step(p_rows[k], in_cmd[k], load)
-        data[k] = state_row(sim)
-        if progress is not None and k % every == 0:
-            progress(k, n)
+    in_cmd = np.full(n + 1, np.nan) if torque is None else np.asarray(torque, dtype=float)
+    every = max(1, n // 10)
+    for start in range(1, n + 1, every):
+        stop = min(n + 1, start + every)
+        sim.run_rows(pressures, in_cmd, scenario.load_torque, data, start, stop)
+        if progress is not None:
+            progress(stop - 1, n)
     data[:, 0] = times  # exact grid (the model keeps t = t0 + k*dt too)
     return RunResult(columns=cols, data=data, pressures=pressures, events=list(sim.events),
                      gearbox=gb)

@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from . import step_kernel
 from .lock_logic import DIRECTION_DEADBAND, ClutchLocks
 from .modes import ModeTable
 from .validate import ConfigError
@@ -67,6 +68,86 @@ class GearboxSimulator:
         self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
         self._lock_patterns = {}  # locked-set bitmask -> (locked list, locked indices)
         self._x = None
+        self._setup_kernel(input_torque)
+
+    def _setup_kernel(self, input_torque):
+        """Use the compiled nominal step (:mod:`~pgbox_sim.model.step_kernel`) where it covers
+        this gearbox. The state then lives in one flat vector while the kernel steps, and in
+        the lists of the Python path otherwise; ``_lists_ok`` and ``_arrays_ok`` say which is
+        current, and each side is refreshed from the other only when it is needed."""
+        self._kernel = None
+        self._lists_ok = self._arrays_ok = True
+        if (not step_kernel.available() or input_torque is not None or self._external is not None
+                or self._n_extra or self._nc > step_kernel.MAX_KERNEL_CLUTCHES):
+            return
+        nk = self._nc + 1 + self._nw
+        layout = step_kernel.KernelLayout(self._m, self._nc, nk, self.modes.nu)
+        con = step_kernel.constants(self.gearbox, layout, self._in_obs)
+        if con is None:
+            return
+        if step_kernel.state_size(con) != layout.size:
+            raise RuntimeError(f"step kernel: the extension's state layout has "
+                               f"{step_kernel.state_size(con)} entries, KernelLayout "
+                               f"{layout.size}: rebuild it (make setup)")
+        self._layout, self._con = layout, con
+        self._st = np.zeros(layout.size)
+        L, m, nc, nu = layout, self._m, self._nc, self.modes.nu
+        self._spans = {name: L.span(name, size) for name, size in (
+            ("x", m), ("obs", nk), ("u", nu), ("u_prev", nu), ("T", nc), ("mu", nc),
+            ("mu_prev", nc), ("p", nc), ("dir", nc), ("armed", nc), ("needed", nc),
+            ("p_end", nc))}
+        self._kernel = step_kernel.nominal_step
+        self._row_kernel = step_kernel.state_row_into
+
+    @property
+    def kernel(self):
+        """True when the nominal steps run compiled (:mod:`~pgbox_sim.model.step_kernel`)."""
+        return self._kernel is not None
+
+    def _push(self):
+        """The flat state from the Python path's lists (before a compiled step)."""
+        st, sp, L = self._st, self._spans, self._layout
+        st[sp["x"]] = self._x
+        st[sp["obs"]] = self._obs
+        st[sp["u"]] = self._u
+        st[sp["u_prev"]] = self._u_prev
+        st[sp["T"]] = self._T
+        st[sp["mu"]] = [math.nan if v is None else v for v in self._mu]
+        st[sp["mu_prev"]] = [math.nan if v is None else v for v in self._mu_prev]
+        st[sp["p"]] = self._p
+        st[sp["dir"]] = self.locks.direction
+        st[sp["armed"]] = self.locks.armed
+        st[sp["needed"]] = self.locks.needed
+        st[L.min_prev] = self._min_prev
+        st[L.load] = self._load
+        st[L.in_cmd] = math.nan if self._input_cmd is None else self._input_cmd
+        self._arrays_ok = True
+
+    def _pull(self):
+        """The Python path's lists from the flat state (after compiled steps)."""
+        st, sp, L = self._st, self._spans, self._layout
+        self._x = st[sp["x"]].tolist()
+        self._obs = st[sp["obs"]].tolist()
+        self._u = st[sp["u"]].tolist()
+        self._u_prev = st[sp["u_prev"]].tolist()
+        self._T = st[sp["T"]].tolist()
+        self._mu = [None if v != v else v for v in st[sp["mu"]].tolist()]
+        self._mu_prev = [None if v != v else v for v in st[sp["mu_prev"]].tolist()]
+        self._p = st[sp["p"]].tolist()
+        locks = self.locks
+        locks.direction[:] = st[sp["dir"]].tolist()
+        locks.armed[:] = [v != 0.0 for v in st[sp["armed"]].tolist()]
+        locks.needed[:] = st[sp["needed"]].tolist()
+        self._min_prev = float(st[L.min_prev])
+        self._load = float(st[L.load])
+        in_cmd = float(st[L.in_cmd])
+        self._input_cmd = None if in_cmd != in_cmd else in_cmd
+        self._lists_ok = True
+
+    def _lists(self):
+        """Make the lists current (read access from Python)."""
+        if not self._lists_ok:
+            self._pull()
 
     # ---- set-up -------------------------------------------------------------------------
     def reset(self, gear, input_speed, output_speed=None, shaft_torque=None, pressures=None,
@@ -103,6 +184,7 @@ class GearboxSimulator:
             If the gear is unknown or the speeds do not fit the gear.
         """
         gb = self.gearbox
+        self._lists_ok = True   # everything below is set anew
         if gear not in gb.gears:
             known = ", ".join(gb.label(g) for g in sorted(gb.gears))
             raise ConfigError(f"initial.gear: {gb.label(gear) if isinstance(gear, int) else gear!r}"
@@ -237,9 +319,23 @@ class GearboxSimulator:
         load_torque : float, optional
             Load torque at the end of the step [N*m]; None keeps the previous value.
         """
+        t_end = self._t_start + (self._n + 1) * self.dt
+        if self._history and self._kernel is not None:   # the nominal step compiled
+            if not self._arrays_ok:
+                self._push()
+            mode = self._mode
+            code = self._kernel(self._st, self._con, mode.fast, mode.react, self._mask,
+                                pressures, input_torque, load_torque)
+            if code & 3 != step_kernel.EVENT_INSIDE:
+                self._lists_ok = False
+                self._n += 1
+                self.t = t_end
+                if code & 3 == step_kernel.ACCEPTED_RESOLVE:
+                    self._resolve_after_kernel(code)
+                return
+            self._lists()   # an event inside the step: the Python path takes it
         p_end = list(pressures)
         load_end = self._load if load_torque is None else float(load_torque)
-        t_end = self._t_start + (self._n + 1) * self.dt
         mode = self._mode
         if self._history:
             res = self._trial_fast(mode, p_end, input_torque, load_end)
@@ -268,6 +364,68 @@ class GearboxSimulator:
             self._history = False
         self._n += 1
         self.t = t_end
+
+    def _resolve_after_kernel(self, code):
+        """A compiled step ended on an event: resolve it in Python, as :meth:`step` does."""
+        _, cand, brk = step_kernel.decode(code)
+        self._pull()
+        self._history = not self._resolve(cand, brk)
+
+    def run_rows(self, pressures, input_torque, load_torque, rows, start=1, stop=None):
+        """Steps of an open-loop run with every input known: step k (from `start` to `stop`
+        - 1) takes ``pressures[k]`` and ``input_torque[k]`` and writes :meth:`row` into
+        ``rows[k]``.
+
+        Parameters
+        ----------
+        pressures : ndarray, shape (n, nc)
+            Clutch pressures [Pa] at the end of each step.
+        input_torque : ndarray, shape (n,)
+            Commanded input torque [N*m] at the end of each step; NaN: the characteristic.
+        load_torque : float
+            Load torque [N*m], the same for every step.
+        rows : ndarray, shape (n, len(row()))
+            Receives the state after each step.
+        start, stop : int
+            The steps to take (default: 1 to the end).
+
+        Notes
+        -----
+        The same as calling :meth:`step` and :meth:`write_row` for each k; with the compiled
+        kernel, runs of nominal steps are taken in one call.
+        """
+        stop = len(rows) if stop is None else stop
+        k, load = start, float(load_torque)
+        if self._kernel is not None:
+            pressures = np.ascontiguousarray(pressures, dtype=float)
+            input_torque = np.ascontiguousarray(input_torque, dtype=float)
+        while k < stop:
+            if self._history and self._kernel is not None:
+                if not self._arrays_ok:
+                    self._push()
+                mode = self._mode
+                k_next, code = step_kernel.run_steps(
+                    self._st, self._con, mode.fast, mode.react, self._mask, pressures,
+                    input_torque, load, self._t_start, self.dt, self._n, (k, stop), rows)
+                if k_next > k:
+                    self._lists_ok = False
+                    self._n += k_next - k
+                    self.t = self._t_start + self._n * self.dt
+                k = k_next
+                if code < 0 or k >= stop:
+                    break
+                if code & 3 == step_kernel.ACCEPTED_RESOLVE:   # taken; resolve, then its row
+                    self._lists_ok = False
+                    self._n += 1
+                    self.t = self._t_start + self._n * self.dt
+                    self._resolve_after_kernel(code)
+                    self.write_row(rows[k])
+                    k += 1
+                    continue
+            tau = float(input_torque[k])
+            self.step(list(map(float, pressures[k])), None if tau != tau else tau, load)
+            self.write_row(rows[k])
+            k += 1
 
     def _inputs_at(self, theta, p_end, in_end, load_end):
         """Inputs a fraction `theta` of the way from now to the step's end values."""
@@ -326,6 +484,7 @@ class GearboxSimulator:
         self._load = load
         self.t = t
         self.locks.follow_slips(self._obs, p)
+        self._arrays_ok = False
 
     # ---- mode logic ----------------------------------------------------------------------
     def _set_mode(self, mask):
@@ -353,6 +512,7 @@ class GearboxSimulator:
     def _evaluate_state(self):
         """Observation, forcing and reactions of the current state in the current mode."""
         self._obs, self._u, self._T, self._mu = self._evaluate(self._x, self._mode)
+        self._arrays_ok = False
 
     def _evaluate(self, x, mode):
         m, nc = self._m, self._nc
@@ -369,6 +529,7 @@ class GearboxSimulator:
     # ---- event-driven use (a variable-step solver drives the same mode logic) ------------
     def derivative(self, x, pressures):
         """dx/dt [rad/s^2, N*m/s] of state `x` (q, Mc) in the current mode and directions."""
+        self._lists()
         mode = self._mode
         obs = self.modes.kin @ x
         u = self._forcing(obs[:self._nc], obs[self._nc + 1 + self.gearbox.drive],
@@ -378,11 +539,14 @@ class GearboxSimulator:
 
     def reactions(self, x, pressures):
         """Torques [N*m] the locked clutches carry at state `x` (zeros for open clutches)."""
+        self._lists()
         self._p = list(pressures)
+        self._arrays_ok = False
         return self._evaluate(list(x), self._mode)[2]
 
     def set_state(self, t, x, pressures):
         """Set time [s], state `x` (q, Mc) and pressures [Pa] in the current mode, unresolved."""
+        self._lists()
         self.t = float(t)
         self._x = [float(v) for v in x]
         self._p = list(pressures)
@@ -435,11 +599,13 @@ class GearboxSimulator:
     @property
     def armed(self):
         """Per clutch: may it lock when its slip reaches zero (False right after breakaway)."""
+        self._lists()
         return list(self.locks.armed)
 
     @property
     def directions(self):
         """Per clutch friction direction (+1/-1) used while slipping."""
+        self._lists()
         return list(self._dir)
 
     @property
@@ -451,11 +617,13 @@ class GearboxSimulator:
     @property
     def speeds(self):
         """Inertia speeds w_1..w_nw [rad/s]."""
+        self._lists()
         return self._obs[self._nc + 1:]
 
     @property
     def slips(self):
         """Clutch slips s_i [rad/s]."""
+        self._lists()
         return self._obs[:self._nc]
 
     def _lock_pattern(self):
@@ -472,6 +640,7 @@ class GearboxSimulator:
     @property
     def torques(self):
         """Clutch torques [N*m], opposing positive slip: reaction if locked, else friction."""
+        self._lists()
         T = self._T
         torques = self._u[2:2 + self._nc]
         for i in self._lock_pattern()[1]:
@@ -491,36 +660,43 @@ class GearboxSimulator:
     @property
     def capacities(self):
         """Static capacities c_F*mu_s*p [N*m] at the current pressures."""
+        self._lists()
         return [c * p for c, p in zip(self.locks.capacity_per_pa, self._p)]
 
     @property
     def pressures(self):
         """Applied clutch pressures [Pa]."""
+        self._lists()
         return list(self._p)
 
     @property
     def shaft_torque(self):
         """Shaft torque My = Mc + mu*(w_from - w_to) [N*m]."""
+        self._lists()
         return self._obs[self._nc]
 
     @property
     def input_torque(self):
         """Input torque [N*m] acting now."""
+        self._lists()
         return self._u[0]
 
     @property
     def external_torques(self):
         """The extra external torques acting now [N*m] (a converter: pump, turbine)."""
+        self._lists()
         return self._u[2 + self._nc:]
 
     @property
     def load_torque(self):
         """Load torque [N*m] acting now."""
+        self._lists()
         return self._u[1]
 
     @property
     def state(self):
         """State vector x = (q, Mc): generalized speeds [rad/s] and elastic torque [N*m]."""
+        self._lists()
         return np.array(self._x)
 
     def outputs(self):
@@ -535,9 +711,35 @@ class GearboxSimulator:
             (locked: a list shared per locked set, not to be changed), then floats and the gear
             id or None.
         """
-        nc, obs, u = self._nc, self._obs, self._u
-        return (obs[nc + 1:], obs[:nc], self.torques, self.capacities, list(self._p),
-                self._lock_pattern()[0], obs[nc], u[0], u[1], self.gear)
+        nc = self._nc
+        if self._lists_ok:
+            obs, u, T, p = self._obs, self._u, self._T, list(self._p)
+        else:   # straight from the compiled step's state: only what a message needs
+            st, sp = self._st, self._spans
+            obs, u, T, p = (st[sp["obs"]].tolist(), st[sp["u"]].tolist(),
+                            st[sp["T"]].tolist(), st[sp["p"]].tolist())
+        locked, locked_idx = self._lock_pattern()
+        torques = u[2:2 + nc]
+        for i in locked_idx:
+            torques[i] = T[i]
+        capacities = [c * v for c, v in zip(self.locks.capacity_per_pa, p)]
+        return (obs[nc + 1:], obs[:nc], torques, capacities, p, locked, obs[nc], u[0], u[1],
+                self.gear)
+
+    def row(self):
+        """The state as one CSV row (list of float): t, speeds, slips, torques, locked (1/0),
+        shaft, input and load torque (:func:`pgbox_sim.model.run_csv.csv_columns`)."""
+        return ([self.t] + self.speeds + self.slips + self.torques
+                + [1.0 if v else 0.0 for v in self._lock_pattern()[0]]
+                + [self.shaft_torque, self.input_torque, self.load_torque])
+
+    def write_row(self, row):
+        """Write :meth:`row` into `row` (a float ndarray of its length), straight from the
+        compiled step's state where that is current (no lists made)."""
+        if self._lists_ok:
+            row[:] = self.row()
+        else:
+            self._row_kernel(self._st, self._con, self.t, self._mask, row)
 
     @property
     def gear(self):

@@ -1,0 +1,139 @@
+"""The compiled nominal step (pgbox_sim/model/_step_kernel.c) against the Python path of the same
+simulator: the same results to round-off on every bundled scenario and the reference ones, the
+same located events, and the kernel really taking the nominal steps."""
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pgbox_sim.model import step_kernel
+from pgbox_sim.model.run import run_scenario, write_table_csv
+from pgbox_sim.model.scenario import load_scenario
+from pgbox_sim.model.simulator import GearboxSimulator
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = sorted((ROOT / "config" / "scenarios").glob("*/*.yaml")) + sorted(
+    (ROOT / "test" / "data").glob("*.yaml"))
+REL_TOL = 1e-9   # issue 12: results within 1e-9 of the Python path's, column by column
+
+
+def python_path(monkeypatch):
+    """Simulators built from here on take every step in Python."""
+    original = GearboxSimulator._setup_kernel
+
+    def no_kernel(self, input_torque):
+        original(self, input_torque)
+        self._kernel = None
+    monkeypatch.setattr(GearboxSimulator, "_setup_kernel", no_kernel)
+
+
+def relative_error(a, b):
+    """Largest difference of `a` from `b`, each column over its own scale (its largest
+    magnitude, at least 1): a torque of 0.5 N*m right after a lock is compared on the scale of
+    the run's torques, not on its own."""
+    scale = np.maximum(1.0, np.max(np.abs(b), axis=0))
+    return float(np.max(np.abs(a - b) / scale))
+
+
+def test_the_kernel_is_built_here():
+    """make setup builds the extension; a missing build must show, not fall back quietly."""
+    assert step_kernel.available(), "pgbox_sim.model._step_kernel is not built: run make setup"
+    gb = load_scenario(ROOT / "config/scenarios/six_speed/upshift_3_4.yaml").gearbox
+    assert GearboxSimulator(gb, 1e-3).kernel
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: f"{p.parent.name}/{p.stem}")
+def test_same_run_as_the_python_path(path, monkeypatch):
+    scenario = load_scenario(path)
+    compiled = run_scenario(scenario)
+    python_path(monkeypatch)
+    plain = run_scenario(load_scenario(path))
+    assert compiled.columns == plain.columns
+    assert relative_error(compiled.data, plain.data) <= REL_TOL
+    assert [e[1:3] for e in compiled.events] == [e[1:3] for e in plain.events]
+    for a, b in zip(compiled.events, plain.events):
+        assert abs(a[0] - b[0]) < 1e-9 and abs(a[3] - b[3]) <= 1e-6 * max(1.0, abs(b[3]))
+
+
+def test_the_kernel_takes_the_nominal_steps(monkeypatch):
+    """With the kernel, the Python trial step runs only around events (a counter on it)."""
+    calls = []
+    original = GearboxSimulator._trial_fast
+
+    def counted(self, *args):
+        calls.append(1)
+        return original(self, *args)
+    monkeypatch.setattr(GearboxSimulator, "_trial_fast", counted)
+    scenario = load_scenario(ROOT / "config/scenarios/six_speed/upshift_3_4.yaml")
+    result = run_scenario(scenario)
+    assert len(result.events) == 2
+    assert len(calls) <= 10 * len(result.events)
+    calls.clear()
+    python_path(monkeypatch)
+    run_scenario(scenario)
+    assert len(calls) > scenario.n_steps - 20
+
+
+def _step_by_step(scenario, read_every):
+    """Run `scenario` through step() (the node's way), reading outputs() every `read_every`
+    steps; the outputs of the steps read, and the final row."""
+    sim = GearboxSimulator(scenario.gearbox, scenario.dt)
+    rows = scenario.pressures.at(scenario.dt * np.arange(scenario.n_steps + 1)).tolist()
+    sim.reset(scenario.gear, scenario.input_speed, shaft_torque=scenario.shaft_torque,
+              pressures=rows[0], input_torque=scenario.input_torque,
+              load_torque=scenario.load_torque)
+    seen = []
+    for k in range(1, scenario.n_steps + 1):
+        sim.step(rows[k], scenario.input_torque, scenario.load_torque)
+        if k % read_every == 0:
+            out = sim.outputs()
+            seen.append(np.array(out[0] + out[1] + out[2] + out[3] + out[4]
+                                 + [float(v) for v in out[5]] + list(out[6:9])))
+    return np.array(seen), np.array(sim.row()), sim.events
+
+
+@pytest.mark.parametrize("read_every", [1, 7])
+def test_reading_between_steps_changes_nothing(read_every, monkeypatch):
+    """The node's use: a step, then its outputs (the lists made from the kernel's state);
+    reading every step or seldom gives the Python path's values."""
+    scenario = load_scenario(ROOT / "config/scenarios/six_speed/downshift_4_3.yaml")
+    seen, last, events = _step_by_step(scenario, read_every)
+    python_path(monkeypatch)
+    seen_py, last_py, events_py = _step_by_step(scenario, read_every)
+    assert relative_error(seen, seen_py) <= REL_TOL
+    assert relative_error(last, last_py) <= REL_TOL
+    assert [e[1:3] for e in events] == [e[1:3] for e in events_py] and len(events) == 2
+
+
+def test_bad_arguments_raise_instead_of_crashing():
+    gb = load_scenario(ROOT / "config/scenarios/six_speed/upshift_3_4.yaml").gearbox
+    sim = GearboxSimulator(gb, 1e-3)
+    sim.reset(3, 180.0, pressures=[0.0, 1e6, 0.0, 1e6, 0.0, 0.0])
+    sim.step([0.0, 1e6, 0.0, 1e6, 0.0, 0.0])
+    mode = sim.mode
+    args = (sim._st, sim._con, mode.fast, mode.react, sim._mask)
+    with pytest.raises(ValueError, match="pressures"):
+        step_kernel.nominal_step(*args, [0.0] * 5, None, None)
+    with pytest.raises(TypeError, match="input_torque"):
+        step_kernel.nominal_step(*args, [0.0] * 6, "fast", None)
+    with pytest.raises(ValueError, match="st"):
+        step_kernel.nominal_step(sim._st[:10].copy(), *args[1:], [0.0] * 6, None, None)
+    with pytest.raises(ValueError, match="fast"):
+        step_kernel.nominal_step(sim._st, sim._con, mode.fast[:2].copy(), mode.react,
+                                 sim._mask, [0.0] * 6, None, None)
+
+
+@pytest.mark.parametrize("polars_from", [10 ** 9, 0], ids=["python", "polars"])
+def test_csv_reads_back_exactly(polars_from, tmp_path, monkeypatch):
+    """Both CSV writers print every double so that it reads back bit for bit."""
+    import pgbox_sim.model.run as run
+    monkeypatch.setattr(run, "POLARS_MIN_VALUES", polars_from)
+    rng = np.random.default_rng(7)
+    data = np.column_stack([np.arange(50) * 1e-3, rng.normal(0, 300, 50),
+                            rng.normal(0, 1e-13, 50), np.zeros(50), 1e6 * rng.random(50)])
+    columns = ["t", "omega_1", "slip_F1", "locked_F1", "torque_F1"]
+    write_table_csv(tmp_path / "run.csv", columns, data)
+    text = (tmp_path / "run.csv").read_text().splitlines()
+    assert text[0] == ",".join(columns) and len(text) == 51
+    back = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(back, data)
