@@ -91,6 +91,11 @@ def name(value, field):
     return value
 
 
+#: PyYAML's safe loader in C (libyaml) where the wheel has it: the same YAML 1.1 rules as
+#: ``yaml.safe_load``, ten times faster on a gearbox file (the CLI's start-up).
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def load_yaml_file(path, what, build):
     """Read YAML file `path` and build an object from it with ``build(data)``.
 
@@ -110,7 +115,7 @@ def load_yaml_file(path, what, build):
     """
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=SAFE_LOADER)
     except OSError as exc:
         raise ConfigError(f"{what} {path}: cannot read ({exc.strerror})") from None
     except yaml.YAMLError as exc:

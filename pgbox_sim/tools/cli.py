@@ -30,7 +30,11 @@ def _run(args):
     if scenario.n_steps >= PROGRESS_MIN_STEPS:
         def progress(done, total):
             print(f"  {100 * done // total:3d}% ({done}/{total} steps)", file=sys.stderr)
-    result = run_scenario(scenario, progress=progress)
+    if args.solver == "bdf":   # the variable-step comparison (tools/bdf.py), same lock logic
+        from .bdf import run_bdf
+        result = run_bdf(scenario, rtol=args.rtol)
+    else:
+        result = run_scenario(scenario, progress=progress)
     _write(result.write_csv, args.out)
     if args.events:
         _write(result.write_events, args.events)
@@ -207,6 +211,10 @@ def build_parser():
     r.add_argument("--plot", help="PNG plot to write")
     r.add_argument("--events", help="CSV of the located lock/unlock events")
     r.add_argument("--gearbox", help="gearbox YAML (default: the scenario's or six_speed)")
+    r.add_argument("--solver", choices=("fixed", "bdf"), default="fixed",
+                   help="fixed: the model's fixed step (default); bdf: scipy solve_ivp BDF with "
+                        "no step limit and the same lock logic, for comparison")
+    r.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance of --solver bdf")
     r.set_defaults(func=_run)
     p = sub.add_parser("plot", help="plot a run: speeds, slips, torques, pressures, locks")
     p.add_argument("run", help="rosbag2 directory (pgbox-record, ros2 bag record) or run CSV")
