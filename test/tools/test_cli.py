@@ -31,6 +31,19 @@ def test_run_writes_the_csv_contract_and_a_plot(tmp_path, capsys):
     assert "PASS" in capsys.readouterr().out
 
 
+def test_run_with_the_bdf_solver_meets_the_reference_too(tmp_path, capsys):
+    """--solver bdf: the variable-step comparison run through the CLI, the same contract, and
+    the reference's limits met (its events located by solve_ivp)."""
+    out, ev = tmp_path / "bdf.csv", tmp_path / "bdf.events.csv"
+    assert main(["run", str(DATA / "upshift_3_4.yaml"), "--out", str(out), "--events", str(ev),
+                 "--solver", "bdf", "--rtol", "1e-6"]) == 0
+    assert out.read_text().splitlines()[0] == HEADER
+    assert read_run_csv(out)["t"].size == 1501
+    assert "F1,lock" in ev.read_text() and "F2,unlock" in ev.read_text()
+    assert main(["score", str(DATA / "upshift_3_4.ref.csv"), str(out)]) == 0
+    assert "PASS" in capsys.readouterr().out
+
+
 def test_header_matches_reference_files():
     ref_header = (DATA / "upshift_3_4.ref.csv").read_text().splitlines()[0]
     assert ref_header == HEADER
