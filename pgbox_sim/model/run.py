@@ -111,7 +111,7 @@ def run_powertrain(scenario, progress=None):
     the scenario's pressures are the setpoints, its pedal, brake, grade and torque-reduction
     tables the inputs. The columns: those of the gearbox, then :func:`powertrain_columns`."""
     pt, gb = scenario.powertrain, scenario.gearbox
-    ps = PowertrainSimulator(pt, scenario.dt)
+    ps = PowertrainSimulator(pt, scenario.dt, modes=ModeTable(gb, scenario.dt, eager=False))
     n = scenario.n_steps
     times = scenario.dt * np.arange(n + 1)
     setpoints = scenario.pressures.at(times)

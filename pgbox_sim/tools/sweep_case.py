@@ -23,6 +23,7 @@ import numpy as np
 
 from ..control.shift_plan import ShiftParams
 from ..control.shift_quality import shift_reports
+from ..model.modes import ModeTable
 from ..model.powertrain import powertrain_from_dict
 from ..model.powertrain_sim import PowertrainSimulator
 from ..model.run import state_row
@@ -83,7 +84,9 @@ def run_closed_loop_case(spec):
     gb = pt.gearbox
     first, script = _requests(case, gb)
     ctl = make_controller(case["controller"], gb, spec["params"])
-    sim = PowertrainSimulator(pt, float(case["dt"]))
+    # a case visits a few modes: each built when first entered, not all 2**n at the start
+    sim = PowertrainSimulator(pt, float(case["dt"]),
+                              modes=ModeTable(gb, float(case["dt"]), eager=False))
     free = gb.free_direction
     hold = float(spec["params"].get("holding_pressure", ShiftParams.holding_pressure))
     setpoints = [hold if i in gb.gears[first] and not free[i] else 0.0
