@@ -23,14 +23,18 @@
 #define CAND_SHIFT 2
 #define BRK_SHIFT 32
 
-/* constants vector: m, nc, nk, nu, in_obs, a, b, decay, eps, below, above, nseg, then c_F[nc],
- * capacity per pressure[nc], free direction[nc], segments[4 * nseg] */
-#define HEAD 12
+/* constants vector: m, nc, nk, nu, in_obs, a, b, decay, eps, below, above, nseg, the offset of
+ * the engine section (0: none), the offset of the converter section (0: none), then c_F[nc],
+ * capacity per pressure[nc], free direction[nc], segments[4 * nseg], then the sections:
+ *   engine: reduction floor, drag table, full-load table
+ *   converter: engine (pump) inertia index, turbine inertia index, 1/K^2 table, torque ratio table
+ * a table being n, x[n], y[n]. */
+#define HEAD 14
 
 typedef struct {
     Py_ssize_t m, nc, nk, nu;
     Py_ssize_t X, OBS, U, UPREV, T, MU, MUPREV, P, DIR, ARMED, NEEDED, MINPREV, LOAD, INCMD,
-        PEND, WZ, WOUT, WU, WMU, size;
+        PEND, ENG, WZ, WOUT, WU, WMU, size;
 } layout_t;
 
 static void make_layout(layout_t *L, const double *con)
@@ -54,7 +58,8 @@ static void make_layout(layout_t *L, const double *con)
     L->LOAD = L->MINPREV + 1;
     L->INCMD = L->LOAD + 1;
     L->PEND = L->INCMD + 1;
-    L->WZ = L->PEND + L->nc;
+    L->ENG = L->PEND + L->nc; /* the engine's pedal, governor torque, reduction, fuel cut */
+    L->WZ = L->ENG + 4;
     L->WOUT = L->WZ + L->m + 2 * L->nu;
     L->WU = L->WOUT + L->m + L->nk + L->nc;
     L->WMU = L->WU + L->nu;
@@ -79,6 +84,76 @@ static int get_doubles(PyObject *obj, Py_buffer *view, Py_ssize_t need, int writ
 static double mu_dynamic(double a, double b, double decay, double slip)
 {
     return a + b * exp(-decay * fabs(slip));
+}
+
+/* A piecewise-linear table (n, x[n], y[n]), constant outside: as tables.Table.__call__. */
+static double table(const double *t, double x)
+{
+    const Py_ssize_t n = (Py_ssize_t)t[0];
+    const double *xs = t + 1, *ys = t + 1 + n;
+    if (x <= xs[0])
+        return ys[0];
+    if (x >= xs[n - 1])
+        return ys[n - 1];
+    Py_ssize_t lo = 0, hi = n; /* bisect_right: the first k with xs[k] > x */
+    while (lo < hi) {
+        const Py_ssize_t mid = (lo + hi) / 2;
+        if (x < xs[mid])
+            hi = mid;
+        else
+            lo = mid + 1;
+    }
+    const Py_ssize_t k = lo;
+    const double x0 = xs[k - 1], x1 = xs[k];
+    return ys[k - 1] + (ys[k] - ys[k - 1]) * (x - x0) / (x1 - x0);
+}
+
+static const double *next_table(const double *t)
+{
+    return t + 1 + 2 * (Py_ssize_t)t[0];
+}
+
+/* The engine's torque at `speed` with its states `eng` (pedal, governor, reduction, fuel cut):
+ * as engine.Engine.torque. */
+static double engine_torque(const double *sec, const double *eng, double speed)
+{
+    const double floor_torque = sec[0];
+    const double *drag_t = sec + 1, *full_t = next_table(drag_t);
+    const double drag = table(drag_t, speed);
+    if (eng[3] != 0.0)
+        return drag;
+    const double demand = drag + eng[0] * (table(full_t, speed) - drag) + eng[1];
+    if (eng[2] > 0.0 && demand > floor_torque) {
+        const double reduced = demand - eng[2];
+        return reduced > floor_torque ? reduced : floor_torque;
+    }
+    return demand;
+}
+
+#define CONVERTER_SPEED_FLOOR 1e-6
+/* (T_pump, T_turbine) of the converter: as converter.ConverterData.torques. */
+static void converter_torques(const double *sec, double wp, double wt, double *out)
+{
+    const double *coef = sec + 2, *ratio = next_table(coef);
+    out[0] = out[1] = 0.0;
+    if (fabs(wp) < CONVERTER_SPEED_FLOOR && fabs(wt) < CONVERTER_SPEED_FLOOR)
+        return;
+    if (wp >= wt) {
+        if (wp <= 0.0)
+            return;
+        double sr = wt / wp;
+        sr = sr > 0.0 ? sr : 0.0;
+        const double t_pump = table(coef, sr) * wp * wp;
+        out[0] = t_pump;
+        out[1] = table(ratio, sr) * t_pump;
+        return;
+    }
+    if (wt <= 0.0)
+        return;
+    double sr = wp / wt;
+    sr = sr > 0.0 ? sr : 0.0;
+    const double t = -table(coef, sr) * wt * wt;
+    out[0] = out[1] = t;
 }
 
 static int64_t nominal_step(double *st, const double *con, const double *fast,
@@ -114,6 +189,8 @@ static int64_t nominal_step(double *st, const double *con, const double *fast,
             mu_i = 2.0 * mu_i - mu_prev[i];
         up[2 + i] = cF[i] * p_end[i] * mu_i * d[i];
     }
+    for (j = 2 + nc; j < nu; j++) /* external torques: extrapolated like Min */
+        up[j] = 2.0 * u[j] - st[L->UPREV + j];
     /* z = [x0; u0 + up; up]; out = fast z = [x1; slips, My, speeds; T] */
     for (j = 0; j < m; j++)
         z[j] = x[j];
@@ -130,8 +207,11 @@ static int64_t nominal_step(double *st, const double *con, const double *fast,
     /* forcing at the trial end: the input torque, friction where slipping (mu_d recorded) */
     const double *slip1 = out + m;
     double *T1 = out + m + nk;
+    const Py_ssize_t eng_off = (Py_ssize_t)con[12], conv_off = (Py_ssize_t)con[13];
     if (have_in) {
         u1[0] = in_end;
+    } else if (eng_off) {
+        u1[0] = engine_torque(con + eng_off, st + L->ENG, out[in_obs]);
     } else {
         const double w = out[in_obs];
         if (w < seg[0]) {
@@ -155,6 +235,10 @@ static int64_t nominal_step(double *st, const double *con, const double *fast,
             continue;
         mu1[i] = mu_dynamic(a, b, decay, slip1[i]);
         u1[2 + i] = cF[i] * p_end[i] * mu1[i] * d[i];
+    }
+    if (conv_off) { /* pump and turbine torques from the trial's speeds */
+        const double *sec = con + conv_off, *speeds = out + m + nc + 1;
+        converter_torques(sec, speeds[(Py_ssize_t)sec[0]], speeds[(Py_ssize_t)sec[1]], u1 + 2 + nc);
     }
     /* the reactions corrected for u's true value */
     for (i = 0; i < nc; i++) {
@@ -488,9 +572,10 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:i,s:i,s:i}", "DIRECTION_DEADBAND", DIRECTION_DEADBAND,
-                         "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT", SAME_INSTANT,
-                         "HEAD", HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT);
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+                         DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
+                         SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
+                         HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)

@@ -110,6 +110,11 @@ class Engine:
             self.governor_integral = 0.0
             self._governor = 0.0
 
+    def torque_state(self):
+        """What :meth:`torque` depends on besides the speed: (pedal, governor torque [N*m],
+        reduction in force [N*m], fuel cut)."""
+        return self.pedal, self._governor, self.reduction, self.fuel_cut
+
     def torque(self, speed):
         """Engine torque [N*m] at `speed` [rad/s] with the states in force."""
         d = self.data

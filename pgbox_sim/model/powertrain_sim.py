@@ -12,6 +12,7 @@ from .hydraulics import Actuator
 from .powertrain import TCC
 from .sensors import make_sensors
 from .simulator import GearboxSimulator
+from .step_kernel import engine_state
 from .vehicle import BRAKE, BRAKE_PRESSURE
 
 
@@ -28,16 +29,20 @@ class PowertrainSimulator:
         gb = pt.gearbox
         self.engine = Engine(pt.engine) if pt.engine is not None else None
         conv = pt.converter
+        forcing = {}   # the same torques as the kernel evaluates them (step_kernel)
         if conv is not None:
             e, t = pt.engine_index, pt.turbine_index
 
             def external(w):
                 return list(conv.torques(w[e], w[t]))
+            forcing["converter"] = (conv, e, t)
         else:
             external = None
+        if self.engine is not None:
+            forcing["engine"] = pt.engine
         self.sim = GearboxSimulator(gb, dt, modes=modes,
                                     input_torque=None if self.engine is None else self.engine.torque,
-                                    external_torques=external)
+                                    external_torques=external, kernel_forcing=forcing)
         self.dt = self.sim.dt
         self.brake_index = pt.element(BRAKE)
         self.tcc_index = pt.element(TCC)
@@ -123,6 +128,7 @@ class PowertrainSimulator:
         w = sim.speeds
         if self.engine is not None:
             self.engine.advance(self.dt, w[pt.engine_index])
+            sim.set_engine_state(engine_state(self.engine))
         if pt.vehicle is not None:
             load_torque = pt.vehicle.load_torque(w[gb.output_index], self.grade)
         sim.step(clamp, input_torque, load_torque)

@@ -43,7 +43,8 @@ class GearboxSimulator:
     mode after any event at that instant).
     """
 
-    def __init__(self, gearbox, dt, modes=None, input_torque=None, external_torques=None):
+    def __init__(self, gearbox, dt, modes=None, input_torque=None, external_torques=None,
+                 kernel_forcing=None):
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt: must be a finite step > 0 s, got {dt!r}")
         self.gearbox = gearbox
@@ -68,21 +69,28 @@ class GearboxSimulator:
         self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
         self._lock_patterns = {}  # locked-set bitmask -> (locked list, locked indices)
         self._x = None
-        self._setup_kernel(input_torque)
+        self._setup_kernel(input_torque, kernel_forcing or {})
 
-    def _setup_kernel(self, input_torque):
+    def _setup_kernel(self, input_torque, forcing):
         """Use the compiled nominal step (:mod:`~pgbox_sim.model.step_kernel`) where it covers
         this gearbox. The state then lives in one flat vector while the kernel steps, and in
         the lists of the Python path otherwise; ``_lists_ok`` and ``_arrays_ok`` say which is
-        current, and each side is refreshed from the other only when it is needed."""
+        current, and each side is refreshed from the other only when it is needed.
+
+        `forcing` describes `input_torque` and the external torques for the kernel:
+        ``engine`` (the EngineData behind an engine's ``torque``), ``converter`` (ConverterData,
+        pump index, turbine index); without it, either callable keeps the Python path."""
         self._kernel = None
         self._lists_ok = self._arrays_ok = True
-        if (not step_kernel.available() or input_torque is not None or self._external is not None
-                or self._n_extra or self._nc > step_kernel.MAX_KERNEL_CLUTCHES):
+        if (not step_kernel.available() or self._nc > step_kernel.MAX_KERNEL_CLUTCHES
+                or (input_torque is not None and "engine" not in forcing)
+                or (self._external is not None and "converter" not in forcing)):
             return
         nk = self._nc + 1 + self._nw
         layout = step_kernel.KernelLayout(self._m, self._nc, nk, self.modes.nu)
-        con = step_kernel.constants(self.gearbox, layout, self._in_obs)
+        con = step_kernel.constants(self.gearbox, layout, self._in_obs,
+                                    engine=forcing.get("engine"),
+                                    converter=forcing.get("converter"))
         if con is None:
             return
         if step_kernel.state_size(con) != layout.size:
@@ -96,8 +104,15 @@ class GearboxSimulator:
             ("x", m), ("obs", nk), ("u", nu), ("u_prev", nu), ("T", nc), ("mu", nc),
             ("mu_prev", nc), ("p", nc), ("dir", nc), ("armed", nc), ("needed", nc),
             ("p_end", nc))}
+        self._engine_span = L.span("engine", 4)
         self._kernel = step_kernel.nominal_step
         self._row_kernel = step_kernel.state_row_into
+
+    def set_engine_state(self, values):
+        """The engine's states for the compiled step (:func:`step_kernel.engine_state`): set
+        before each step, after the engine's states have advanced."""
+        if self._kernel is not None:
+            self._st[self._engine_span] = values
 
     @property
     def kernel(self):
@@ -148,6 +163,15 @@ class GearboxSimulator:
         """Make the lists current (read access from Python)."""
         if not self._lists_ok:
             self._pull()
+
+    _NOW = {"obs": "_obs", "u": "_u", "T": "_T", "p": "_p"}
+
+    def _now(self, name):
+        """One of the lists (``obs``, ``u``, ``T``, ``p``) as it is now, read from the compiled
+        step's state when that is newer, without making the other lists (a read per step)."""
+        if self._lists_ok:
+            return getattr(self, self._NOW[name])
+        return self._st[self._spans[name]].tolist()
 
     # ---- set-up -------------------------------------------------------------------------
     def reset(self, gear, input_speed, output_speed=None, shaft_torque=None, pressures=None,
@@ -617,14 +641,12 @@ class GearboxSimulator:
     @property
     def speeds(self):
         """Inertia speeds w_1..w_nw [rad/s]."""
-        self._lists()
-        return self._obs[self._nc + 1:]
+        return self._now("obs")[self._nc + 1:]
 
     @property
     def slips(self):
         """Clutch slips s_i [rad/s]."""
-        self._lists()
-        return self._obs[:self._nc]
+        return self._now("obs")[:self._nc]
 
     def _lock_pattern(self):
         """(locked list, locked indices) of the current locked set, made once per set."""
@@ -640,9 +662,8 @@ class GearboxSimulator:
     @property
     def torques(self):
         """Clutch torques [N*m], opposing positive slip: reaction if locked, else friction."""
-        self._lists()
-        T = self._T
-        torques = self._u[2:2 + self._nc]
+        T = self._now("T")
+        torques = self._now("u")[2:2 + self._nc]
         for i in self._lock_pattern()[1]:
             torques[i] = T[i]
         return torques
@@ -660,38 +681,32 @@ class GearboxSimulator:
     @property
     def capacities(self):
         """Static capacities c_F*mu_s*p [N*m] at the current pressures."""
-        self._lists()
-        return [c * p for c, p in zip(self.locks.capacity_per_pa, self._p)]
+        return [c * p for c, p in zip(self.locks.capacity_per_pa, self._now("p"))]
 
     @property
     def pressures(self):
         """Applied clutch pressures [Pa]."""
-        self._lists()
-        return list(self._p)
+        return list(self._now("p"))
 
     @property
     def shaft_torque(self):
         """Shaft torque My = Mc + mu*(w_from - w_to) [N*m]."""
-        self._lists()
-        return self._obs[self._nc]
+        return self._now("obs")[self._nc]
 
     @property
     def input_torque(self):
         """Input torque [N*m] acting now."""
-        self._lists()
-        return self._u[0]
+        return self._now("u")[0]
 
     @property
     def external_torques(self):
         """The extra external torques acting now [N*m] (a converter: pump, turbine)."""
-        self._lists()
-        return self._u[2 + self._nc:]
+        return self._now("u")[2 + self._nc:]
 
     @property
     def load_torque(self):
         """Load torque [N*m] acting now."""
-        self._lists()
-        return self._u[1]
+        return self._now("u")[1]
 
     @property
     def state(self):
@@ -712,12 +727,7 @@ class GearboxSimulator:
             id or None.
         """
         nc = self._nc
-        if self._lists_ok:
-            obs, u, T, p = self._obs, self._u, self._T, list(self._p)
-        else:   # straight from the compiled step's state: only what a message needs
-            st, sp = self._st, self._spans
-            obs, u, T, p = (st[sp["obs"]].tolist(), st[sp["u"]].tolist(),
-                            st[sp["T"]].tolist(), st[sp["p"]].tolist())
+        obs, u, T, p = self._now("obs"), self._now("u"), self._now("T"), list(self._now("p"))
         locked, locked_idx = self._lock_pattern()
         torques = u[2:2 + nc]
         for i in locked_idx:

@@ -18,15 +18,16 @@ resolution, the rest of the step). When an event falls on the step's end (a lock
 within eps, a reaction at its capacity), the step is accepted and the resolution is left to
 Python as well.
 
-It covers gearboxes whose forcing it can evaluate itself: the input torque commanded or the
-gearbox's piecewise-linear characteristic, and no external torques (a torque converter's pump
-and turbine, an engine model: those run the Python path). Without the extension (not built),
+It covers the forcing it can evaluate itself: the input torque commanded, the gearbox's
+piecewise-linear characteristic or the engine model (its tables and the states it has at the
+step), and a torque converter's pump and turbine torques as the only external torques. Without the extension (not built),
 or with ``PGBOX_STEP_KERNEL=python`` in the environment, everything runs in Python.
 """
 import os
 
 import numpy as np
 
+from .converter import SPEED_FLOOR as CONVERTER_SPEED_FLOOR
 from .gearbox import TorqueCharacteristic
 from .lock_logic import CAPACITY_MARGIN, DIRECTION_DEADBAND, SAME_INSTANT
 
@@ -40,6 +41,7 @@ ACCEPTED_RESOLVE = 1  # step taken, the locked set must be resolved at its end
 EVENT_INSIDE = 2    # nothing changed: an event lies inside the step, take it in Python
 
 _CAND_SHIFT, _BRK_SHIFT = 2, 32
+_HEAD = 14   # entries of the constants vector before the per-element ones
 MAX_KERNEL_CLUTCHES = 29   # candidates and breakaways fit the bits of one int64
 
 try:
@@ -58,8 +60,8 @@ class KernelLayout:
     clutch torques T, mu_d and mu_d of the step before (NaN: not slipping with pressure),
     the pressures, the friction directions, armed (1.0/0.0), the needed capacity of each
     disarmed clutch, then Min of the step before, the load torque, the commanded input
-    torque (NaN: the characteristic), the pressures at the step's end, and scratch for the
-    trial.
+    torque (NaN: the characteristic), the pressures at the step's end, the engine's states
+    (pedal, governor torque, reduction, fuel cut), and scratch for the trial.
     """
 
     def __init__(self, m, nc, nk, nu):
@@ -68,7 +70,8 @@ class KernelLayout:
         for name, size in (("x", m), ("obs", nk), ("u", nu), ("u_prev", nu), ("T", nc),
                            ("mu", nc), ("mu_prev", nc), ("p", nc), ("dir", nc), ("armed", nc),
                            ("needed", nc), ("min_prev", 1), ("load", 1), ("in_cmd", 1),
-                           ("p_end", nc), ("w_z", m + 2 * nu), ("w_out", m + nk + nc),
+                           ("p_end", nc), ("engine", 4), ("w_z", m + 2 * nu),
+                           ("w_out", m + nk + nc),
                            ("w_u", nu), ("w_mu", nc)):
             setattr(self, name, at)
             at += size
@@ -80,7 +83,7 @@ class KernelLayout:
         return slice(start, start + size)
 
 
-def constants(gearbox, layout, in_obs):
+def constants(gearbox, layout, in_obs, engine=None, converter=None):
     """The gearbox's constants as the kernel reads them (one float vector).
 
     Parameters
@@ -89,22 +92,53 @@ def constants(gearbox, layout, in_obs):
     layout : KernelLayout
     in_obs : int
         Index of the driven member's speed in a trial's output vector.
+    engine : EngineData, optional
+        The engine whose torque drives the model (else the gearbox's characteristic).
+    converter : tuple, optional
+        ``(ConverterData, pump inertia index, turbine inertia index)``: the converter whose
+        pump and turbine torques are the model's two external torques.
 
     Returns
     -------
     ndarray or None
-        None when the gearbox's input characteristic is not piecewise linear.
+        None when the kernel cannot evaluate the forcing (an input characteristic that is
+        not piecewise linear, external torques other than a converter's).
     """
     char = gearbox.input_characteristic
-    if not isinstance(char, TorqueCharacteristic):
+    n_extra = layout.nu - layout.nc - 2
+    if engine is None and not isinstance(char, TorqueCharacteristic):
+        return None
+    if n_extra != (2 if converter is not None else 0):
         return None
     fr, nc = gearbox.friction, layout.nc
+    segments = char.segments if isinstance(char, TorqueCharacteristic) else ()
+    below, above = (char.below, char.above) if segments else (0.0, 0.0)
+    body = (gearbox.c_F.tolist() + [c * fr.mu_static for c in gearbox.c_F.tolist()]
+            + [float(f) for f in gearbox.free_direction] + [v for seg in segments for v in seg])
+    head_size = _HEAD
+    sections, engine_at, converter_at = [], 0, 0
+    if engine is not None:
+        engine_at = head_size + len(body)
+        sections += [engine.reduction_floor] + _table(engine.drag) + _table(engine.full_load)
+    if converter is not None:
+        data, pump, turbine = converter
+        converter_at = head_size + len(body) + len(sections)
+        sections += [pump, turbine] + _table(data.coefficient) + _table(data.torque_ratio)
     head = [layout.m, nc, layout.nk, layout.nu, in_obs, fr.a, fr.b, fr.decay,
-            fr.slip_threshold, char.below, char.above, len(char.segments)]
-    return np.array(head + gearbox.c_F.tolist()
-                    + [c * fr.mu_static for c in gearbox.c_F.tolist()]
-                    + [float(f) for f in gearbox.free_direction]
-                    + [v for seg in char.segments for v in seg], dtype=float)
+            fr.slip_threshold, below, above, len(segments), engine_at, converter_at]
+    assert len(head) == _HEAD
+    return np.array(head + body + sections, dtype=float)
+
+
+def _table(table):
+    """A :class:`~pgbox_sim.model.tables.Table` as the kernel reads it: n, x[n], y[n]."""
+    return [len(table.xs)] + list(table.xs) + list(table.ys)
+
+
+def engine_state(engine):
+    """What the engine's torque depends on besides its speed, as the kernel reads it."""
+    pedal, governor, reduction, fuel_cut = engine.torque_state()
+    return [pedal, governor, reduction, 1.0 if fuel_cut else 0.0]
 
 
 def decode(code):
@@ -131,14 +165,13 @@ def _check_extension(ext):
     stale build must not run with other thresholds than the Python path)."""
     built = ext.constants()
     ours = {"DIRECTION_DEADBAND": DIRECTION_DEADBAND, "CAPACITY_MARGIN": CAPACITY_MARGIN,
-            "SAME_INSTANT": SAME_INSTANT, "HEAD": _HEAD, "CAND_SHIFT": _CAND_SHIFT,
-            "BRK_SHIFT": _BRK_SHIFT}
+            "SAME_INSTANT": SAME_INSTANT, "CONVERTER_SPEED_FLOOR": CONVERTER_SPEED_FLOOR,
+            "HEAD": _HEAD, "CAND_SHIFT": _CAND_SHIFT, "BRK_SHIFT": _BRK_SHIFT}
     if built != ours:
         raise ImportError(f"pgbox_sim.model._step_kernel was built with {built}, the Python "
                           f"path has {ours}: rebuild it (make setup)")
 
 
-_HEAD = 12   # entries of the constants vector before the per-element ones
 if _step_kernel is not None:
     _check_extension(_step_kernel)
     nominal_step = _step_kernel.nominal_step

@@ -21,8 +21,8 @@ def python_path(monkeypatch):
     """Simulators built from here on take every step in Python."""
     original = GearboxSimulator._setup_kernel
 
-    def no_kernel(self, input_torque):
-        original(self, input_torque)
+    def no_kernel(self, *args):
+        original(self, *args)
         self._kernel = None
     monkeypatch.setattr(GearboxSimulator, "_setup_kernel", no_kernel)
 
@@ -55,8 +55,11 @@ def test_same_run_as_the_python_path(path, monkeypatch):
         assert abs(a[0] - b[0]) < 1e-9 and abs(a[3] - b[3]) <= 1e-6 * max(1.0, abs(b[3]))
 
 
-def test_the_kernel_takes_the_nominal_steps(monkeypatch):
-    """With the kernel, the Python trial step runs only around events (a counter on it)."""
+@pytest.mark.parametrize("scenario_path", ["six_speed/upshift_3_4.yaml",
+                                           "zf_8hp70_car/launch_1_2.yaml"])
+def test_the_kernel_takes_the_nominal_steps(scenario_path, monkeypatch):
+    """With the kernel, the Python trial step runs only around events (a counter on it): on
+    the paper's box, and on the car (engine, converter, hydraulics, vehicle)."""
     calls = []
     original = GearboxSimulator._trial_fast
 
@@ -64,9 +67,9 @@ def test_the_kernel_takes_the_nominal_steps(monkeypatch):
         calls.append(1)
         return original(self, *args)
     monkeypatch.setattr(GearboxSimulator, "_trial_fast", counted)
-    scenario = load_scenario(ROOT / "config/scenarios/six_speed/upshift_3_4.yaml")
+    scenario = load_scenario(ROOT / "config/scenarios" / scenario_path)
     result = run_scenario(scenario)
-    assert len(result.events) == 2
+    assert len(result.events) >= 2
     assert len(calls) <= 10 * len(result.events)
     calls.clear()
     python_path(monkeypatch)
@@ -137,3 +140,21 @@ def test_csv_reads_back_exactly(polars_from, tmp_path, monkeypatch):
     assert text[0] == ",".join(columns) and len(text) == 51
     back = np.loadtxt(tmp_path / "run.csv", delimiter=",", skiprows=1)
     assert np.array_equal(back, data)
+
+
+def test_a_closed_loop_sweep_case_scores_the_same(monkeypatch):
+    """A sweep case (the car, the example controller, an upshift) through the compiled step
+    and through the Python path: the same shift-quality figures."""
+    from pgbox_sim.tools.sweep_case import run_case
+    from pgbox_sim.tools.sweep_file import case_input, load_sweep
+    sweep = load_sweep(ROOT / "config/sweeps/zf_8hp70_standard.yaml")
+    spec = dict(case_input(sweep, sweep.cases()[0]), key="k")
+    compiled = run_case(spec)
+    python_path(monkeypatch)
+    plain = run_case(spec)
+    assert [r.get("error") for r in compiled] == [""] * len(compiled)   # no failure
+    assert len(compiled) == len(plain) >= 1
+    for a, b in zip(compiled, plain):
+        for name, value in b.items():
+            if isinstance(value, float) and name != "seconds":
+                assert a[name] == pytest.approx(value, rel=1e-7, abs=1e-9), name

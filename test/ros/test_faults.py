@@ -186,7 +186,11 @@ def test_controller_killed_mid_shift_the_node_keeps_its_rate_warns_and_a_new_one
     assert probe.wait_for(lambda: any(e.event in ("done", "failed") for e in probe.events),
                           10), [(e.event, e.message) for e in probe.events]
     assert probe.wait_for(lambda: probe.gears[-1] == target, 2.0), probe.gears[-1]
-    assert probe.diags[-1][1] == DiagnosticStatus.OK or "stale" not in probe.diags[-1][2]
+    # the node's diagnostics stop naming stale commands: the first report made after the new
+    # controller's commands have flowed a full command timeout (reports come once a second)
+    fresh_after = time.monotonic() + 0.5
+    assert probe.wait_for(lambda: probe.diags[-1][0] > fresh_after + 1.0, 5.0)
+    assert "stale" not in probe.diags[-1][2], probe.diags[-1][2]
 
 
 def test_recorder_killed_the_bag_loses_at_most_a_second_and_is_made_whole(
