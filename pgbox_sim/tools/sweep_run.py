@@ -7,7 +7,9 @@
   installed; no ROS), ``--serial`` this process alone.
 - Each case's rows go to ``DIR/cases/<key>.parquet`` as soon as the case ends, written to a
   temporary name and renamed, so a sweep killed in the middle loses only the cases that were
-  running; a rerun skips every case whose key (a hash of its full input) has a file.
+  running; a rerun skips every case whose key (a hash of its full input) has a file. Local
+  workers take the cases in batches and write each case's file themselves (they share the
+  file system); the workers of an existing cluster run one case a task and the client writes.
 - At the end ``DIR/results.parquet`` holds the rows of this sweep's cases (one per case and
   shift: the factors, the metrics, ``status``, ``error``, ``failing``), and
   ``DIR/sweep.yaml`` a copy of the sweep file.
@@ -58,9 +60,38 @@ def _combine(out_dir, keys):
     return table
 
 
+#: Most cases in one task of a local worker: a task costs the scheduler, the worker's event loop
+#: and the client several ms, a tenth of a case; batches keep it off each case (bench_sweep)
+MAX_BATCH = 8
+
+
+def batch_size(n_cases, n_workers):
+    """Cases per task on a local cluster: large enough to spread the cost of a task, small
+    enough that every worker gets about four batches (the last ones even out)."""
+    return max(1, min(MAX_BATCH, n_cases // (4 * max(1, n_workers))))
+
+
+def run_and_keep(specs, out_dir):
+    """On a worker that shares the client's file system: run each case of `specs` and write
+    its file as soon as it ends; returns whether each case ended in an error."""
+    out_dir = Path(out_dir)
+    failed = []
+    for spec in specs:
+        rows = run_case(spec)
+        _write_case(out_dir, spec["key"], rows)
+        failed.append(rows[0]["status"] == "error")
+    return failed
+
+
 # The workers' statistical profiler samples every thread's stack every 10 ms, holding the
-# interpreter the case runs in: measured 30 % slower cases with it (bench_sweep)
-WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+# interpreter the case runs in: measured 30 % slower cases with it (bench_sweep). The event
+# loop's watchdog tick (20 ms), memory monitor (100 ms) and system monitor (0.5 s) take the
+# interpreter from the case as well; at 1 s, 1 s and 2 s the speed-up of 2 workers went from
+# 1.80x to 1.84x (bench_sweep, one run each).
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s",
+                 "distributed.worker.memory.monitor-interval": "1s",
+                 "distributed.admin.system-monitor.interval": "2s"}
 
 
 def _client(workers, scheduler):
@@ -74,8 +105,50 @@ def _client(workers, scheduler):
     return Client(cluster), cluster
 
 
+def _run_local(client, todo, out_dir, n_workers, batch, bar):
+    """Batches of cases on local workers, each case's file written by its worker; a batch
+    whose worker was lost: its cases without a file get an error row. Returns the errors."""
+    from distributed import as_completed
+    chunks = [todo[i:i + batch] for i in range(0, len(todo), batch)]
+    futures = client.map(run_and_keep, chunks, [str(out_dir)] * len(chunks),
+                         key=[f"cases-{c[0]['key']}-{len(c)}" for c in chunks], pure=False)
+    by_key = {f.key: c for f, c in zip(futures, chunks)}
+    errors = 0
+    for future in as_completed(futures):
+        chunk = by_key[future.key]
+        try:
+            errors += sum(future.result())
+        except Exception as exc:  # noqa: BLE001 - a worker lost with its batch
+            for spec in chunk:
+                if not (out_dir / CASES_DIR / f"{spec['key']}.parquet").exists():
+                    _write_case(out_dir, spec["key"],
+                                [error_row(spec, f"{type(exc).__name__}: {exc}")])
+                    errors += 1
+        bar.update(len(chunk))
+    return errors
+
+
+def _run_remote(client, todo, out_dir, bar):
+    """One case a task on an existing cluster (its workers may not see this file system):
+    the rows come back and are written here. Returns the errors."""
+    from distributed import as_completed
+    futures = client.map(run_case, todo, key=[f"case-{s['key']}" for s in todo], pure=False)
+    by_key = {f.key: s for f, s in zip(futures, todo)}
+    errors = 0
+    for future in as_completed(futures):
+        spec = by_key[future.key]
+        try:
+            rows = future.result()
+        except Exception as exc:  # noqa: BLE001 - a worker lost with its case
+            rows = [error_row(spec, f"{type(exc).__name__}: {exc}")]
+        errors += rows[0]["status"] == "error"
+        _write_case(out_dir, spec["key"], rows)
+        bar.update()
+    return errors
+
+
 def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progress=True,
-              sweep_file=None):
+              sweep_file=None, batch=None):
     """Run every case of `sweep` not done yet in `out_dir`; returns a summary dict.
 
     Parameters
@@ -92,6 +165,8 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progre
         A progress bar with rate and ETA (tqdm, on stderr).
     sweep_file : Path, optional
         Copied into `out_dir` as ``sweep.yaml``.
+    batch : int, optional
+        Cases per task on a local cluster (default: :func:`batch_size`).
 
     Returns
     -------
@@ -100,7 +175,7 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progre
         ``workers``.
     """
     from tqdm import tqdm
-    out_dir = Path(out_dir)
+    out_dir = Path(out_dir).resolve()   # local workers write into it from their own cwd
     (out_dir / CASES_DIR).mkdir(parents=True, exist_ok=True)
     if sweep_file is not None:
         shutil.copyfile(sweep_file, out_dir / "sweep.yaml")
@@ -119,22 +194,14 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progre
                 _write_case(out_dir, spec["key"], rows)
                 bar.update()
         else:
-            from distributed import as_completed
             client, cluster = _client(workers or os.cpu_count(), scheduler)
             try:
                 n_workers = len(client.scheduler_info()["workers"])
-                futures = client.map(run_case, todo, key=[f"case-{s['key']}" for s in todo],
-                                     pure=False)
-                by_key = {f.key: s for f, s in zip(futures, todo)}
-                for future in as_completed(futures):
-                    spec = by_key[future.key]
-                    try:
-                        rows = future.result()
-                    except Exception as exc:  # noqa: BLE001 - a worker lost with its case
-                        rows = [error_row(spec, f"{type(exc).__name__}: {exc}")]
-                    errors += rows[0]["status"] == "error"
-                    _write_case(out_dir, spec["key"], rows)
-                    bar.update()
+                if cluster is not None:
+                    errors = _run_local(client, todo, out_dir, n_workers,
+                                        batch or batch_size(len(todo), n_workers), bar)
+                else:
+                    errors = _run_remote(client, todo, out_dir, bar)
             finally:
                 client.close()
                 if cluster is not None:

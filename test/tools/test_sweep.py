@@ -83,6 +83,28 @@ def test_two_dask_workers_give_the_serial_metrics_and_parquet_reads_back(tmp_pat
     assert pl.read_parquet(tmp_path / "dask" / "results.parquet").shape == (4, len(a.columns) + 1)
 
 
+def test_batches_on_local_workers_and_an_existing_cluster_give_the_serial_metrics(tmp_path):
+    """The two ways work reaches workers: batches of cases whose files the local workers write
+    (here 3 a task, the last batch short), and one case a task on a cluster given by its
+    scheduler's address, the client writing the files."""
+    import pandas as pd
+    from distributed import LocalCluster
+    sweep = sweep_from_dict(_sweep())
+    run_sweep(sweep, tmp_path / "serial", serial=True, progress=False)
+    local = run_sweep(sweep, tmp_path / "local", workers=2, batch=3, progress=False)
+    assert local["ran"] == 4 and local["errors"] == 0 and local["workers"] == 2
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        remote = run_sweep(sweep, tmp_path / "remote", scheduler=cluster.scheduler_address,
+                           progress=False)
+    assert remote["ran"] == 4 and remote["workers"] == 1
+    tables = [pd.read_parquet(tmp_path / name / "results.parquet").set_index("key").sort_index()
+              for name in ("serial", "local", "remote")]
+    for other in tables[1:]:
+        assert list(other.index) == list(tables[0].index)
+        assert (other[METRICS + ["passed"]] == tables[0][METRICS + ["passed"]]).all().all()
+
+
 def test_the_metrics_are_those_of_the_closed_loop_run_alone(tmp_path):
     """A case of the sweep equals the same shift run with run_closed_loop and scored with
     shift_reports: nothing of the sweep's machinery changes the numbers."""
