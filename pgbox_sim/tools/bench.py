@@ -24,9 +24,12 @@ from .scoring import score
 REPEATS = 5  # runs of each timed loop; the median is reported
 
 
-def step_costs(scenario):
-    """Wall time of each model step [us] over one run of `scenario` (array, length n_steps)."""
+def step_costs(scenario, compiled=True):
+    """Wall time of each model step [us] over one run of `scenario` (array, length n_steps);
+    `compiled` False: every step by the Python path (the compiled kernel set aside)."""
     sim = GearboxSimulator(scenario.gearbox, scenario.dt)
+    if not compiled:
+        sim._kernel = None
     n = scenario.n_steps
     rows = scenario.pressures.at(scenario.dt * np.arange(n + 1)).tolist()
     sim.reset(scenario.gear, scenario.input_speed, output_speed=scenario.output_speed,

@@ -96,6 +96,8 @@ def measure(repeats=REPEATS, bdf_cycle=True, print_fn=print):
                                                  1 if name == "cycle" else repeats)
     shift = load_scenario(SHIFT)
     fig["step_us"] = float(np.median(np.concatenate([step_costs(shift) for _ in range(repeats)])))
+    fig["step_python_us"] = float(np.median(np.concatenate(
+        [step_costs(shift, compiled=False) for _ in range(repeats)])))
     fig["fixed_in_ms"] = 1e3 * _median_wall(lambda: run_scenario(shift), repeats)
     fig["bdf_in_ms"] = 1e3 * _median_wall(lambda: run_bdf(shift, rtol=1e-6), 3)
 
@@ -111,7 +113,8 @@ def measure(repeats=REPEATS, bdf_cycle=True, print_fn=print):
             line += (f", BDF {fig[f'{name}_bdf_s']:.3f} s "
                      f"(BDF/fixed {fig[f'{name}_bdf_s'] / fig[f'{name}_s']:.1f})")
         print_fn(line)
-    print_fn(f"in-process, 3->4: step median {fig['step_us']:.2f} us; run {fig['fixed_in_ms']:.1f}"
+    print_fn(f"in-process, 3->4: step median {fig['step_us']:.2f} us (Python path "
+             f"{fig['step_python_us']:.2f} us); run {fig['fixed_in_ms']:.1f}"
              f" ms against BDF {fig['bdf_in_ms']:.1f} ms "
              f"(BDF/fixed {fig['bdf_in_ms'] / fig['fixed_in_ms']:.1f})")
     fig["cli_rtf"] = t_cycle / fig["cycle_s"]
