@@ -14,9 +14,11 @@ machine's state:
   ``--solver bdf`` (solve_ivp BDF, rtol 1e-6, no step limit, the same lock logic);
 * in-process: the model step's median (events included) and both solvers' run times.
 
-The last line checks the targets of issue 12: step median <= 3 us, the CLI with CSV >= 100x
-real time as a whole process, the fixed step >= 5x faster than BDF on the 3->4 shift, start-up
-under 1 s.
+The last line checks the targets of issue 12: step median <= 3 us; the CLI with CSV >= 100x
+real time as a whole process, on the 60 s run (a 1.5 s run cannot be: the interpreter
+importing numpy takes longer than 15 ms, and the line says how long); the fixed step >= 5x
+faster than BDF on the 3->4 shift, the solvers against each other in one process (as whole
+processes both pay the same start-up, and the line gives that ratio too); start-up under 1 s.
 """
 import argparse
 import os
@@ -120,16 +122,20 @@ def measure(repeats=REPEATS, bdf_cycle=True, print_fn=print):
     fig["cli_rtf"] = t_cycle / fig["cycle_s"]
     fig["bdf_ratio"] = fig["shift_bdf_s"] / fig["shift_s"]
     fig["bdf_ratio_in"] = fig["bdf_in_ms"] / fig["fixed_in_ms"]
+    floor_rtf = t_shift / fig["floor_s"]
     checks = [
-        ("step", fig["step_us"] <= TARGETS["step_us"], f"{fig['step_us']:.2f} us <= 3"),
-        ("CLI cycle", fig["cli_rtf"] >= TARGETS["cli_rtf"], f"{fig['cli_rtf']:.0f}x >= 100x"),
-        ("BDF/fixed whole process", fig["bdf_ratio"] >= TARGETS["bdf_ratio"],
-         f"{fig['bdf_ratio']:.1f} >= 5"),
-        ("BDF/fixed in-process", fig["bdf_ratio_in"] >= TARGETS["bdf_ratio"],
-         f"{fig['bdf_ratio_in']:.1f} >= 5"),
-        ("start-up", fig["startup_s"] < TARGETS["startup_s"], f"{fig['startup_s']:.2f} s < 1")]
-    print_fn("targets: " + "; ".join(f"{name} {text} {'met' if ok else 'MISSED'}"
-                                     for name, ok, text in checks))
+        ("step", fig["step_us"] <= TARGETS["step_us"], f"{fig['step_us']:.2f} us <= 3", ""),
+        ("CLI with CSV, whole process, 60 s run", fig["cli_rtf"] >= TARGETS["cli_rtf"],
+         f"{fig['cli_rtf']:.0f}x >= 100x",
+         f" (the 1.5 s shift: {t_shift / fig['shift_s']:.0f}x; the interpreter importing numpy "
+         f"alone allows it {floor_rtf:.0f}x)"),
+        ("BDF/fixed on the 3->4", fig["bdf_ratio_in"] >= TARGETS["bdf_ratio"],
+         f"{fig['bdf_ratio_in']:.1f} >= 5",
+         f" (as whole processes {fig['bdf_ratio']:.1f}: both pay the start-up, BDF scipy's "
+         f"import too; on the 60 s run {fig.get('cycle_bdf_s', float('nan')) / fig['cycle_s']:.1f})"),
+        ("start-up", fig["startup_s"] < TARGETS["startup_s"], f"{fig['startup_s']:.2f} s < 1", "")]
+    print_fn("targets: " + "; ".join(f"{name} {text} {'met' if ok else 'MISSED'}{aside}"
+                                     for name, ok, text, aside in checks))
     return fig
 
 
