@@ -66,7 +66,7 @@ def _stop(proc, name):
 
 
 def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seconds=None,
-            priority=0, spin_wait_us=0, soak=False, params=()):
+            priority=None, spin_wait_us=0, soak=False, params=()):
     """One run: the machine floor, then the node for `seconds` with this process subscribed.
 
     Parameters
@@ -80,7 +80,7 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     floor_seconds : float, optional
         Duration of the machine-floor loop [s] (default: a quarter of `seconds`, at most 30).
     priority, spin_wait_us : int
-        The node's ``realtime_priority`` and ``spin_wait_us``.
+        The node's ``realtime_priority`` (None: the node's default) and ``spin_wait_us``.
     soak : bool
         Run the example shift controller as well and keep it shifting 3->4->3.
     params : sequence of str
@@ -107,7 +107,8 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     ros = ["--ros-args", "-r", "__ns:=/bench"]
     node_proc = subprocess.Popen(
         [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", *ros,
-         "-p", f"realtime_priority:={priority}", "-p", "command_timeout:=100.0",
+         *(("-p", f"realtime_priority:={priority}") if priority is not None else ()),
+         "-p", "command_timeout:=100.0",
          "-p", f"spin_wait_us:={spin_wait_us}", "-p", f"executor:={executor}",
          "-p", f"rate_hz:={float(rate_hz)}", *(a for p in params for a in ("-p", p))])
     ctl_proc = None
@@ -284,7 +285,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rate-hz", type=float, default=1000.0, help="the node's rate_hz")
-    ap.add_argument("--realtime-priority", type=int, default=0)
+    ap.add_argument("--realtime-priority", type=int, default=None,
+                    help="the node's realtime_priority (default: the node's own, 50)")
     ap.add_argument("--spin-wait-us", type=int, default=0,
                     help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
     ap.add_argument("--executor", default="single_threaded", choices=EXECUTORS,

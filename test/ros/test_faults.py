@@ -228,8 +228,9 @@ def _window_p99(probe, start, end):
     return [float(d[3]["period_jitter_us_p99"]) for d in probe.diags if start < d[0] <= end]
 
 
-# the node's parameters in the flood test (PGBOX_FLOOD_NODE="executor:=inline realtime_priority:=50"
-# to measure the levers); the lateness under the flood against the calm part is printed (-s)
+# the node's parameters in the flood test (PGBOX_FLOOD_NODE="executor:=inline realtime_priority:=0"
+# to measure the levers); the lateness under the flood against the calm part is printed (-s), a
+# timing figure for docs/measured.md, not asserted (the VM's noise would make it flaky)
 FLOOD_NODE = tuple(os.environ.get("PGBOX_FLOOD_NODE", "").split())
 
 
