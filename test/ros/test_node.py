@@ -464,7 +464,7 @@ def test_the_node_drives_a_car_powertrain(node_factory):
     proc, ctl = node_factory("/car", "clock_mode:=lockstep", "gearbox_config:=zf_8hp70_car",
                              "initial_gear:=1", "initial_input_speed:=0.0",
                              "initial_engine_speed:=78.5", "initial_brake:=1.0",
-                             "holding_pressure:=1.6e6")
+                             "holding_pressure:=1.6e6", "start_after_subscribers:=1")
     driver = ctl.node.create_publisher(DriverInput, "driver_input", COMMAND_QOS)
     grade = ctl.node.create_publisher(RoadGrade, "road_grade", COMMAND_QOS)
     readings = []
@@ -475,9 +475,16 @@ def test_the_node_drives_a_car_powertrain(node_factory):
 
     def step(n):   # in rounds of 100 ticks: the state queue never overflows
         for _ in range(n // 100):
-            fut = ctl.step.call_async(Step.Request(ticks=100))
-            ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
-            assert fut.result().success
+            end = time.monotonic() + 20.0   # refused until the node's writer has matched us
+            while True:
+                fut = ctl.step.call_async(Step.Request(ticks=100))
+                ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
+                res = fut.result()
+                if res.success or not res.message.startswith("not started") \
+                        or time.monotonic() > end:
+                    break
+                ctl.spin(0.05)
+            assert res.success, res.message
             ctl.spin(0.01)
     step(500)
     assert ctl.wait_for(lambda: len(ctl.states) >= 500)
