@@ -50,7 +50,7 @@ PARAMETERS = (
     Parameter("command_timeout", 0.5, "age after which a command is stale [s]", 0.001, 3600.0),
     Parameter("stale_command_policy", "hold", "hold: keep the last commands when stale "
               "(flagged in diagnostics); release: drain every clutch to 0 Pa"),
-    Parameter("realtime_priority", 50, "SCHED_FIFO priority of the loop thread, where the "
+    Parameter("realtime_priority", 0, "SCHED_FIFO priority of the loop thread, where the "
               "OS allows it (a warning and normal scheduling where not); 0: normal scheduling",
               0, 99),
     Parameter("start_after_subscribers", 0, "hold the clock at its start until `state` has this "

@@ -286,7 +286,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rate-hz", type=float, default=1000.0, help="the node's rate_hz")
     ap.add_argument("--realtime-priority", type=int, default=None,
-                    help="the node's realtime_priority (default: the node's own, 50)")
+                    help="the node's realtime_priority (default: the node's own, 0)")
     ap.add_argument("--spin-wait-us", type=int, default=0,
                     help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
     ap.add_argument("--executor", default="single_threaded", choices=EXECUTORS,

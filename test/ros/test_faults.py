@@ -228,7 +228,7 @@ def _window_p99(probe, start, end):
     return [float(d[3]["period_jitter_us_p99"]) for d in probe.diags if start < d[0] <= end]
 
 
-# the node's parameters in the flood test (PGBOX_FLOOD_NODE="executor:=inline realtime_priority:=0"
+# the node's parameters in the flood test (PGBOX_FLOOD_NODE="executor:=inline realtime_priority:=50"
 # to measure the levers); the lateness under the flood against the calm part is printed (-s), a
 # timing figure for docs/measured.md, not asserted (the VM's noise would make it flaky)
 FLOOD_NODE = tuple(os.environ.get("PGBOX_FLOOD_NODE", "").split())
@@ -299,7 +299,9 @@ rclpy.shutdown()
 def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history_each(
         processes, probe_factory):
     ns = "/fault_subs"
-    node = processes("pgbox_sim.ros.gearbox_node", ns)
+    # PGBOX_SUBS_NODE="realtime_priority:=50": the node's parameters, to measure the levers
+    node = processes("pgbox_sim.ros.gearbox_node", ns,
+                     params=tuple(os.environ.get("PGBOX_SUBS_NODE", "").split()))
     probe = probe_factory(ns)
     _wait_running(probe)
     # the first rounds: the state writer's history (5000 deep, kept until every reliable
