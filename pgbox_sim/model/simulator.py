@@ -358,6 +358,10 @@ class GearboxSimulator:
                     self._resolve_after_kernel(code)
                 return
             self._lists()   # an event inside the step: the Python path takes it
+        self._step_python(pressures, input_torque, load_torque, t_end)
+
+    def _step_python(self, pressures, input_torque, load_torque, t_end):
+        """:meth:`step` in Python: the nominal trial, then events located and resolved."""
         p_end = list(pressures)
         load_end = self._load if load_torque is None else float(load_torque)
         mode = self._mode
@@ -446,8 +450,11 @@ class GearboxSimulator:
                     self.write_row(rows[k])
                     k += 1
                     continue
+            # no history, or the kernel found an event in this step: the Python path takes it
             tau = float(input_torque[k])
-            self.step(list(map(float, pressures[k])), None if tau != tau else tau, load)
+            self._lists()
+            self._step_python(list(map(float, pressures[k])), None if tau != tau else tau, load,
+                              self._t_start + (self._n + 1) * self.dt)
             self.write_row(rows[k])
             k += 1
 
