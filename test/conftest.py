@@ -5,6 +5,7 @@ process id, so that two sessions at once do not hear each other), set before any
 imports rclpy; the processes the tests start inherit it.
 """
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,17 @@ CONFIG = ROOT / "config"
 SHARED_REFERENCE = ROOT.parent / "shared" / "reference"
 REFERENCE_SCENARIOS = sorted(p.stem for p in DATA.glob("*.yaml"))
 os.environ.update(ROS_DOMAIN_ID=str(20 + os.getpid() % 80), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+def spin_until(executor, predicate, timeout):
+    """Spin `executor` in 5 ms slices until `predicate()` holds (True) or `timeout` [s] has
+    passed (False): how the ROS tests wait for messages."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.005)
+        if predicate():
+            return True
+    return False
 
 
 @pytest.fixture(scope="session")

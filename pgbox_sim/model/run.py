@@ -62,11 +62,6 @@ def write_table_csv(path, columns, data):
         f.writelines(",".join(map(repr, row)) + "\n" for row in data.tolist())
 
 
-def state_row(sim):
-    """One CSV row (list of float) of the simulator's current state."""
-    return sim.row()
-
-
 def run_scenario(scenario, progress=None):
     """Simulate `scenario` at its fixed step.
 
@@ -136,7 +131,7 @@ def run_powertrain(scenario, progress=None):
         sim = ps.sim
         t_pump, t_turbine = (sim.external_torques + [0.0, 0.0])[:2] if pt.converter else (0.0, 0.0)
         pressures = ps.pressures
-        return (state_row(sim)
+        return (sim.row()
                 + [ps.engine_speed, ps.turbine_speed, ps.vehicle_speed, ps.acceleration,
                    t_pump, t_turbine, ps.pedal, ps.brake, ps.grade,
                    ps.engine.reduction_request if ps.engine is not None else 0.0]

@@ -99,12 +99,9 @@ class GearboxSimulator:
                                f"{layout.size}: rebuild it (make setup)")
         self._layout, self._con = layout, con
         self._st = np.zeros(layout.size)
-        L, m, nc, nu = layout, self._m, self._nc, self.modes.nu
-        self._spans = {name: L.span(name, size) for name, size in (
-            ("x", m), ("obs", nk), ("u", nu), ("u_prev", nu), ("T", nc), ("mu", nc),
-            ("mu_prev", nc), ("p", nc), ("dir", nc), ("armed", nc), ("needed", nc),
-            ("p_end", nc))}
-        self._engine_span = L.span("engine", 4)
+        self._spans = {name: layout.span(name) for name in (
+            "x", "obs", "u", "u_prev", "T", "mu", "mu_prev", "p", "dir", "armed", "needed",
+            "p_end", "engine")}
         self._kernel = step_kernel.nominal_step
         self._row_kernel = step_kernel.state_row_into
 
@@ -112,7 +109,7 @@ class GearboxSimulator:
         """The engine's states for the compiled step (:func:`step_kernel.engine_state`): set
         before each step, after the engine's states have advanced."""
         if self._kernel is not None:
-            self._st[self._engine_span] = values
+            self._st[self._spans["engine"]] = values
 
     @property
     def kernel(self):

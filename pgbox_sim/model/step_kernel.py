@@ -66,6 +66,7 @@ class KernelLayout:
 
     def __init__(self, m, nc, nk, nu):
         self.m, self.nc, self.nk, self.nu = m, nc, nk, nu
+        self._sizes = {}
         at = 0
         for name, size in (("x", m), ("obs", nk), ("u", nu), ("u_prev", nu), ("T", nc),
                            ("mu", nc), ("mu_prev", nc), ("p", nc), ("dir", nc), ("armed", nc),
@@ -74,13 +75,14 @@ class KernelLayout:
                            ("w_out", m + nk + nc),
                            ("w_u", nu), ("w_mu", nc)):
             setattr(self, name, at)
+            self._sizes[name] = size
             at += size
         self.size = at
 
-    def span(self, name, size):
-        """slice of field `name` of `size` entries."""
+    def span(self, name):
+        """The slice of field `name` in the flat state."""
         start = getattr(self, name)
-        return slice(start, start + size)
+        return slice(start, start + self._sizes[name])
 
 
 def constants(gearbox, layout, in_obs, engine=None, converter=None):

@@ -9,7 +9,7 @@ Output is sampled every ``scenario.dt`` from the dense output.
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..model.run import RunResult, state_row
+from ..model.run import RunResult
 from ..model.run_csv import csv_columns
 from ..model.simulator import GearboxSimulator
 from ..model.validate import ConfigError
@@ -98,7 +98,7 @@ def run_bdf(scenario, rtol=1e-6, atol=1e-6):
         # samples before the event belong to this mode; a sample at the event, to the next
         while k <= n and (grid[k] < t_stop - 1e-12 or (not hit and grid[k] <= t_end)):
             sim.set_state(grid[k], sol.sol(grid[k]), pressure_at(grid[k]))
-            data[k] = state_row(sim)
+            data[k] = sim.row()
             k += 1
         if not hit:
             break

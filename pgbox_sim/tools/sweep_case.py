@@ -26,7 +26,6 @@ from ..control.shift_quality import shift_reports
 from ..model.modes import ModeTable
 from ..model.powertrain import powertrain_from_dict
 from ..model.powertrain_sim import PowertrainSimulator
-from ..model.run import state_row
 from ..model.run_csv import csv_columns
 
 RESULT_METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare")
@@ -103,7 +102,7 @@ def run_closed_loop_case(spec):
     every = int(case["every"])
     n = int(round(float(case["duration"]) / sim.dt))
     pending = sorted(script)
-    requests, rows = [], [state_row(sim.sim)]
+    requests, rows = [], [sim.sim.row()]
     pressures = setpoints
     for k in range(n):
         if k % every == 0:
@@ -121,7 +120,7 @@ def run_closed_loop_case(spec):
             if plant and hasattr(ctl, "torque_reduction"):
                 sim.set_inputs(torque_reduction=ctl.torque_reduction)
         sim.step(pressures, None, load)
-        row = state_row(sim.sim)
+        row = sim.sim.row()
         if not all(map(math.isfinite, row)):
             raise CaseError(f"non-finite state at t = {sim.t:.4f} s")
         rows.append(row)

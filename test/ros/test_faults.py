@@ -20,6 +20,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from pgbox_msgs.msg import GearboxState, GearRequest, ShiftStatus  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.ros.stamps import seconds  # noqa: E402
+from conftest import spin_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
@@ -76,12 +77,7 @@ class Probe:
         self.wait_for(lambda: False, seconds_)
 
     def wait_for(self, predicate, timeout):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.005)
-            if predicate():
-                return True
-        return False
+        return spin_until(self.executor, predicate, timeout)
 
     def request(self, gear):
         self.requests.publish(GearRequest(gear=gear))

@@ -19,6 +19,7 @@ from pgbox_msgs.srv import Step  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.model.run import run_scenario  # noqa: E402
 from pgbox_sim.model.scenario import scenario_from_dict  # noqa: E402
+from conftest import spin_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
@@ -50,12 +51,7 @@ class Controller:
             self.executor.spin_once(timeout_sec=0.005)
 
     def wait_for(self, predicate, timeout=10.0):
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.005)
-            if predicate():
-                return True
-        return False
+        return spin_until(self.executor, predicate, timeout)
 
     def wait_matched(self, clock=False, timeout=20.0):
         """Until DDS has matched us with the node: state to us, our commands (and /clock) to
