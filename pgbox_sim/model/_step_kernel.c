@@ -11,6 +11,7 @@
 #include <Python.h>
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
 /* must equal lock_logic.py's constants; step_kernel.py checks them against the module's */
 #define DIRECTION_DEADBAND 1e-9
@@ -568,14 +569,104 @@ static PyObject *py_state_row_into(PyObject *self, PyObject *const *args, Py_ssi
     Py_RETURN_NONE;
 }
 
+/* The outputs a state message carries, as outputs_into writes them: NOUT fields, each at a
+ * byte offset of the buffer (< 0: not written). */
+#define NOUT 9
+enum { O_SPEEDS, O_SLIPS, O_TORQUES, O_CAPACITIES, O_PRESSURES, O_LOCKED, O_SHAFT, O_INPUT,
+       O_LOAD };
+
+static void put_doubles(char *buf, int64_t at, const double *v, Py_ssize_t n)
+{
+    if (at >= 0)
+        memcpy(buf + at, v, (size_t)n * sizeof(double));
+}
+
+static PyObject *py_outputs_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "outputs_into(st, con, mask, buf, offsets)");
+        return NULL;
+    }
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+    PyErr_SetString(PyExc_RuntimeError, "outputs_into writes little-endian doubles: this host "
+                    "is big endian");
+    return NULL;
+#endif
+    Py_buffer vcon, vst, vbuf, voff;
+    if (get_doubles(args[1], &vcon, HEAD, 0, "con") < 0)
+        return NULL;
+    layout_t L;
+    const double *con = (const double *)vcon.buf;
+    make_layout(&L, con);
+    const int64_t mask = PyLong_AsLongLong(args[2]);
+    if (PyErr_Occurred()) {
+        PyBuffer_Release(&vcon);
+        return NULL;
+    }
+    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0) {
+        PyBuffer_Release(&vcon);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[3], &vbuf, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
+        PyBuffer_Release(&vst);
+        PyBuffer_Release(&vcon);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[4], &voff, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyBuffer_Release(&vbuf);
+        PyBuffer_Release(&vst);
+        PyBuffer_Release(&vcon);
+        return NULL;
+    }
+    const Py_ssize_t nc = L.nc, nw = L.nk - L.nc - 1;
+    const Py_ssize_t size[NOUT] = {8 * nw, 8 * nc, 8 * nc, 8 * nc, 8 * nc, nc, 8, 8, 8};
+    const int64_t *off = (const int64_t *)voff.buf;
+    int bad = voff.itemsize != 8 || voff.len != NOUT * 8 || voff.format == NULL
+              || (strcmp(voff.format, "q") != 0 && strcmp(voff.format, "l") != 0);
+    for (int f = 0; !bad && f < NOUT; f++)
+        bad = off[f] >= 0 && off[f] + size[f] > vbuf.len;
+    if (bad) {
+        PyErr_Format(PyExc_ValueError, "offsets: need %d int64 byte offsets, each field inside "
+                     "the buffer of %zd bytes", NOUT, vbuf.len);
+    } else {
+        const double *st = (const double *)vst.buf, *obs = st + L.OBS, *u = st + L.U,
+                     *T = st + L.T, *p = st + L.P, *cap_per_pa = con + HEAD + nc;
+        char *buf = (char *)vbuf.buf;
+        put_doubles(buf, off[O_SPEEDS], obs + nc + 1, nw);
+        put_doubles(buf, off[O_SLIPS], obs, nc);
+        put_doubles(buf, off[O_PRESSURES], p, nc);
+        put_doubles(buf, off[O_SHAFT], obs + nc, 1);
+        put_doubles(buf, off[O_INPUT], u, 1);
+        put_doubles(buf, off[O_LOAD], u + 1, 1);
+        for (Py_ssize_t i = 0; i < nc; i++) {
+            const int locked = (mask >> i) & 1;
+            const double torque = locked ? T[i] : u[2 + i], capacity = cap_per_pa[i] * p[i];
+            if (off[O_TORQUES] >= 0)
+                memcpy(buf + off[O_TORQUES] + 8 * i, &torque, sizeof(double));
+            if (off[O_CAPACITIES] >= 0)
+                memcpy(buf + off[O_CAPACITIES] + 8 * i, &capacity, sizeof(double));
+            if (off[O_LOCKED] >= 0)
+                buf[off[O_LOCKED] + i] = (char)locked;
+        }
+    }
+    PyBuffer_Release(&voff);
+    PyBuffer_Release(&vbuf);
+    PyBuffer_Release(&vst);
+    PyBuffer_Release(&vcon);
+    if (bad)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
 static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
                          DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
                          SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
-                         HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT);
+                         HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT, "NOUT", NOUT);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)
@@ -599,6 +690,11 @@ static PyMethodDef methods[] = {
      " -> (k, code): nominal steps of an open-loop run until one needs Python."},
     {"state_row_into", (PyCFunction)(void (*)(void))py_state_row_into, METH_FASTCALL,
      "state_row_into(st, con, t, mask, row): the CSV row of the flat state into row."},
+    {"outputs_into", (PyCFunction)(void (*)(void))py_outputs_into, METH_FASTCALL,
+     "outputs_into(st, con, mask, buf, offsets): the outputs of the flat state written into "
+     "the writable bytes buf at byte offsets (int64[9]: speeds, slips, torques, capacities, "
+     "pressures as float64, locked as one byte each, shaft, input, load torque as float64; "
+     "< 0: not written), little endian."},
     {"constants", py_constants, METH_NOARGS, "The thresholds and layout constants compiled in."},
     {"state_size", py_state_size, METH_O, "Length of the flat state vector for constants con."},
     {NULL, NULL, 0, NULL},

@@ -7,13 +7,21 @@ engine's slow states advance, the road load is taken at the speed at the step's 
 the model steps; the sensors integrate the new speeds. Without parts it is the gearbox
 simulator unchanged.
 """
+import struct
+
 from .engine import Engine
 from .hydraulics import Actuator
 from .powertrain import TCC
 from .sensors import make_sensors
 from .simulator import GearboxSimulator
-from .step_kernel import engine_state
+from .step_kernel import OUTPUT_FIELDS, engine_state
 from .vehicle import BRAKE, BRAKE_PRESSURE
+
+#: The outputs :meth:`PowertrainSimulator.output_writer` adds to the gearbox's: float64 arrays
+#: per element [Pa, 0..1], then scalars [rad/s, rad/s, m/s, m/s^2].
+POWERTRAIN_OUTPUTS = ("setpoints", "fill", "engine_speed", "turbine_speed", "vehicle_speed",
+                      "acceleration")
+_F64 = struct.Struct("<d")
 
 
 class PowertrainSimulator:
@@ -222,6 +230,75 @@ class PowertrainSimulator:
                 "turbine_speed": speeds[pt.turbine_index],
                 "vehicle_speed": v.speed(speeds[pt.gearbox.output_index]) if v else nan,
                 "acceleration": self.acceleration if v else nan}
+
+    def output_writer(self, offsets):
+        """:meth:`GearboxSimulator.output_writer
+        <pgbox_sim.model.simulator.GearboxSimulator.output_writer>` with the powertrain's
+        outputs as :meth:`outputs` gives them: ``pressures`` actual, and the fields of
+        :data:`POWERTRAIN_OUTPUTS` (the speeds among them read from ``speeds``, which must then
+        be written too).
+
+        Parameters
+        ----------
+        offsets : dict
+            Byte offset of each field to write, by name.
+
+        Returns
+        -------
+        callable
+            ``write(buf)`` into the writable buffer `buf`.
+        """
+        unknown = sorted(set(offsets) - set(OUTPUT_FIELDS) - set(POWERTRAIN_OUTPUTS))
+        if unknown:
+            raise ValueError(f"output_writer: {unknown} are not outputs of the powertrain")
+        speeds_at = offsets.get("speeds")
+        derived = {"engine_speed", "turbine_speed", "vehicle_speed"} & set(offsets)
+        if derived and speeds_at is None:
+            raise ValueError(f"output_writer: {sorted(derived)} are read from speeds: give "
+                             f"its offset too")
+        write_box = self.sim.output_writer({k: v for k, v in offsets.items()
+                                            if k in OUTPUT_FIELDS})
+        pt, nc = self.powertrain, self.powertrain.gearbox.n_clutches
+        nan = float("nan")
+        per_element = struct.Struct(f"<{nc}d")
+        pressures_at = offsets.get("pressures")
+        actuated = [(pressures_at + 8 * i, act) for i, act in self.actuators.items()
+                    ] if pressures_at is not None else []
+        setpoints_at, fill_at = offsets.get("setpoints"), offsets.get("fill")
+        ones = (1.0,) * nc
+
+        def speed_at(index):
+            return None if speeds_at is None else speeds_at + 8 * index
+        # (destination, source) byte offsets of the speeds copied within the buffer
+        copies = [(offsets[name], speed_at(index)) for name, index in (
+            ("engine_speed", pt.engine_index), ("turbine_speed", pt.turbine_index))
+            if name in offsets and (name != "engine_speed" or self.engine is not None)]
+        constants = [(offsets[name], nan) for name in ("engine_speed", "vehicle_speed",
+                                                       "acceleration")
+                     if name in offsets and (self.engine is None if name == "engine_speed"
+                                             else pt.vehicle is None)]
+        vehicle_at = offsets.get("vehicle_speed") if pt.vehicle is not None else None
+        output_at = speed_at(pt.gearbox.output_index)
+        acceleration_at = offsets.get("acceleration") if pt.vehicle is not None else None
+
+        def write(buf):
+            write_box(buf)
+            for at, act in actuated:
+                _F64.pack_into(buf, at, act.pressure)
+            if setpoints_at is not None:
+                per_element.pack_into(buf, setpoints_at, *self.setpoints)
+            if fill_at is not None:
+                per_element.pack_into(buf, fill_at, *(self.fill if self.actuators else ones))
+            for at, source in copies:
+                buf[at:at + 8] = buf[source:source + 8]
+            for at, value in constants:
+                _F64.pack_into(buf, at, value)
+            if vehicle_at is not None:
+                _F64.pack_into(buf, vehicle_at,
+                               pt.vehicle.speed(_F64.unpack_from(buf, output_at)[0]))
+            if acceleration_at is not None:
+                _F64.pack_into(buf, acceleration_at, self.acceleration)
+        return write
 
     def __getattr__(self, name):
         # everything else (t, speeds, slips, torques, locked, gear, events, ...) is the model's

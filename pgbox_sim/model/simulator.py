@@ -14,6 +14,7 @@ candidates in clutch order with an M-orthogonal projection, repeat) are
 :class:`~pgbox_sim.model.lock_logic.ClutchLocks`; this module does the stepping.
 """
 import math
+import struct
 
 import numpy as np
 
@@ -739,6 +740,49 @@ class GearboxSimulator:
         capacities = [c * v for c, v in zip(self.locks.capacity_per_pa, p)]
         return (obs[nc + 1:], obs[:nc], torques, capacities, p, locked, obs[nc], u[0], u[1],
                 self.gear)
+
+    def output_writer(self, offsets):
+        """A function that writes what :meth:`outputs` gives into a buffer (a publisher that
+        sends a state as its bytes): from the compiled step's state when that is current
+        (:func:`step_kernel.outputs_into`, no lists made), else from the lists.
+
+        Parameters
+        ----------
+        offsets : dict
+            Byte offset in the buffer of each field to write, by its name in
+            :data:`step_kernel.OUTPUT_FIELDS` (``speeds`` ... ``load_torque``). Little endian:
+            float64, ``locked`` one byte (0/1) per element.
+
+        Returns
+        -------
+        callable
+            ``write(buf)``: the outputs now into the writable buffer `buf` (a ``bytearray``).
+        """
+        names = step_kernel.OUTPUT_FIELDS
+        unknown = sorted(set(offsets) - set(names))
+        if unknown:
+            raise ValueError(f"output_writer: {unknown} are not outputs; expected some of "
+                             f"{', '.join(names)}")
+        count = {"speeds": self._nw, "locked": self._nc, "shaft_torque": 1, "input_torque": 1,
+                 "load_torque": 1}
+        packers = [(k, struct.Struct(f"<{count.get(name, self._nc)}"
+                                     f"{'?' if name == 'locked' else 'd'}"), offsets[name],
+                    count.get(name) != 1)
+                   for k, name in enumerate(names) if name in offsets]
+        table = np.array([offsets.get(name, -1) for name in names], dtype=np.int64)
+        compiled = step_kernel.outputs_into if self._kernel is not None else None
+
+        def write(buf):
+            if compiled is not None and self._arrays_ok:
+                compiled(self._st, self._con, self._mask, buf, table)
+                return
+            values = self.outputs()
+            for k, packer, at, sequence in packers:
+                if sequence:
+                    packer.pack_into(buf, at, *values[k])
+                else:
+                    packer.pack_into(buf, at, values[k])
+        return write
 
     def row(self):
         """The state as one CSV row (list of float): t, speeds, slips, torques, locked (1/0),

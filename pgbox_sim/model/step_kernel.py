@@ -43,6 +43,11 @@ EVENT_INSIDE = 2    # nothing changed: an event lies inside the step, take it in
 _CAND_SHIFT, _BRK_SHIFT = 2, 32
 _HEAD = 14   # entries of the constants vector before the per-element ones
 MAX_KERNEL_CLUTCHES = 29   # candidates and breakaways fit the bits of one int64
+#: What :func:`outputs_into` writes, in the order of its byte offsets: float64 arrays (speeds
+#: per inertia, the rest per element), ``locked`` as one byte (0/1) per element, then three
+#: float64 scalars [rad/s, N*m, Pa].
+OUTPUT_FIELDS = ("speeds", "slips", "torques", "capacities", "pressures", "locked",
+                 "shaft_torque", "input_torque", "load_torque")
 
 try:
     if os.environ.get(KERNEL_ENV, "").lower() == "python":
@@ -168,7 +173,8 @@ def _check_extension(ext):
     built = ext.constants()
     ours = {"DIRECTION_DEADBAND": DIRECTION_DEADBAND, "CAPACITY_MARGIN": CAPACITY_MARGIN,
             "SAME_INSTANT": SAME_INSTANT, "CONVERTER_SPEED_FLOOR": CONVERTER_SPEED_FLOOR,
-            "HEAD": _HEAD, "CAND_SHIFT": _CAND_SHIFT, "BRK_SHIFT": _BRK_SHIFT}
+            "HEAD": _HEAD, "CAND_SHIFT": _CAND_SHIFT, "BRK_SHIFT": _BRK_SHIFT,
+            "NOUT": len(OUTPUT_FIELDS)}
     if built != ours:
         raise ImportError(f"pgbox_sim.model._step_kernel was built with {built}, the Python "
                           f"path has {ours}: rebuild it (make setup)")
@@ -179,8 +185,9 @@ if _step_kernel is not None:
     nominal_step = _step_kernel.nominal_step
     state_row_into = _step_kernel.state_row_into
     run_steps = _step_kernel.run_steps
+    outputs_into = _step_kernel.outputs_into
 else:
-    nominal_step = state_row_into = run_steps = None
+    nominal_step = state_row_into = run_steps = outputs_into = None
 
 
 def available():

@@ -3,6 +3,8 @@ as a message object or (the node's hot path) as its serialized bytes
 (:mod:`~pgbox_sim.ros.state_wire`)."""
 from pgbox_msgs.msg import GearboxState, SpeedSensors
 
+import struct
+
 from .stamps import set_stamp, split
 from .state_wire import CdrLayout
 
@@ -16,6 +18,14 @@ VARIABLE = ("header.stamp.sec", "header.stamp.nanosec", "speed", "clutch_slip",
 PER_CLUTCH = ("clutch_slip", "clutch_torque", "clutch_capacity", "clutch_pressure",
               "clutch_pressure_command", "clutch_fill")
 _NAN = float("nan")
+# message field -> the simulator's output written there (PowertrainSimulator.output_writer)
+WRITTEN = {"speed": "speeds", "clutch_slip": "slips", "clutch_torque": "torques",
+           "clutch_capacity": "capacities", "clutch_pressure": "pressures",
+           "clutch_locked": "locked", "shaft_torque": "shaft_torque",
+           "input_torque": "input_torque", "load_torque": "load_torque",
+           "engine_speed": "engine_speed", "turbine_speed": "turbine_speed",
+           "vehicle_speed": "vehicle_speed", "vehicle_acceleration": "acceleration",
+           "clutch_pressure_command": "setpoints", "clutch_fill": "fill"}
 
 
 class StateMessages:
@@ -36,6 +46,17 @@ class StateMessages:
                              **{k: [0.0] * nc for k in PER_CLUTCH})
         proto.header.frame_id = self.frame_id
         self.layout = CdrLayout(proto, VARIABLE)
+        at = self.layout.offsets
+        self._buffer = None   # the last message's bytes, rewritten in place each tick
+        self._writer = self._sim = None
+        self._stamp = struct.Struct(f"<{self.layout.codes['header.stamp.sec']}"
+                                    f"{self.layout.codes['header.stamp.nanosec']}")
+        self._gear = struct.Struct("<" + self.layout.codes["gear"])
+        self._stamp_at, self._gear_at = at["header.stamp.sec"], at["gear"]
+        if at["header.stamp.nanosec"] != self._stamp_at + self._stamp.size // 2:
+            raise ValueError("GearboxState: header.stamp.nanosec does not follow sec")
+        # engine_torque is the input torque: copied within the message
+        self._engine_torque = (at["engine_torque"], at["input_torque"])
 
     @staticmethod
     def values(sim, t):
@@ -62,8 +83,23 @@ class StateMessages:
         return self._message(self.values(sim, t))
 
     def serialized(self, sim, t):
-        """The same state as its CDR bytes (``Publisher.publish`` takes them as they are)."""
-        return self.layout.pack(self.values(sim, t))
+        """The same state as its CDR bytes (``Publisher.publish`` takes them as they are):
+        the first message of `sim` packed from :meth:`values`, then each one rewritten in
+        place, the simulator's outputs by its ``output_writer`` (the compiled step's state
+        copied straight in where it is current), the stamp and gear here."""
+        if sim is not self._sim:
+            self._buffer = bytearray(self.layout.pack(self.values(sim, t)))
+            at = self.layout.offsets
+            self._writer = sim.output_writer({out: at[field] for field, out in WRITTEN.items()})
+            self._sim = sim
+        buf = self._buffer
+        self._writer(buf)
+        self._stamp.pack_into(buf, self._stamp_at, *split(t))
+        gear = sim.gear
+        self._gear.pack_into(buf, self._gear_at, GearboxState.GEAR_NONE if gear is None else gear)
+        to, source = self._engine_torque
+        buf[to:to + 8] = buf[source:source + 8]
+        return bytes(buf)
 
     def wire_matches(self, sim):
         """Whether :meth:`serialized` gives exactly the bytes rclpy makes of :meth:`fill`."""

@@ -47,6 +47,9 @@ class CdrLayout:
         prototype's length).
     padding : list of (int, int)
         Byte ranges of the alignment gaps (zero here).
+    offsets : dict
+        Byte offset in the whole message (its encapsulation header included) of each variable
+        field's first value, by path; `codes` the ``struct`` code of its values.
     """
 
     def __init__(self, prototype, variable):
@@ -54,6 +57,7 @@ class CdrLayout:
         self._fmt, self._plan, self._offset = ["<"], [], 0
         self.padding = []   # (start, end) of each alignment gap, in the whole message's bytes
         self._const, self._scalars = [], set()
+        self.offsets, self.codes = {}, {}
         self._walk(prototype, "")
         self._flush()
         self.struct = struct.Struct("".join(self._fmt))
@@ -78,6 +82,10 @@ class CdrLayout:
         self._offset += size
         self._const.append(value)
 
+    def _mark(self, path, code):
+        self.offsets[path] = len(ENCAPSULATION) + self._offset
+        self.codes[path] = code
+
     def _flush(self):
         if self._const:
             self._plan.append(("const", tuple(self._const), len(self._const)))
@@ -98,6 +106,7 @@ class CdrLayout:
                 if path in self._variable:
                     self._align(size)
                     self._flush()
+                    self._mark(path, code)
                     self._fmt.append(code)
                     self._offset += size
                     self._plan.append(("field", path, 1))
@@ -119,6 +128,7 @@ class CdrLayout:
                     self._align(size)
                     if path in self._variable:
                         self._flush()
+                        self._mark(path, code)
                         self._fmt.append(f"{len(value)}{code}")
                         self._plan.append(("field", path, len(value)))
                     else:

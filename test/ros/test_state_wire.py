@@ -81,3 +81,37 @@ def test_a_changed_value_changes_only_its_own_bytes():
 def test_the_layout_refuses_a_path_that_is_not_a_field():
     with pytest.raises(LayoutError, match="clutch_temperature"):
         CdrLayout(GearboxState(), VARIABLE + ("clutch_temperature",))
+
+
+@pytest.mark.parametrize("name", sorted(bundled_gearboxes()) + ["zf_8hp70_car"])
+def test_the_state_rewritten_in_place_each_tick_is_the_state_packed_anew(name):
+    """The hot path writes the simulator's outputs into the last message's bytes (from the
+    compiled step's state where that is current): every tick through a whole upshift, the
+    lock included (a step of the Python path), it equals the state packed from scratch."""
+    pt, sim = _sim_in_a_shift(name)
+    gb = pt.gearbox
+    messages = StateMessages(gb)
+    first = min(g for g in gb.gears if g > 0)
+    hold = [2e6 if i in gb.gears[first] | gb.gears[first + 1] else 0.0
+            for i in range(gb.n_clutches)]
+    gears, t_offset = set(), 1.5e3 + 1.25e-7
+    for k in range(400):
+        sp = [p * min(1.0, k / 200.0) if i not in gb.gears[first] else p
+              for i, p in enumerate(hold)]
+        if k > 300:   # off-going released: the box ends in the next gear
+            sp = [p if i in gb.gears[first + 1] else 0.0 for i, p in enumerate(hold)]
+        sim.step(sp, 300.0 if pt.engine is None else None,
+                 100.0 if pt.vehicle is None else None)
+        t = sim.t + t_offset
+        assert messages.serialized(sim, t) == messages.layout.pack(messages.values(sim, t)), k
+        gears.add(sim.gear)
+    assert sim.kernel   # the compiled step's state was written straight in
+    assert first + 1 in gears and (None in gears or first in gears), gears
+
+
+def test_the_output_writer_refuses_an_unknown_field():
+    pt, sim = _sim_in_a_shift("six_speed")
+    with pytest.raises(ValueError, match="clutch_temperature"):
+        sim.output_writer({"clutch_temperature": 4})
+    with pytest.raises(ValueError, match="speeds"):
+        sim.output_writer({"turbine_speed": 4})
