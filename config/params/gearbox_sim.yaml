@@ -17,6 +17,7 @@
     command_timeout: 0.5          # [s] age after which a command is stale
     stale_command_policy: hold    # hold (keep, warn) | release (drain clutches to 0 Pa)
     realtime_priority: 0          # SCHED_FIFO priority of the loop where allowed; 0 = normal scheduling
+    cpu_dma_latency_us: 0         # [us] bound on the CPUs' wake-up from idle while running (-1: untouched)
     start_after_subscribers: 0    # hold the clock until state has this many matched subscriptions
     spin_wait_us: 0               # [us] spin this long before each deadline (0: sleep only)
     executor: single_threaded     # single_threaded | events (C++ EventsExecutor) | inline (one thread)

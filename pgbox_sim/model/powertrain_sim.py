@@ -236,7 +236,9 @@ class PowertrainSimulator:
         <pgbox_sim.model.simulator.GearboxSimulator.output_writer>` with the powertrain's
         outputs as :meth:`outputs` gives them: ``pressures`` actual, and the fields of
         :data:`POWERTRAIN_OUTPUTS` (the speeds among them read from ``speeds``, which must then
-        be written too).
+        be written too). What this powertrain keeps constant (NaN without an engine or a
+        vehicle, the fill of elements without hydraulics) is written on the first call only:
+        the buffer is expected to hold the last state written.
 
         Parameters
         ----------
@@ -259,27 +261,26 @@ class PowertrainSimulator:
         write_box = self.sim.output_writer({k: v for k, v in offsets.items()
                                             if k in OUTPUT_FIELDS})
         pt, nc = self.powertrain, self.powertrain.gearbox.n_clutches
-        nan = float("nan")
         per_element = struct.Struct(f"<{nc}d")
         pressures_at = offsets.get("pressures")
         actuated = [(pressures_at + 8 * i, act) for i, act in self.actuators.items()
                     ] if pressures_at is not None else []
-        setpoints_at, fill_at = offsets.get("setpoints"), offsets.get("fill")
-        ones = (1.0,) * nc
-
-        def speed_at(index):
-            return None if speeds_at is None else speeds_at + 8 * index
+        setpoints_at = offsets.get("setpoints")
+        fill_at = offsets.get("fill") if self.actuators else None
         # (destination, source) byte offsets of the speeds copied within the buffer
-        copies = [(offsets[name], speed_at(index)) for name, index in (
+        copies = [(offsets[name], speeds_at + 8 * index) for name, index in (
             ("engine_speed", pt.engine_index), ("turbine_speed", pt.turbine_index))
             if name in offsets and (name != "engine_speed" or self.engine is not None)]
-        constants = [(offsets[name], nan) for name in ("engine_speed", "vehicle_speed",
-                                                       "acceleration")
-                     if name in offsets and (self.engine is None if name == "engine_speed"
-                                             else pt.vehicle is None)]
-        vehicle_at = offsets.get("vehicle_speed") if pt.vehicle is not None else None
-        output_at = speed_at(pt.gearbox.output_index)
-        acceleration_at = offsets.get("acceleration") if pt.vehicle is not None else None
+        vehicle = pt.vehicle
+        vehicle_at = offsets.get("vehicle_speed") if vehicle is not None else None
+        output_at = speeds_at + 8 * pt.gearbox.output_index if speeds_at is not None else None
+        acceleration_at = offsets.get("acceleration") if vehicle is not None else None
+        constants = [(offsets[name], float("nan")) for name, absent in (
+            ("engine_speed", self.engine is None), ("vehicle_speed", vehicle is None),
+            ("acceleration", vehicle is None)) if absent and name in offsets]
+        if "fill" in offsets and not self.actuators:
+            constants += [(offsets["fill"] + 8 * i, 1.0) for i in range(nc)]
+        first = [True]
 
         def write(buf):
             write_box(buf)
@@ -288,16 +289,18 @@ class PowertrainSimulator:
             if setpoints_at is not None:
                 per_element.pack_into(buf, setpoints_at, *self.setpoints)
             if fill_at is not None:
-                per_element.pack_into(buf, fill_at, *(self.fill if self.actuators else ones))
+                per_element.pack_into(buf, fill_at, *self.fill)
             for at, source in copies:
                 buf[at:at + 8] = buf[source:source + 8]
-            for at, value in constants:
-                _F64.pack_into(buf, at, value)
             if vehicle_at is not None:
                 _F64.pack_into(buf, vehicle_at,
-                               pt.vehicle.speed(_F64.unpack_from(buf, output_at)[0]))
+                               vehicle.speed(_F64.unpack_from(buf, output_at)[0]))
             if acceleration_at is not None:
                 _F64.pack_into(buf, acceleration_at, self.acceleration)
+            if first[0]:
+                for at, value in constants:
+                    _F64.pack_into(buf, at, value)
+                first[0] = False
         return write
 
     def __getattr__(self, name):

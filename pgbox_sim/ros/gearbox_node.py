@@ -31,6 +31,7 @@ from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, RoadGrad
 from pgbox_msgs.srv import SetGear, Step
 
 from . import commands, gearbox_params
+from .cpu_latency import CpuLatencyRequest
 from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
 from ..model.powertrain_sim import PowertrainSimulator
@@ -114,6 +115,15 @@ class GearboxSimNode(Node):
         if self.executor_kind not in gearbox_params.CHOICES["executor"]:
             raise SystemExit(f"gearbox_sim: executor: expected single_threaded, events or inline, "
                              f"got {self.executor_kind!r}")
+        # realtime mode: the CPUs kept out of deep idle states while the node runs
+        self._cpu_latency = CpuLatencyRequest(
+            self.get_parameter("cpu_dma_latency_us").value if mode == "realtime" else -1)
+        if self._cpu_latency.hold():
+            self.get_logger().info(f"CPU latency request {self._cpu_latency.status()}: idle "
+                                   f"CPUs poll while the node runs")
+        elif self._cpu_latency.max_us >= 0:
+            self.get_logger().warning(f"cpu_dma_latency_us: {self._cpu_latency.status()}; the "
+                                      f"loop wakes from the CPUs' idle states (-1: do not ask)")
         if mode == "realtime":
             self._loop = RealtimeLoop(
                 self.period, self._tick, self._stats, ready=self._subscribers_ready,
@@ -410,7 +420,8 @@ class GearboxSimNode(Node):
                   "deadline_overruns": str(s["overruns"]),
                   "loop_collections": str(s["collections"]),
                   "loop_collection_us_max": f"{s['collect_max'] * 1e6:.0f}",
-                  "rejected_commands": str(sum(self._rejected.values()))}
+                  "rejected_commands": str(sum(self._rejected.values())),
+                  "cpu_latency_request": self._cpu_latency.status()}
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})
         for topic, tally in self._tallies.items():
@@ -432,6 +443,7 @@ class GearboxSimNode(Node):
     def destroy_node(self):
         if self._loop is not None:
             self._loop.stop()
+        self._cpu_latency.release()
         return super().destroy_node()
 
 

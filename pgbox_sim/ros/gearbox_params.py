@@ -53,6 +53,11 @@ PARAMETERS = (
     Parameter("realtime_priority", 0, "SCHED_FIFO priority of the loop thread, where the "
               "OS allows it (a warning and normal scheduling where not); 0: normal scheduling",
               0, 99),
+    Parameter("cpu_dma_latency_us", 0, "realtime mode: while the node runs, hold this bound "
+              "on the CPUs' wake-up latency from idle [us] (/dev/cpu_dma_latency, where the OS "
+              "lets the node open it; a warning where not): idle CPUs poll instead of halting, so "
+              "the loop wakes on time with warm caches; -1: leave the idle states alone",
+              -1, 100000),
     Parameter("start_after_subscribers", 0, "hold the clock at its start until `state` has this "
               "many matched subscriptions (a recorder, the controller), so that they get the run "
               "from its first state; lockstep: ~/step answers not started, sim_time: /clock is "
@@ -73,7 +78,7 @@ PARAMETERS = (
 
 #: Fixed at start: a change needs a restart of the node.
 FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor",
-         "publish_serialized", "gc_every_ticks")
+         "publish_serialized", "gc_every_ticks", "cpu_dma_latency_us")
 #: Read on every tick: the node keeps their values in a cache updated on accepted changes.
 LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")
 #: Parameters with a fixed set of values.

@@ -66,7 +66,7 @@ def _stop(proc, name):
 
 
 def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seconds=None,
-            priority=None, spin_wait_us=0, soak=False, params=()):
+            priority=None, spin_wait_us=0, soak=False, params=(), cpu_latency_us=None):
     """One run: the machine floor, then the node for `seconds` with this process subscribed.
 
     Parameters
@@ -86,15 +86,24 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     params : sequence of str
         More ``name:=value`` parameters of the node (the levers: ``publish_serialized:=false``,
         ``gc_every_ticks:=0``).
+    cpu_latency_us : int, optional
+        The node's ``cpu_dma_latency_us`` (None: the node's default). The machine floor is
+        measured holding the same request, so that both loops run on the same idle states.
 
     Returns
     -------
     dict
         The figures (see :func:`report`).
     """
+    from pgbox_sim.ros.cpu_latency import CpuLatencyRequest
+    from pgbox_sim.ros.gearbox_params import PARAMETERS
     from pgbox_sim.ros.loop_timing import machine_floor
     floor_s = floor_seconds if floor_seconds is not None else min(30.0, seconds / 4.0)
-    floor = machine_floor(floor_s, rate_hz=rate_hz) if floor_s > 0 else None
+    if cpu_latency_us is None:
+        cpu_latency_us = next(p.default for p in PARAMETERS if p.name == "cpu_dma_latency_us")
+    with CpuLatencyRequest(cpu_latency_us) as request:   # released before the node starts
+        floor = machine_floor(floor_s, rate_hz=rate_hz) if floor_s > 0 else None
+        floor_request = request.status()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", "59")
     import rclpy
@@ -110,7 +119,8 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
          *(("-p", f"realtime_priority:={priority}") if priority is not None else ()),
          "-p", "command_timeout:=100.0",
          "-p", f"spin_wait_us:={spin_wait_us}", "-p", f"executor:={executor}",
-         "-p", f"rate_hz:={float(rate_hz)}", *(a for p in params for a in ("-p", p))])
+         "-p", f"rate_hz:={float(rate_hz)}", "-p", f"cpu_dma_latency_us:={cpu_latency_us}",
+         *(a for p in params for a in ("-p", p))])
     ctl_proc = None
     if soak:
         ctl_proc = subprocess.Popen([sys.executable, "-m", "pgbox_sim.ros.shift_controller_node",
@@ -195,6 +205,7 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     out = dict(executor=executor, rate_hz=rate_hz, wall=wall, states=len(st),
                missing=int(np.sum(np.round(np.diff(st) * rate_hz) - 1)) if len(st) > 1 else -1,
                cpu=cpu, rss0=rss0, rss1=rss1, floor=floor, floor_s=floor_s, diag=last,
+               floor_request=floor_request,
                period=np.diff(arrivals) * 1e3, period_rx=np.diff(rx) * 1e3,
                latency=np.array(latency) * 1e3, latency_rx=np.array(latency_rx) * 1e3)
     for q in ("p50", "p99", "max"):
@@ -251,6 +262,8 @@ def report(r):
               f"p50 {floor['p50'] * 1e6:.0f}  p99 {floor['p99'] * 1e6:.0f}  "
               f"max {floor['max'] * 1e6:.0f}; overruns {floor['overruns']}; "
               f"longest gap of a busy loop {floor['longest_gap'] * 1e3:.1f} ms")
+    print(f"CPU latency request: floor {r['floor_request']}, node "
+          f"{r['diag'].get('cpu_latency_request', '?')}")
     print(f"subscriber period [ms]: p50 {_pct(r['period'], 50):.3f}  p99 "
           f"{_pct(r['period'], 99):.3f}  max {np.max(r['period'], initial=0):.3f}")
     if len(r["latency"]):
@@ -289,6 +302,9 @@ def main(argv=None):
                     help="the node's realtime_priority (default: the node's own, 0)")
     ap.add_argument("--spin-wait-us", type=int, default=0,
                     help="the node's spin_wait_us (spin before each deadline instead of sleeping)")
+    ap.add_argument("--cpu-dma-latency-us", type=int, default=None,
+                    help="the node's cpu_dma_latency_us (default: the node's own, 0; -1: off); "
+                         "the floor is measured under the same request")
     ap.add_argument("--executor", default="single_threaded", choices=EXECUTORS,
                     help="the node's executor parameter")
     ap.add_argument("--compare-executors", action="store_true",
@@ -304,7 +320,8 @@ def main(argv=None):
                     help="another parameter of the node (repeatable)")
     args = ap.parse_args(argv)
     common = dict(priority=args.realtime_priority, spin_wait_us=args.spin_wait_us,
-                  floor_seconds=args.floor_seconds, params=args.param)
+                  floor_seconds=args.floor_seconds, params=args.param,
+                  cpu_latency_us=args.cpu_dma_latency_us)
     if args.soak is not None:
         r = measure(args.executor, args.soak, args.rate_hz, soak=True,
                     **{**common, "floor_seconds": args.floor_seconds or 10.0})

@@ -341,6 +341,7 @@ def test_parameters_changed_while_running_valid_taken_invalid_refused_with_the_r
                ("stale_command_policy", "drain", False, "expected hold or release"),
                ("rate_hz", 500.0, False, "fixed at start"),
                ("gc_every_ticks", 10, False, "fixed at start"),
+               ("cpu_dma_latency_us", -1, False, "fixed at start"),
                ("command_timeout", "soon", False, None),
                ("input_torque_mode", "command", True, None),
                ("stale_command_policy", "hold", True, None)]

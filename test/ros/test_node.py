@@ -16,6 +16,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from pgbox_msgs.msg import ClutchPressures, GearboxState, TorqueCommand  # noqa: E402
 from pgbox_msgs.srv import Step  # noqa: E402
+from pgbox_sim.ros import cpu_latency  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.model.run import run_scenario  # noqa: E402
 from pgbox_sim.model.scenario import scenario_from_dict  # noqa: E402
@@ -166,6 +167,9 @@ def test_bad_commands_leave_node_publishing_and_state_unchanged(node_factory):
     assert ctl.wait_for(lambda: any(d.status[0].name == "gearbox_sim: loop" for d in ctl.diags))
     values = {kv.key: kv.value for kv in ctl.diags[-1].status[0].values}
     assert int(values["rejected_commands"]) == len(BAD_PRESSURES) + 4
+    # the CPU latency request (default 0 us) is held where the OS lets the node open the device
+    held = os.access(cpu_latency.PATH, os.W_OK)
+    assert values["cpu_latency_request"].startswith("0 us held" if held else "0 us not held")
     assert float(values["achieved_rate_hz"]) > 100.0   # sanity only; rates: bench_node
 
 
