@@ -31,6 +31,7 @@ from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, RoadGrad
 from pgbox_msgs.srv import SetGear, Step
 
 from . import commands, gearbox_params
+from .command_intake import REFRESH_S, CommandIntake
 from .cpu_latency import CpuLatencyRequest
 from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
@@ -84,6 +85,10 @@ class GearboxSimNode(Node):
         self.state_pub = self.create_publisher(GearboxState, "state", STATE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._tallies = {}   # topic -> CommandTally (taken, dropped by the middleware)
+        self._unmatched = {}   # command topics with unmatched publishers at the last report
+        # commands are taken by each tick, not by an executor (command_intake)
+        self._intake = CommandIntake(self, COMMAND_QOS.depth,
+                                     REFRESH_S if self.clock_mode == "realtime" else 0.0)
         self._subscribe(ClutchPressures, "clutch_pressures", self._on_pressures)
         self._subscribe(TorqueCommand, "input_torque", self._on_input_torque)
         self._subscribe(TorqueCommand, "load_torque", self._on_load_torque)
@@ -212,19 +217,31 @@ class GearboxSimNode(Node):
 
     # ---- commands --------------------------------------------------------------------------
     def _subscribe(self, msg_type, topic, handler):
-        """A command subscription whose messages are counted (and the middleware's drops seen
-        from the sequence numbers) before `handler` checks and stores them."""
+        """A command subscription, taken at the start of each tick, whose messages are counted
+        (and the middleware's drops seen from the sequence numbers) before `handler` checks
+        and stores them."""
         tally = self._tallies[topic] = commands.CommandTally()
 
         def take(msg, info):
             tally.take(info.get("publication_sequence_number"))
             handler(msg)
 
-        self.create_subscription(msg_type, topic, take, COMMAND_QOS)
+        def malformed(exc, info):
+            tally.take(info.get("publication_sequence_number"))
+            self._reject(exc.kind, str(exc))
 
-    def _reject(self, kind, message):
-        self._rejected[kind] = self._rejected.get(kind, 0) + 1
+        self._intake.subscribe(msg_type, topic, take, COMMAND_QOS, malformed)
+
+    def _reject(self, kind, message, count=True):
+        """Count a rejected command of `kind` and warn (throttled per kind); ``count=False``:
+        only the throttled warning (a condition, not a command)."""
         now = time.monotonic()
+        if not count:
+            if now - self._last_warn.get(kind, -math.inf) >= WARN_THROTTLE_S:
+                self._last_warn[kind] = now
+                self.get_logger().warning(message)
+            return
+        self._rejected[kind] = self._rejected.get(kind, 0) + 1
         if now - self._last_warn.get(kind, -math.inf) >= WARN_THROTTLE_S:
             self._last_warn[kind] = now
             self.get_logger().warning(f"rejected command ({kind}, {self._rejected[kind]} so far): "
@@ -322,8 +339,10 @@ class GearboxSimNode(Node):
 
     # ---- ticking ---------------------------------------------------------------------------
     def _tick(self):
-        """Advance one period in fixed steps and publish; returns the compute time [s]."""
+        """Take the commands queued since the last tick, advance one period in fixed steps and
+        publish; returns the compute time [s]."""
         t0 = time.perf_counter()
+        self._intake.take()
         with self._lock:
             pressures, in_cmd, load = self._inputs()
             sim = self.sim
@@ -402,6 +421,17 @@ class GearboxSimNode(Node):
             msgs.append("stale commands: " + ", ".join(stale))
         if self._rejected:
             msgs.append(f"{sum(self._rejected.values())} commands rejected")
+        # command publishers not matched in two reports in a row (not a discovery under way)
+        unmatched = self._intake.unmatched()
+        lasting = {t: n for t, n in unmatched.items() if t in self._unmatched}
+        self._unmatched = unmatched
+        if lasting:
+            st.level = DiagnosticStatus.WARN
+            text = ", ".join(f"{t} ({n})" for t, n in sorted(lasting.items()))
+            msgs.append(f"command publishers not matched (incompatible QoS?): {text}")
+            self._reject("unmatched_publisher", f"publishers of {text} do not match the node's "
+                         f"subscriptions (reliable, keep-last {COMMAND_QOS.depth}): their "
+                         f"commands do not arrive", count=False)
         st.message = "; ".join(msgs) or "ok"
         values = {"clock_mode": self.clock_mode, "sim_time_s": f"{self.sim.t:.6f}",
                   "ticks": str(self._ticks), "gear": str(self.sim.gear),
@@ -443,6 +473,7 @@ class GearboxSimNode(Node):
     def destroy_node(self):
         if self._loop is not None:
             self._loop.stop()
+        self._intake.destroy()
         self._cpu_latency.release()
         return super().destroy_node()
 

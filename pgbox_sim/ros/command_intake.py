@@ -1,0 +1,113 @@
+"""Commands taken by the thread that uses them: at the start of each tick the loop takes what
+has been queued for it since the last one, in the order received, and only then steps.
+
+The subscriptions are the node's own (in the graph, with their QoS, destroyed with the node),
+but no executor waits on them. Why, measured on this project's VM (docs/measured.md): a Python
+executor thread that wakes for each command spends about as long in its wait set, take and
+callback as a whole tick, holding the interpreter the loop then waits for; under a 20 kHz
+flood of commands it held it most of the time and the loop's lateness grew 25-fold. Taken by
+the loop, a command costs its take and its check, no wake-up, and it reaches the next tick for
+certain (the command-to-state latency is the wait for that tick).
+
+Per tick and topic at most ``max_per_tick`` messages are taken (the command queue's depth);
+what a flood sends beyond that is dropped by the middleware's keep-last queue and counted
+from the gaps in the sequence numbers (:class:`~pgbox_sim.ros.commands.CommandTally`). Only
+topics with a matched publisher are polled, the set refreshed every ``refresh_s`` of wall time
+(an empty take costs microseconds); a publisher that has just matched has its first commands
+taken after at most that long. Messages are taken raw and read by a
+:class:`~pgbox_sim.ros.command_wire.CdrReader` (a third of the cost of rclpy's conversion).
+
+These subscriptions have no QoS event handlers: an executor waiting on one is woken by every
+take (the middleware signals the subscription's events and its data alike), which kept the
+node's executor thread looping at the tick rate. What rclpy's default handler would say (a
+publisher whose QoS does not match) :meth:`CommandIntake.unmatched` finds from the graph
+instead: a publisher of the topic that the subscription has not matched.
+"""
+import time
+
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.serialization import deserialize_message
+
+from .command_wire import CdrReader
+from .commands import CommandError
+
+REFRESH_S = 0.01   # [s] between refreshes of the topics that have publishers (realtime mode)
+
+
+class CommandIntake:
+    """Subscriptions of `node` taken by :meth:`take`, not by an executor.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    max_per_tick : int
+        Messages taken per topic and call of :meth:`take`, at most.
+    refresh_s : float
+        Wall time [s] between refreshes of which topics have a matched publisher; 0: every
+        call polls every topic (lockstep and sim_time, where a tick is rare and exact).
+    """
+
+    def __init__(self, node, max_per_tick, refresh_s=REFRESH_S):
+        self._node = node
+        self.max_per_tick, self.refresh_s = max_per_tick, refresh_s
+        self._subs = []        # (subscription, handler, reader, malformed)
+        self._polled = []      # those with a matched publisher at the last refresh
+        self._refreshed = -float("inf")
+
+    def subscribe(self, msg_type, topic, handler, qos, malformed=None):
+        """A subscription whose messages go to ``handler(msg, info)`` when :meth:`take` runs
+        (``info``: rclpy's message info, with ``publication_sequence_number``); bytes that
+        hold no whole message go to ``malformed(error, info)`` with the
+        :class:`~pgbox_sim.ros.commands.CommandError` (default: it is raised)."""
+        node = self._node
+        sub = node.create_subscription(
+            msg_type, topic, handler, qos,
+            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+        # detached from the executors: they wait on the node's list of subscriptions only
+        node._subscriptions.remove(sub)
+        self._subs.append((sub, handler, CdrReader(msg_type), malformed))
+        self._refreshed = -float("inf")
+        return sub
+
+    def take(self):
+        """Take what is queued on each polled topic (oldest first, at most `max_per_tick`
+        each) and hand it to the handlers; returns the number of messages taken."""
+        now = time.monotonic()
+        if now - self._refreshed >= self.refresh_s:
+            self._polled = [e for e in self._subs if e[0].get_publisher_count() > 0]
+            self._refreshed = now
+        n, cap = 0, self.max_per_tick
+        for sub, handler, reader, malformed in self._polled:
+            handle, msg_type = sub.handle, sub.msg_type
+            for _ in range(cap):
+                with handle:
+                    got = handle.take_message(msg_type, True)
+                if got is None:
+                    break
+                data, info = got
+                n += 1
+                try:
+                    msg = reader.read(data)
+                except CommandError as exc:
+                    if malformed is None:
+                        raise
+                    malformed(exc, info)
+                    continue
+                handler(msg if msg is not None else deserialize_message(data, msg_type), info)
+        return n
+
+    def unmatched(self):
+        """Topics with publishers in the graph that the subscription has not matched (their QoS
+        is incompatible, or discovery is still under way): ``{topic: count}``."""
+        out = {}
+        for sub, *_ in self._subs:
+            seen = self._node.count_publishers(sub.topic_name)
+            matched = sub.get_publisher_count()
+            if seen > matched:
+                out[sub.topic_name] = seen - matched
+        return out
+
+    def destroy(self):
+        """Hand the subscriptions back to the node, which destroys them with itself."""
+        self._node._subscriptions.extend(e[0] for e in self._subs)
+        self._subs, self._polled = [], []
