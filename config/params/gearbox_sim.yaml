@@ -16,7 +16,7 @@
     input_torque_mode: auto       # auto | characteristic | command
     command_timeout: 0.5          # [s] age after which a command is stale
     stale_command_policy: hold    # hold (keep, warn) | release (drain clutches to 0 Pa)
-    realtime_priority: 0          # SCHED_FIFO priority of the loop where allowed; 0 = normal scheduling
+    realtime_priority: 50         # SCHED_FIFO priority of the loop where allowed (normal for 5 s after 50 late ticks in a row); 0 = normal
     cpu_dma_latency_us: 0         # [us] bound on the CPUs' wake-up from idle while running (-1: untouched)
     start_after_subscribers: 0    # hold the clock until state has this many matched subscriptions
     spin_wait_us: 0               # [us] spin this long before each deadline (0: sleep only)

@@ -570,10 +570,11 @@ static PyObject *py_state_row_into(PyObject *self, PyObject *const *args, Py_ssi
 }
 
 /* The outputs a state message carries, as outputs_into writes them: NOUT fields, each at a
- * byte offset of the buffer (< 0: not written). */
-#define NOUT 9
+ * byte offset of the buffer (< 0: not written); the stamp is a time as ROS stamps it (int32
+ * seconds, uint32 nanoseconds), the gear one int8. */
+#define NOUT 11
 enum { O_SPEEDS, O_SLIPS, O_TORQUES, O_CAPACITIES, O_PRESSURES, O_LOCKED, O_SHAFT, O_INPUT,
-       O_LOAD };
+       O_LOAD, O_STAMP, O_GEAR };
 
 static void put_doubles(char *buf, int64_t at, const double *v, Py_ssize_t n)
 {
@@ -581,80 +582,117 @@ static void put_doubles(char *buf, int64_t at, const double *v, Py_ssize_t n)
         memcpy(buf + at, v, (size_t)n * sizeof(double));
 }
 
+/* outputs_into(st, con, mask, buf, offsets, copies, t, gear) */
 static PyObject *py_outputs_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "outputs_into(st, con, mask, buf, offsets)");
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "outputs_into(st, con, mask, buf, offsets, copies, t, gear)");
         return NULL;
     }
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
-    PyErr_SetString(PyExc_RuntimeError, "outputs_into writes little-endian doubles: this host "
+    PyErr_SetString(PyExc_RuntimeError, "outputs_into writes little-endian values: this host "
                     "is big endian");
     return NULL;
 #endif
-    Py_buffer vcon, vst, vbuf, voff;
+    const int64_t mask = PyLong_AsLongLong(args[2]);
+    const double t = PyFloat_AsDouble(args[6]);
+    const long gear = PyLong_AsLong(args[7]);
+    if (PyErr_Occurred())
+        return NULL;
+    if (gear < -128 || gear > 127) {
+        PyErr_Format(PyExc_ValueError, "gear: %ld does not fit an int8", gear);
+        return NULL;
+    }
+    Py_buffer vcon, vst, vbuf, voff, vcp;
     if (get_doubles(args[1], &vcon, HEAD, 0, "con") < 0)
         return NULL;
     layout_t L;
     const double *con = (const double *)vcon.buf;
     make_layout(&L, con);
-    const int64_t mask = PyLong_AsLongLong(args[2]);
-    if (PyErr_Occurred()) {
-        PyBuffer_Release(&vcon);
-        return NULL;
-    }
-    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0) {
-        PyBuffer_Release(&vcon);
-        return NULL;
-    }
-    if (PyObject_GetBuffer(args[3], &vbuf, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) {
-        PyBuffer_Release(&vst);
-        PyBuffer_Release(&vcon);
-        return NULL;
-    }
-    if (PyObject_GetBuffer(args[4], &voff, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
-        PyBuffer_Release(&vbuf);
-        PyBuffer_Release(&vst);
-        PyBuffer_Release(&vcon);
-        return NULL;
-    }
+    int got = 1;
+    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0)
+        goto release;
+    got = 2;
+    if (PyObject_GetBuffer(args[3], &vbuf, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+        goto release;
+    got = 3;
+    if (PyObject_GetBuffer(args[4], &voff, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        goto release;
+    got = 4;
+    if (PyObject_GetBuffer(args[5], &vcp, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        goto release;
+    got = 5;
     const Py_ssize_t nc = L.nc, nw = L.nk - L.nc - 1;
-    const Py_ssize_t size[NOUT] = {8 * nw, 8 * nc, 8 * nc, 8 * nc, 8 * nc, nc, 8, 8, 8};
-    const int64_t *off = (const int64_t *)voff.buf;
-    int bad = voff.itemsize != 8 || voff.len != NOUT * 8 || voff.format == NULL
-              || (strcmp(voff.format, "q") != 0 && strcmp(voff.format, "l") != 0);
+    const Py_ssize_t size[NOUT] = {8 * nw, 8 * nc, 8 * nc, 8 * nc, 8 * nc, nc, 8, 8, 8, 8, 1};
+    const int64_t *off = (const int64_t *)voff.buf, *cp = (const int64_t *)vcp.buf;
+    const Py_ssize_t ncp = vcp.len / 8;
+    int bad = 0;
+    for (int k = 0; k < 2; k++) {
+        const Py_buffer *v = k ? &vcp : &voff;
+        bad |= v->itemsize != 8 || v->format == NULL
+               || (strcmp(v->format, "q") != 0 && strcmp(v->format, "l") != 0);
+    }
+    bad |= voff.len != NOUT * 8 || ncp % 3 != 0;
     for (int f = 0; !bad && f < NOUT; f++)
         bad = off[f] >= 0 && off[f] + size[f] > vbuf.len;
+    for (Py_ssize_t k = 0; !bad && k < ncp; k += 3)
+        bad = cp[k] < 0 || cp[k + 1] < 0 || cp[k + 2] < 0 || cp[k] + cp[k + 2] > vbuf.len
+              || cp[k + 1] + cp[k + 2] > vbuf.len;
     if (bad) {
-        PyErr_Format(PyExc_ValueError, "offsets: need %d int64 byte offsets, each field inside "
-                     "the buffer of %zd bytes", NOUT, vbuf.len);
-    } else {
-        const double *st = (const double *)vst.buf, *obs = st + L.OBS, *u = st + L.U,
-                     *T = st + L.T, *p = st + L.P, *cap_per_pa = con + HEAD + nc;
-        char *buf = (char *)vbuf.buf;
-        put_doubles(buf, off[O_SPEEDS], obs + nc + 1, nw);
-        put_doubles(buf, off[O_SLIPS], obs, nc);
-        put_doubles(buf, off[O_PRESSURES], p, nc);
-        put_doubles(buf, off[O_SHAFT], obs + nc, 1);
-        put_doubles(buf, off[O_INPUT], u, 1);
-        put_doubles(buf, off[O_LOAD], u + 1, 1);
-        for (Py_ssize_t i = 0; i < nc; i++) {
-            const int locked = (mask >> i) & 1;
-            const double torque = locked ? T[i] : u[2 + i], capacity = cap_per_pa[i] * p[i];
-            if (off[O_TORQUES] >= 0)
-                memcpy(buf + off[O_TORQUES] + 8 * i, &torque, sizeof(double));
-            if (off[O_CAPACITIES] >= 0)
-                memcpy(buf + off[O_CAPACITIES] + 8 * i, &capacity, sizeof(double));
-            if (off[O_LOCKED] >= 0)
-                buf[off[O_LOCKED] + i] = (char)locked;
-        }
+        PyErr_Format(PyExc_ValueError, "offsets: need %d int64 byte offsets and copies int64 "
+                     "(destination, source, bytes) triples, each inside the buffer of %zd "
+                     "bytes", NOUT, vbuf.len);
+        goto release;
     }
-    PyBuffer_Release(&voff);
-    PyBuffer_Release(&vbuf);
-    PyBuffer_Release(&vst);
+    const double *st = (const double *)vst.buf, *obs = st + L.OBS, *u = st + L.U,
+                 *T = st + L.T, *p = st + L.P, *cap_per_pa = con + HEAD + nc;
+    char *buf = (char *)vbuf.buf;
+    put_doubles(buf, off[O_SPEEDS], obs + nc + 1, nw);
+    put_doubles(buf, off[O_SLIPS], obs, nc);
+    put_doubles(buf, off[O_PRESSURES], p, nc);
+    put_doubles(buf, off[O_SHAFT], obs + nc, 1);
+    put_doubles(buf, off[O_INPUT], u, 1);
+    put_doubles(buf, off[O_LOAD], u + 1, 1);
+    for (Py_ssize_t i = 0; i < nc; i++) {
+        const int locked = (mask >> i) & 1;
+        const double torque = locked ? T[i] : u[2 + i], capacity = cap_per_pa[i] * p[i];
+        if (off[O_TORQUES] >= 0)
+            memcpy(buf + off[O_TORQUES] + 8 * i, &torque, sizeof(double));
+        if (off[O_CAPACITIES] >= 0)
+            memcpy(buf + off[O_CAPACITIES] + 8 * i, &capacity, sizeof(double));
+        if (off[O_LOCKED] >= 0)
+            buf[off[O_LOCKED] + i] = (char)locked;
+    }
+    if (off[O_STAMP] >= 0) {
+        /* as Python's divmod(int(round(t * 1e9)), 10**9): round half to even, floor division */
+        const int64_t ns = (int64_t)nearbyint(t * 1e9);
+        int64_t sec = ns / 1000000000, nsec = ns % 1000000000;
+        if (nsec < 0) {
+            nsec += 1000000000;
+            sec -= 1;
+        }
+        const int32_t s32 = (int32_t)sec;
+        const uint32_t n32 = (uint32_t)nsec;
+        memcpy(buf + off[O_STAMP], &s32, 4);
+        memcpy(buf + off[O_STAMP] + 4, &n32, 4);
+    }
+    if (off[O_GEAR] >= 0)
+        buf[off[O_GEAR]] = (char)(int8_t)gear;
+    for (Py_ssize_t k = 0; k < ncp; k += 3)
+        memmove(buf + cp[k], buf + cp[k + 1], (size_t)cp[k + 2]);
+release:
+    if (got >= 5)
+        PyBuffer_Release(&vcp);
+    if (got >= 4)
+        PyBuffer_Release(&voff);
+    if (got >= 3)
+        PyBuffer_Release(&vbuf);
+    if (got >= 2)
+        PyBuffer_Release(&vst);
     PyBuffer_Release(&vcon);
-    if (bad)
+    if (PyErr_Occurred())
         return NULL;
     Py_RETURN_NONE;
 }
@@ -691,10 +729,11 @@ static PyMethodDef methods[] = {
     {"state_row_into", (PyCFunction)(void (*)(void))py_state_row_into, METH_FASTCALL,
      "state_row_into(st, con, t, mask, row): the CSV row of the flat state into row."},
     {"outputs_into", (PyCFunction)(void (*)(void))py_outputs_into, METH_FASTCALL,
-     "outputs_into(st, con, mask, buf, offsets): the outputs of the flat state written into "
-     "the writable bytes buf at byte offsets (int64[9]: speeds, slips, torques, capacities, "
-     "pressures as float64, locked as one byte each, shaft, input, load torque as float64; "
-     "< 0: not written), little endian."},
+     "outputs_into(st, con, mask, buf, offsets, copies, t, gear): the outputs of the flat state "
+     "written into the writable bytes buf at byte offsets (int64[11]: speeds, slips, torques, "
+     "capacities, pressures as float64, locked as one byte each, shaft, input, load torque as "
+     "float64, the stamp of time t as int32 s + uint32 ns, gear as int8; < 0: not written), "
+     "little endian, then the copies (int64 triples: destination, source, bytes) made."},
     {"constants", py_constants, METH_NOARGS, "The thresholds and layout constants compiled in."},
     {"state_size", py_state_size, METH_O, "Length of the flat state vector for constants con."},
     {NULL, NULL, 0, NULL},

@@ -231,24 +231,30 @@ class PowertrainSimulator:
                 "vehicle_speed": v.speed(speeds[pt.gearbox.output_index]) if v else nan,
                 "acceleration": self.acceleration if v else nan}
 
-    def output_writer(self, offsets):
+    def output_writer(self, offsets, copies=(), no_gear=-128):
         """:meth:`GearboxSimulator.output_writer
         <pgbox_sim.model.simulator.GearboxSimulator.output_writer>` with the powertrain's
         outputs as :meth:`outputs` gives them: ``pressures`` actual, and the fields of
         :data:`POWERTRAIN_OUTPUTS` (the speeds among them read from ``speeds``, which must then
         be written too). What this powertrain keeps constant (NaN without an engine or a
-        vehicle, the fill of elements without hydraulics) is written on the first call only:
-        the buffer is expected to hold the last state written.
+        vehicle, the fill of elements without hydraulics) is not written: the buffer holds a
+        whole state written once before (a message packed from :meth:`outputs`). Without
+        parts this is one compiled call, the setpoints and turbine speed copied in it.
 
         Parameters
         ----------
         offsets : dict
             Byte offset of each field to write, by name.
+        copies : sequence of (int, int, int)
+            ``(destination, source, bytes)`` copied within the buffer after the gearbox's
+            fields are written.
+        no_gear : int
+            The ``gear`` written when the locked set matches no gear.
 
         Returns
         -------
         callable
-            ``write(buf)`` into the writable buffer `buf`.
+            ``write(buf, t=0.0)`` into the writable buffer `buf`, the stamp of time `t` [s].
         """
         unknown = sorted(set(offsets) - set(OUTPUT_FIELDS) - set(POWERTRAIN_OUTPUTS))
         if unknown:
@@ -258,49 +264,41 @@ class PowertrainSimulator:
         if derived and speeds_at is None:
             raise ValueError(f"output_writer: {sorted(derived)} are read from speeds: give "
                              f"its offset too")
-        write_box = self.sim.output_writer({k: v for k, v in offsets.items()
-                                            if k in OUTPUT_FIELDS})
         pt, nc = self.powertrain, self.powertrain.gearbox.n_clutches
+        box = {k: v for k, v in offsets.items() if k in OUTPUT_FIELDS}
+        # speeds that repeat a member's: copied within the buffer
+        moves = [(offsets[name], speeds_at + 8 * index, 8) for name, index in (
+            ("engine_speed", pt.engine_index), ("turbine_speed", pt.turbine_index))
+            if name in offsets and (name != "engine_speed" or self.engine is not None)]
+        if not self._parts:   # the gearbox alone: the setpoints are its pressures
+            if "setpoints" in offsets and "pressures" in offsets:
+                moves.append((offsets["setpoints"], offsets["pressures"], 8 * nc))
+            return self.sim.output_writer(box, list(copies) + moves, no_gear)
+        write_box = self.sim.output_writer(box, list(copies) + moves, no_gear)
         per_element = struct.Struct(f"<{nc}d")
         pressures_at = offsets.get("pressures")
         actuated = [(pressures_at + 8 * i, act) for i, act in self.actuators.items()
                     ] if pressures_at is not None else []
         setpoints_at = offsets.get("setpoints")
         fill_at = offsets.get("fill") if self.actuators else None
-        # (destination, source) byte offsets of the speeds copied within the buffer
-        copies = [(offsets[name], speeds_at + 8 * index) for name, index in (
-            ("engine_speed", pt.engine_index), ("turbine_speed", pt.turbine_index))
-            if name in offsets and (name != "engine_speed" or self.engine is not None)]
         vehicle = pt.vehicle
         vehicle_at = offsets.get("vehicle_speed") if vehicle is not None else None
         output_at = speeds_at + 8 * pt.gearbox.output_index if speeds_at is not None else None
         acceleration_at = offsets.get("acceleration") if vehicle is not None else None
-        constants = [(offsets[name], float("nan")) for name, absent in (
-            ("engine_speed", self.engine is None), ("vehicle_speed", vehicle is None),
-            ("acceleration", vehicle is None)) if absent and name in offsets]
-        if "fill" in offsets and not self.actuators:
-            constants += [(offsets["fill"] + 8 * i, 1.0) for i in range(nc)]
-        first = [True]
 
-        def write(buf):
-            write_box(buf)
+        def write(buf, t=0.0):
+            write_box(buf, t)
             for at, act in actuated:
                 _F64.pack_into(buf, at, act.pressure)
             if setpoints_at is not None:
                 per_element.pack_into(buf, setpoints_at, *self.setpoints)
             if fill_at is not None:
                 per_element.pack_into(buf, fill_at, *self.fill)
-            for at, source in copies:
-                buf[at:at + 8] = buf[source:source + 8]
             if vehicle_at is not None:
                 _F64.pack_into(buf, vehicle_at,
                                vehicle.speed(_F64.unpack_from(buf, output_at)[0]))
             if acceleration_at is not None:
                 _F64.pack_into(buf, acceleration_at, self.acceleration)
-            if first[0]:
-                for at, value in constants:
-                    _F64.pack_into(buf, at, value)
-                first[0] = False
         return write
 
     def __getattr__(self, name):

@@ -741,47 +741,64 @@ class GearboxSimulator:
         return (obs[nc + 1:], obs[:nc], torques, capacities, p, locked, obs[nc], u[0], u[1],
                 self.gear)
 
-    def output_writer(self, offsets):
+    def output_writer(self, offsets, copies=(), no_gear=-128):
         """A function that writes what :meth:`outputs` gives into a buffer (a publisher that
         sends a state as its bytes): from the compiled step's state when that is current
-        (:func:`step_kernel.outputs_into`, no lists made), else from the lists.
+        (:func:`step_kernel.outputs_into`, one call, no lists made), else from the lists.
 
         Parameters
         ----------
         offsets : dict
             Byte offset in the buffer of each field to write, by its name in
-            :data:`step_kernel.OUTPUT_FIELDS` (``speeds`` ... ``load_torque``). Little endian:
-            float64, ``locked`` one byte (0/1) per element.
+            :data:`step_kernel.OUTPUT_FIELDS`. Little endian: float64; ``locked`` one byte
+            (0/1) per element; ``stamp`` the time given to ``write`` as int32 seconds and
+            uint32 nanoseconds (rounded to the nearest); ``gear`` the gear id as int8.
+        copies : sequence of (int, int, int)
+            ``(destination, source, bytes)`` copied within the buffer after the fields are
+            written (a field that repeats another).
+        no_gear : int
+            What ``gear`` is when the locked set matches no gear.
 
         Returns
         -------
         callable
-            ``write(buf)``: the outputs now into the writable buffer `buf` (a ``bytearray``).
+            ``write(buf, t=0.0)``: the outputs now into the writable buffer `buf` (a
+            ``bytearray``), the stamp of time `t` [s].
         """
         names = step_kernel.OUTPUT_FIELDS
         unknown = sorted(set(offsets) - set(names))
         if unknown:
             raise ValueError(f"output_writer: {unknown} are not outputs; expected some of "
                              f"{', '.join(names)}")
-        count = {"speeds": self._nw, "locked": self._nc, "shaft_torque": 1, "input_torque": 1,
-                 "load_torque": 1}
-        packers = [(k, struct.Struct(f"<{count.get(name, self._nc)}"
-                                     f"{'?' if name == 'locked' else 'd'}"), offsets[name],
-                    count.get(name) != 1)
-                   for k, name in enumerate(names) if name in offsets]
+        arrays = {"speeds": self._nw, "slips": self._nc, "torques": self._nc,
+                  "capacities": self._nc, "pressures": self._nc, "locked": self._nc}
+        formats = {"locked": f"<{self._nc}?", "stamp": "<iI", "gear": "<b"}
+        packers = [(k, struct.Struct(formats.get(name, f"<{arrays.get(name, 1)}d")),
+                    offsets[name], name) for k, name in enumerate(names) if name in offsets]
         table = np.array([offsets.get(name, -1) for name in names], dtype=np.int64)
+        moves = np.array([v for c in copies for v in c], dtype=np.int64)
         compiled = step_kernel.outputs_into if self._kernel is not None else None
+        gear_of = self._gear_of_mask
 
-        def write(buf):
+        def write(buf, t=0.0):
+            gear = gear_of.get(self._mask, -1)
+            if gear == -1:   # not seen yet
+                gear = self.gear
+            if gear is None:
+                gear = no_gear
             if compiled is not None and self._arrays_ok:
-                compiled(self._st, self._con, self._mask, buf, table)
+                compiled(self._st, self._con, self._mask, buf, table, moves, t, gear)
                 return
-            values = self.outputs()
-            for k, packer, at, sequence in packers:
-                if sequence:
+            values = self.outputs()[:9] + (None, gear)
+            for k, packer, at, name in packers:
+                if name == "stamp":
+                    packer.pack_into(buf, at, *divmod(int(round(t * 1e9)), 1_000_000_000))
+                elif name in arrays:
                     packer.pack_into(buf, at, *values[k])
                 else:
                     packer.pack_into(buf, at, values[k])
+            for to, source, n in copies:
+                buf[to:to + n] = buf[source:source + n]
         return write
 
     def row(self):

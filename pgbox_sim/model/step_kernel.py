@@ -44,10 +44,10 @@ _CAND_SHIFT, _BRK_SHIFT = 2, 32
 _HEAD = 14   # entries of the constants vector before the per-element ones
 MAX_KERNEL_CLUTCHES = 29   # candidates and breakaways fit the bits of one int64
 #: What :func:`outputs_into` writes, in the order of its byte offsets: float64 arrays (speeds
-#: per inertia, the rest per element), ``locked`` as one byte (0/1) per element, then three
-#: float64 scalars [rad/s, N*m, Pa].
+#: per inertia, the rest per element), ``locked`` as one byte (0/1) per element, three float64
+#: scalars [N*m], a time as ROS stamps it (int32 s, uint32 ns), the gear id as int8.
 OUTPUT_FIELDS = ("speeds", "slips", "torques", "capacities", "pressures", "locked",
-                 "shaft_torque", "input_torque", "load_torque")
+                 "shaft_torque", "input_torque", "load_torque", "stamp", "gear")
 
 try:
     if os.environ.get(KERNEL_ENV, "").lower() == "python":

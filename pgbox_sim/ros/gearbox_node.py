@@ -87,6 +87,7 @@ class GearboxSimNode(Node):
         self._tallies = {}   # topic -> CommandTally (taken, dropped by the middleware)
         self._unmatched = {}   # command topics with unmatched publishers at the last report
         # commands are taken by each tick, not by an executor (command_intake)
+        # at most the queue's depth per topic and tick: what is queued when the tick begins
         self._intake = CommandIntake(self, COMMAND_QOS.depth,
                                      REFRESH_S if self.clock_mode == "realtime" else 0.0)
         self._subscribe(ClutchPressures, "clutch_pressures", self._on_pressures)
@@ -451,7 +452,9 @@ class GearboxSimNode(Node):
                   "loop_collections": str(s["collections"]),
                   "loop_collection_us_max": f"{s['collect_max'] * 1e6:.0f}",
                   "rejected_commands": str(sum(self._rejected.values())),
-                  "cpu_latency_request": self._cpu_latency.status()}
+                  "cpu_latency_request": self._cpu_latency.status(),
+                  "loop_scheduling": (self._loop.scheduling() if self._loop is not None
+                                      else "no loop")}
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})
         for topic, tally in self._tallies.items():

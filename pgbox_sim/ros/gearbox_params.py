@@ -50,8 +50,9 @@ PARAMETERS = (
     Parameter("command_timeout", 0.5, "age after which a command is stale [s]", 0.001, 3600.0),
     Parameter("stale_command_policy", "hold", "hold: keep the last commands when stale "
               "(flagged in diagnostics); release: drain every clutch to 0 Pa"),
-    Parameter("realtime_priority", 0, "SCHED_FIFO priority of the loop thread, where the "
-              "OS allows it (a warning and normal scheduling where not); 0: normal scheduling",
+    Parameter("realtime_priority", 50, "SCHED_FIFO priority of the loop thread, where the "
+              "OS allows it (a warning and normal scheduling where not); dropped to normal "
+              "scheduling for 5 s after 50 ticks in a row began late; 0: normal scheduling",
               0, 99),
     Parameter("cpu_dma_latency_us", 0, "realtime mode: while the node runs, hold this bound "
               "on the CPUs' wake-up latency from idle [us] (/dev/cpu_dma_latency, where the OS "

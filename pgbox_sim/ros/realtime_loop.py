@@ -6,6 +6,13 @@ slack to 1 ns, freezes the long-lived objects out of the collector's way, and as
 SCHED_FIFO where a priority is given (a warning and normal scheduling where the OS refuses).
 It can keep the collector out of the ticks: off, and run by the loop after a tick has
 published (``gc_every``).
+
+A SCHED_FIFO thread that never sleeps starves every normal thread of its core. When the ticks
+outgrow the period (measured: 50 readers joining the state stream made the writes that long)
+the middleware's own threads then stop, their acknowledgements lag and the writer's history
+grows. So the loop watches itself: after :data:`FIFO_BUSY_TICKS` ticks in a row that began
+late, without a sleep between them, it drops to normal scheduling (a warning, counted), and
+asks for SCHED_FIFO again :data:`FIFO_RETRY_S` later.
 """
 import ctypes
 import gc
@@ -16,6 +23,8 @@ import time
 PR_SET_TIMERSLACK = 29  # prctl(2): the thread's sleeps end on time, not up to 50 us late
 GC_GENERATION = 0       # the loop's collections: the youngest generation (a full one costs ms)
 HOLD_POLL_S = 0.01      # [s] between checks of the start condition while the clock is held
+FIFO_BUSY_TICKS = 50    # late ticks in a row (no sleep between) after which FIFO is given up
+FIFO_RETRY_S = 5.0      # [s] of normal scheduling before SCHED_FIFO is asked for again
 
 
 class RealtimeLoop:
@@ -51,6 +60,9 @@ class RealtimeLoop:
         self.ready, self.alive, self.logger = ready, alive, logger
         self.priority, self.spin_wait_s = priority, spin_wait_s
         self.gc_every, self._ticks = gc_every, 0
+        self.fifo = False          # whether the thread runs SCHED_FIFO now
+        self.demotions = 0         # times it dropped to normal scheduling, running behind
+        self._busy, self._retry_at = 0, None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="realtime_loop", daemon=True)
 
@@ -84,11 +96,14 @@ class RealtimeLoop:
         while not self._stop.is_set() and self.alive():
             k += 1
             deadline = start + k * period
+            slept = False
             while True:
                 left = deadline - time.perf_counter()
                 if left <= 0.0:
                     break
+                slept = True
                 spin_once(left)   # at most one callback, or the wait runs out at the deadline
+            self._watch(slept)
             if not self._tick_at(deadline):
                 return
 
@@ -129,19 +144,46 @@ class RealtimeLoop:
             k += 1
             deadline = start + k * period
             now = time.perf_counter()
+            slept = deadline > now
             if deadline - spin_s > now:  # sleep, releasing the GIL to the executor
                 time.sleep(deadline - spin_s - now)
             while time.perf_counter() < deadline:  # spin_wait_s > 0: the last stretch,
                 pass  # busy (the core stays warm); the GIL still goes to the executor thread
+            self._watch(slept)
             if not self._tick_at(deadline):
                 return
 
-    def _set_priority(self):
+    def _watch(self, slept):
+        """The FIFO guard, once per tick: `slept` is whether the loop waited for this tick's
+        deadline (False: it began late, straight after the last one)."""
+        if not self.fifo:
+            if self._retry_at is not None and time.monotonic() >= self._retry_at:
+                self._retry_at = None
+                self._set_priority(again=True)
+            return
+        self._busy = 0 if slept else self._busy + 1
+        if self._busy >= FIFO_BUSY_TICKS:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            self.fifo, self._busy = False, 0
+            self.demotions += 1
+            self._retry_at = time.monotonic() + FIFO_RETRY_S
+            self._log("warning", f"loop thread: {FIFO_BUSY_TICKS} ticks in a row began late: "
+                                 f"normal scheduling for {FIFO_RETRY_S:g} s, so that the "
+                                 f"middleware's threads run (demotion {self.demotions})")
+
+    def scheduling(self):
+        """The loop thread's scheduling now, for diagnostics."""
+        now = f"SCHED_FIFO {self.priority}" if self.fifo else "normal"
+        return now + (f" ({self.demotions} demotions)" if self.demotions else "")
+
+    def _set_priority(self, again=False):
         if self.priority <= 0:
             return
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
-            self._log("info", f"loop thread: SCHED_FIFO priority {self.priority}")
+            self.fifo = True
+            if not again:
+                self._log("info", f"loop thread: SCHED_FIFO priority {self.priority}")
         except (PermissionError, OSError, AttributeError) as exc:
             self._log("warning", f"SCHED_FIFO priority {self.priority} refused ({exc}); "
                                  "running with normal scheduling")

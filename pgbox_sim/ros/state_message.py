@@ -3,8 +3,6 @@ as a message object or (the node's hot path) as its serialized bytes
 (:mod:`~pgbox_sim.ros.state_wire`)."""
 from pgbox_msgs.msg import GearboxState, SpeedSensors
 
-import struct
-
 from .stamps import set_stamp, split
 from .state_wire import CdrLayout
 
@@ -47,16 +45,15 @@ class StateMessages:
         proto.header.frame_id = self.frame_id
         self.layout = CdrLayout(proto, VARIABLE)
         at = self.layout.offsets
+        if at["header.stamp.nanosec"] != at["header.stamp.sec"] + 4:
+            raise ValueError("GearboxState: header.stamp.nanosec does not follow sec")
+        # message field -> byte offset, as the simulator's output_writer writes them
+        self._offsets = {out: at[field] for field, out in WRITTEN.items()}
+        self._offsets.update(stamp=at["header.stamp.sec"], gear=at["gear"])
+        # engine_torque is the input torque: copied within the message
+        self._copies = [(at["engine_torque"], at["input_torque"], 8)]
         self._buffer = None   # the last message's bytes, rewritten in place each tick
         self._writer = self._sim = None
-        self._stamp = struct.Struct(f"<{self.layout.codes['header.stamp.sec']}"
-                                    f"{self.layout.codes['header.stamp.nanosec']}")
-        self._gear = struct.Struct("<" + self.layout.codes["gear"])
-        self._stamp_at, self._gear_at = at["header.stamp.sec"], at["gear"]
-        if at["header.stamp.nanosec"] != self._stamp_at + self._stamp.size // 2:
-            raise ValueError("GearboxState: header.stamp.nanosec does not follow sec")
-        # engine_torque is the input torque: copied within the message
-        self._engine_torque = (at["engine_torque"], at["input_torque"])
 
     @staticmethod
     def values(sim, t):
@@ -85,21 +82,15 @@ class StateMessages:
     def serialized(self, sim, t):
         """The same state as its CDR bytes (``Publisher.publish`` takes them as they are):
         the first message of `sim` packed from :meth:`values`, then each one rewritten in
-        place, the simulator's outputs by its ``output_writer`` (the compiled step's state
-        copied straight in where it is current), the stamp and gear here."""
+        place by the simulator's ``output_writer`` (for a gearbox alone one compiled call:
+        outputs, stamp and gear straight from the compiled step's state)."""
         if sim is not self._sim:
             self._buffer = bytearray(self.layout.pack(self.values(sim, t)))
-            at = self.layout.offsets
-            self._writer = sim.output_writer({out: at[field] for field, out in WRITTEN.items()})
+            self._writer = sim.output_writer(self._offsets, self._copies,
+                                             GearboxState.GEAR_NONE)
             self._sim = sim
-        buf = self._buffer
-        self._writer(buf)
-        self._stamp.pack_into(buf, self._stamp_at, *split(t))
-        gear = sim.gear
-        self._gear.pack_into(buf, self._gear_at, GearboxState.GEAR_NONE if gear is None else gear)
-        to, source = self._engine_torque
-        buf[to:to + 8] = buf[source:source + 8]
-        return bytes(buf)
+        self._writer(self._buffer, t)
+        return bytes(self._buffer)
 
     def wire_matches(self, sim):
         """Whether :meth:`serialized` gives exactly the bytes rclpy makes of :meth:`fill`."""

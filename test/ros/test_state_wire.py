@@ -7,6 +7,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
 from pgbox_msgs.msg import GearboxState  # noqa: E402
+from pgbox_sim.model import step_kernel  # noqa: E402
 from pgbox_sim.model.gearbox_file import bundled_gearboxes  # noqa: E402
 from pgbox_sim.model.powertrain import load_powertrain  # noqa: E402
 from pgbox_sim.model.powertrain_sim import PowertrainSimulator  # noqa: E402
@@ -83,11 +84,16 @@ def test_the_layout_refuses_a_path_that_is_not_a_field():
         CdrLayout(GearboxState(), VARIABLE + ("clutch_temperature",))
 
 
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
 @pytest.mark.parametrize("name", sorted(bundled_gearboxes()) + ["zf_8hp70_car"])
-def test_the_state_rewritten_in_place_each_tick_is_the_state_packed_anew(name):
+def test_the_state_rewritten_in_place_each_tick_is_the_state_packed_anew(name, compiled,
+                                                                          monkeypatch):
     """The hot path writes the simulator's outputs into the last message's bytes (from the
     compiled step's state where that is current): every tick through a whole upshift, the
-    lock included (a step of the Python path), it equals the state packed from scratch."""
+    lock included (a step of the Python path), it equals the state packed from scratch; with
+    the kernel off, the writer's Python path does the same."""
+    if not compiled:
+        monkeypatch.setattr(step_kernel, "available", lambda: False)
     pt, sim = _sim_in_a_shift(name)
     gb = pt.gearbox
     messages = StateMessages(gb)
@@ -105,7 +111,7 @@ def test_the_state_rewritten_in_place_each_tick_is_the_state_packed_anew(name):
         t = sim.t + t_offset
         assert messages.serialized(sim, t) == messages.layout.pack(messages.values(sim, t)), k
         gears.add(sim.gear)
-    assert sim.kernel   # the compiled step's state was written straight in
+    assert sim.kernel == compiled   # compiled: the kernel's state was written straight in
     assert first + 1 in gears and (None in gears or first in gears), gears
 
 
