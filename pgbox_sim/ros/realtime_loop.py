@@ -189,8 +189,14 @@ class RealtimeLoop:
                                  "running with normal scheduling")
 
     def _log(self, level, text):
-        if self.logger is not None:
-            getattr(self.logger, level)(text)
+        # one call line per severity: rclpy's logger refuses a call site whose severity
+        # changes between calls
+        if self.logger is None:
+            return
+        if level == "info":
+            self.logger.info(text)
+        else:
+            self.logger.warning(text)
 
 
 def set_timer_slack(ns):
