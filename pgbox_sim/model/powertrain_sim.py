@@ -301,6 +301,11 @@ class PowertrainSimulator:
                 _F64.pack_into(buf, acceleration_at, self.acceleration)
         return write
 
+    @property
+    def t(self):
+        """Simulated time [s] (read every tick: a property, not the delegation below)."""
+        return self.sim.t
+
     def __getattr__(self, name):
         # everything else (t, speeds, slips, torques, locked, gear, events, ...) is the model's
         return getattr(self.__dict__["sim"], name)

@@ -74,11 +74,11 @@ class CommandIntake:
         each) and hand it to the handlers; returns the number of messages taken."""
         now = time.monotonic()
         if now - self._refreshed >= self.refresh_s:
-            self._polled = [e for e in self._subs if e[0].get_publisher_count() > 0]
+            self._polled = [(sub.handle, sub.msg_type, *rest) for sub, *rest in self._subs
+                            if sub.get_publisher_count() > 0]
             self._refreshed = now
         n, cap = 0, self.max_per_tick
-        for sub, handler, reader, malformed in self._polled:
-            handle, msg_type = sub.handle, sub.msg_type
+        for handle, msg_type, handler, reader, malformed in self._polled:
             for _ in range(cap):
                 with handle:
                     got = handle.take_message(msg_type, True)

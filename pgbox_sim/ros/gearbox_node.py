@@ -109,6 +109,10 @@ class GearboxSimNode(Node):
         if wanted and not self._serialized:
             self.get_logger().warning("the state's packed bytes differ from rclpy's "
                                       "serialization here: publishing message objects")
+        self._state_of = self._messages.serialized if self._serialized else self._messages.fill
+        self._state_handle = self.state_pub.handle
+        self._publish_state = (self._state_handle.publish_raw if self._serialized
+                               else self._state_handle.publish)
         self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)
         self._not_commanded = ({BRAKE: "is the service brake: command it on driver_input.brake"}
                                if self.powertrain.vehicle is not None else {})
@@ -354,10 +358,10 @@ class GearboxSimNode(Node):
                 sim.step(pressures, in_cmd, load)
             self._ticks += 1
             stamp = sim.t + (self._time_offset or 0.0)
-            msg = (self._messages.serialized if self._serialized
-                   else self._messages.fill)(sim, stamp)
+            msg = self._state_of(sim, stamp)
             readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
-        self.state_pub.publish(msg)
+        with self._state_handle:   # the publisher's own call: rclpy's wrapper checks types
+            self._publish_state(msg)
         if readings is not None:
             self.sensor_pub.publish(readings)
         compute = time.perf_counter() - t0

@@ -2,9 +2,12 @@
 of about one period (as in the real-time loop). ``python -m pgbox_sim.tools.bench_tick [--ticks N]``
 
 The node runs in lockstep mode here (no loop thread, no subscriber), so the figures are the
-tick's own work: model step, state message, publish. Prints the median and p99 of each part,
-the message object's path beside the packed bytes the node publishes, then what a tick
-allocates (tracemalloc): the memory still held after many ticks, and the peak within one.
+tick's own work: command intake, model step, state message, publish. Prints the median and p99
+of each part, the message object's path beside the packed bytes the node publishes, then what
+a tick allocates (tracemalloc): the memory still held after many ticks, and the peak within
+one. The CPU latency request the node holds in realtime mode is held here too
+(``--cpu-dma-latency-us``, default 0 as the node's; -1: off), and the intake polls as in
+realtime mode.
 """
 import argparse
 import gc
@@ -57,14 +60,25 @@ def _allocations(tick, n):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--ticks", type=int, default=3000, help="ticks per measurement")
+    ap.add_argument("--cpu-dma-latency-us", type=int, default=0,
+                    help="the CPU latency request held while measuring (-1: none)")
     args = ap.parse_args(argv)
+    from ..ros.cpu_latency import CpuLatencyRequest
+    with CpuLatencyRequest(args.cpu_dma_latency_us) as request:
+        print(f"CPU latency request: {request.status()}")
+        return _measure(args)
+
+
+def _measure(args):
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", "60")
     import rclpy
 
+    from ..ros.command_intake import REFRESH_S
     from ..ros.gearbox_node import GearboxSimNode
     rclpy.init(args=["bench_tick", "--ros-args", "-p", "clock_mode:=lockstep"])
     node = GearboxSimNode()
+    node._intake.refresh_s = REFRESH_S   # polled as in realtime mode
     sim = node.sim
     pressures, in_cmd, load = node._inputs()
     messages = node._messages
@@ -72,7 +86,8 @@ def main(argv=None):
     data = messages.serialized(sim, sim.t)
     print(f"publishing {'packed bytes' if node._serialized else 'message objects'} "
           f"({len(data)} B per state)")
-    parts = {"model step": lambda: sim.step(pressures, in_cmd, load),
+    parts = {"command intake": node._intake.take,
+             "model step": lambda: sim.step(pressures, in_cmd, load),
              "message object": lambda: messages.fill(sim, sim.t),
              "publish object": lambda: node.state_pub.publish(msg),
              "packed bytes": lambda: messages.serialized(sim, sim.t),

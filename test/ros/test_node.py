@@ -341,11 +341,12 @@ def test_tick_benchmark_reports_every_part_and_a_tick_that_keeps_nothing():
                           env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     lines = proc.stdout.splitlines()
-    assert lines[0].startswith("publishing packed bytes")
-    table = lines[2:lines.index(next(x for x in lines if x.startswith("allocation:")))]
+    assert lines[0].startswith("CPU latency request: 0 us")   # held as the realtime node does
+    assert lines[1].startswith("publishing packed bytes")
+    table = lines[3:lines.index(next(x for x in lines if x.startswith("allocation:")))]
     rows = {line[:15].strip(): line.split()[-4:] for line in table}
-    assert set(rows) == {"model step", "message object", "publish object", "packed bytes",
-                         "publish bytes", "whole tick"}
+    assert set(rows) == {"command intake", "model step", "message object", "publish object",
+                         "packed bytes", "publish bytes", "whole tick"}
     assert all(float(v) > 0 for values in rows.values() for v in values)
     held = int(re.search(r"allocation: (-?\d+) B held after 1000 ticks", proc.stdout).group(1))
     assert held < 8000, proc.stdout
