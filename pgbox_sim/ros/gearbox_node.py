@@ -12,7 +12,9 @@ Clock modes (parameter ``clock_mode``):
   co-simulation); the answer comes after the ticks are published.
 
 Topics (relative to the node's namespace): subscribes ``clutch_pressures``, ``input_torque``,
-``load_torque``; publishes ``state`` every tick and ``/diagnostics`` at about 1 Hz.
+``load_torque`` (and the powertrain's ``driver_input``, ``road_grade``, ``torque_reduction``),
+each command taken by the next tick itself (:mod:`~pgbox_sim.ros.command_intake`), not by the
+executor; publishes ``state`` every tick and ``/diagnostics`` at about 1 Hz.
 """
 import math
 import sys
