@@ -239,20 +239,18 @@ class GearboxSimNode(Node):
 
         self._intake.subscribe(msg_type, topic, take, COMMAND_QOS, malformed)
 
-    def _reject(self, kind, message, count=True):
-        """Count a rejected command of `kind` and warn (throttled per kind); ``count=False``:
-        only the throttled warning (a condition, not a command)."""
-        now = time.monotonic()
-        if not count:
-            if now - self._last_warn.get(kind, -math.inf) >= WARN_THROTTLE_S:
-                self._last_warn[kind] = now
-                self.get_logger().warning(message)
-            return
+    def _reject(self, kind, message):
+        """Count a rejected command of `kind` and warn (throttled per kind)."""
         self._rejected[kind] = self._rejected.get(kind, 0) + 1
+        self._warn(kind, f"rejected command ({kind}, {self._rejected[kind]} so far): "
+                         f"{message}; keeping the last valid command")
+
+    def _warn(self, kind, text):
+        """A warning, at most one per `kind` every WARN_THROTTLE_S."""
+        now = time.monotonic()
         if now - self._last_warn.get(kind, -math.inf) >= WARN_THROTTLE_S:
             self._last_warn[kind] = now
-            self.get_logger().warning(f"rejected command ({kind}, {self._rejected[kind]} so far): "
-                                      f"{message}; keeping the last valid command")
+            self.get_logger().warning(text)
 
     def _on_pressures(self, msg):
         try:
@@ -436,9 +434,9 @@ class GearboxSimNode(Node):
             st.level = DiagnosticStatus.WARN
             text = ", ".join(f"{t} ({n})" for t, n in sorted(lasting.items()))
             msgs.append(f"command publishers not matched (incompatible QoS?): {text}")
-            self._reject("unmatched_publisher", f"publishers of {text} do not match the node's "
-                         f"subscriptions (reliable, keep-last {COMMAND_QOS.depth}): their "
-                         f"commands do not arrive", count=False)
+            self._warn("unmatched_publisher", f"publishers of {text} do not match the node's "
+                       f"subscriptions (reliable, keep-last {COMMAND_QOS.depth}): their "
+                       f"commands do not arrive")
         st.message = "; ".join(msgs) or "ok"
         values = {"clock_mode": self.clock_mode, "sim_time_s": f"{self.sim.t:.6f}",
                   "ticks": str(self._ticks), "gear": str(self.sim.gear),

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 
 from pgbox_msgs.msg import ClutchPressures, GearboxState, TorqueCommand  # noqa: E402
@@ -171,6 +171,27 @@ def test_bad_commands_leave_node_publishing_and_state_unchanged(node_factory):
     held = os.access(cpu_latency.PATH, os.W_OK)
     assert values["cpu_latency_request"].startswith("0 us held" if held else "0 us not held")
     assert float(values["achieved_rate_hz"]) > 100.0   # sanity only; rates: bench_node
+
+
+def test_a_command_publisher_with_incompatible_qos_turns_diagnostics_warn_naming_it(
+        node_factory):
+    """The command subscriptions carry no QoS event handlers (the tick polls them): a
+    best-effort publisher, which a reliable subscription does not match, is found from the
+    graph and reported, and the node keeps publishing."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    proc, ctl = node_factory("/rt_qos")
+    assert ctl.wait_for(lambda: len(ctl.states) > 100)
+    ctl.node.create_publisher(TorqueCommand, "load_torque",
+                              QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def warned():
+        return any(st.name == "gearbox_sim: loop" and st.level == DiagnosticStatus.WARN
+                   and "command publishers not matched" in st.message
+                   and "/rt_qos/load_torque (1)" in st.message
+                   for st in (d.status[0] for d in ctl.diags))
+    assert ctl.wait_for(warned, timeout=10.0), [d.status[0].message for d in ctl.diags]
+    n = len(ctl.states)
+    assert ctl.wait_for(lambda: len(ctl.states) > n + 100) and proc.poll() is None
 
 
 def lockstep_drive(ctl, changes, ticks):
