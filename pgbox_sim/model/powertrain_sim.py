@@ -270,11 +270,12 @@ class PowertrainSimulator:
         moves = [(offsets[name], speeds_at + 8 * index, 8) for name, index in (
             ("engine_speed", pt.engine_index), ("turbine_speed", pt.turbine_index))
             if name in offsets and (name != "engine_speed" or self.engine is not None)]
-        if not self._parts:   # the gearbox alone: the setpoints are its pressures
-            if "setpoints" in offsets and "pressures" in offsets:
-                moves.append((offsets["setpoints"], offsets["pressures"], 8 * nc))
-            return self.sim.output_writer(box, list(copies) + moves, no_gear)
+        bare = not self._parts   # the gearbox alone: its setpoints are its pressures
+        if bare and "setpoints" in offsets and "pressures" in offsets:
+            moves.append((offsets["setpoints"], offsets["pressures"], 8 * nc))
         write_box = self.sim.output_writer(box, list(copies) + moves, no_gear)
+        if bare:
+            return write_box
         per_element = struct.Struct(f"<{nc}d")
         pressures_at = offsets.get("pressures")
         actuated = [(pressures_at + 8 * i, act) for i, act in self.actuators.items()

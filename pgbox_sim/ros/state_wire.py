@@ -49,7 +49,7 @@ class CdrLayout:
         Byte ranges of the alignment gaps (zero here).
     offsets : dict
         Byte offset in the whole message (its encapsulation header included) of each variable
-        field's first value, by path; `codes` the ``struct`` code of its values.
+        field's first value, by path.
     """
 
     def __init__(self, prototype, variable):
@@ -57,7 +57,7 @@ class CdrLayout:
         self._fmt, self._plan, self._offset = ["<"], [], 0
         self.padding = []   # (start, end) of each alignment gap, in the whole message's bytes
         self._const, self._scalars = [], set()
-        self.offsets, self.codes = {}, {}
+        self.offsets = {}
         self._walk(prototype, "")
         self._flush()
         self.struct = struct.Struct("".join(self._fmt))
@@ -82,9 +82,8 @@ class CdrLayout:
         self._offset += size
         self._const.append(value)
 
-    def _mark(self, path, code):
+    def _mark(self, path):
         self.offsets[path] = len(ENCAPSULATION) + self._offset
-        self.codes[path] = code
 
     def _flush(self):
         if self._const:
@@ -106,7 +105,7 @@ class CdrLayout:
                 if path in self._variable:
                     self._align(size)
                     self._flush()
-                    self._mark(path, code)
+                    self._mark(path)
                     self._fmt.append(code)
                     self._offset += size
                     self._plan.append(("field", path, 1))
@@ -128,7 +127,7 @@ class CdrLayout:
                     self._align(size)
                     if path in self._variable:
                         self._flush()
-                        self._mark(path, code)
+                        self._mark(path)
                         self._fmt.append(f"{len(value)}{code}")
                         self._plan.append(("field", path, len(value)))
                     else:
