@@ -12,23 +12,26 @@ import numpy as np
 
 HIST_BIN_S = 10e-6  # lateness histogram resolution [s]
 HIST_BINS = 20000   # 0 .. 200 ms; later ticks go to the last bin (the max is kept exactly)
+WORK_BIN_S = 1e-6   # the tick work's histogram resolution [s]: 0 .. 20 ms in HIST_BINS bins
 WINDOW_TICKS = 20000  # ticks kept per diagnostics window (older ones of a longer window drop)
 
 
 class LatenessHistogram:
     """Fixed-memory histogram of lateness [s] with exact count and maximum.
 
-    Constant memory however long the node runs; percentiles to within one bin (10 us).
+    Constant memory however long the node runs; percentiles to within one bin (`bin_s`,
+    10 us by default; the last of HIST_BINS bins holds everything beyond).
     """
 
-    def __init__(self):
+    def __init__(self, bin_s=HIST_BIN_S):
+        self.bin_s = bin_s
         self.counts = [0] * HIST_BINS
         self.n = 0
         self.max = 0.0
 
     def add(self, late_s):
         """Record one lateness [s] (negative values count as 0)."""
-        i = int(late_s / HIST_BIN_S) if late_s > 0.0 else 0
+        i = int(late_s / self.bin_s) if late_s > 0.0 else 0
         self.counts[i if i < HIST_BINS else HIST_BINS - 1] += 1
         self.n += 1
         if late_s > self.max:
@@ -44,7 +47,7 @@ class LatenessHistogram:
         i = int(np.searchsorted(cum, rank))
         if i >= HIST_BINS - 1:  # the overflow bin: only the maximum is known
             return self.max
-        return min((i + 1) * HIST_BIN_S, self.max)
+        return min((i + 1) * self.bin_s, self.max)
 
 
 class LoopStats:
@@ -64,7 +67,7 @@ class LoopStats:
         self._t0 = time.perf_counter()
         self.run = LatenessHistogram()          # publish behind the deadline
         self.run_wake = LatenessHistogram()     # start of the tick's work behind the deadline
-        self.run_compute = LatenessHistogram()  # the tick's work
+        self.run_compute = LatenessHistogram(WORK_BIN_S)  # the tick's work, to 1 us
 
     def record(self, late_s, compute_s, period_s):
         """One tick: `late_s` is the publish time behind the tick's deadline [s], `compute_s`

@@ -1,6 +1,6 @@
 """Loop timing statistics (no ROS): the fixed-memory lateness histogram and LoopStats."""
 import numpy as np
-from pgbox_sim.ros.loop_timing import HIST_BIN_S, LatenessHistogram, LoopStats
+from pgbox_sim.ros.loop_timing import HIST_BIN_S, WORK_BIN_S, LatenessHistogram, LoopStats
 
 
 def test_histogram_percentiles_match_numpy_within_one_bin():
@@ -13,6 +13,20 @@ def test_histogram_percentiles_match_numpy_within_one_bin():
     for q in (50, 90, 99, 99.9):
         exact = np.percentile(late, q, method="inverted_cdf")
         assert exact <= hist.percentile(q) <= exact + HIST_BIN_S
+
+
+def test_the_tick_work_is_kept_to_one_microsecond():
+    """The run's tick-work percentiles come from 1 us bins (a 10 us bin would report a median
+    of 51 us as 60, against a 60 us target)."""
+    rng = np.random.default_rng(5)
+    work = 40e-6 + rng.gamma(3.0, 5e-6, 5000)
+    stats = LoopStats()
+    for w in work:
+        stats.record(float(w) + 200e-6, float(w), 1e-3)
+    snap = stats.snapshot()
+    for q, key in ((50, "run_compute_p50"), (99, "run_compute_p99")):
+        exact = np.percentile(work, q, method="inverted_cdf")
+        assert exact <= snap[key] <= exact + WORK_BIN_S, (q, exact, snap[key])
 
 
 def test_histogram_clamps_negative_and_huge_values():
