@@ -194,8 +194,10 @@ def test_a_command_publisher_with_incompatible_qos_turns_diagnostics_warn_naming
     assert ctl.wait_for(lambda: len(ctl.states) > n + 100) and proc.poll() is None
 
 
-def lockstep_drive(ctl, changes, ticks):
-    """Command pressures before given ticks and step the node; returns the states."""
+def lockstep_drive(ctl, changes, ticks, proc=None):
+    """Command pressures before given ticks and step the node; returns the states. A step
+    without an answer fails naming whether the node (`proc`) is still running, with its
+    output if it is not."""
     assert ctl.step.wait_for_service(timeout_sec=10.0)
     ctl.wait_matched()
     k = 0
@@ -203,6 +205,12 @@ def lockstep_drive(ctl, changes, ticks):
         if tick > k:
             fut = ctl.step.call_async(Step.Request(ticks=tick - k))
             ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
+            if fut.result() is None:
+                code = proc.poll() if proc is not None else None
+                raise AssertionError(
+                    f"~/step ({tick - k} ticks from tick {k}) had no answer in 20 s; "
+                    + ("gearbox_sim is still running" if code is None else
+                       f"gearbox_sim exited {code}: {proc.stdout.read()[-3000:]}"))
             assert fut.result().success
             k = tick
         if values is not None:
@@ -237,7 +245,7 @@ def test_lockstep_equals_offline_cli(node_factory):
     changes = {50: [0.15e6, 0.2e6, 0.0, 1.0e6, 0.0, 0.0], 120: [0.4e6, 0.0, 0.0, 1.0e6, 0.0, 0.0],
                400: [1.0e6, 0.0, 0.0, 1.0e6, 0.0, 0.0]}
     ticks = 600
-    states = lockstep_drive(ctl, changes, ticks)
+    states = lockstep_drive(ctl, changes, ticks, proc)
     assert len(states) == ticks
     offline = offline_equivalent(changes, ticks, start)
     w_node = np.array([s.speed for s in states])
