@@ -14,13 +14,10 @@ import struct
 from types import SimpleNamespace
 
 from .commands import CommandError
+from .state_wire import ENCAPSULATION, PRIMITIVES
 
-CDR_LE = b"\x00\x01"   # the encapsulation's representation id: plain CDR, little endian
-_HEADER = 4            # bytes of the encapsulation header; alignment counts from after it
-_PRIMITIVES = {"double": ("d", 8), "float": ("f", 4), "int8": ("b", 1), "uint8": ("B", 1),
-               "boolean": ("?", 1), "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4),
-               "uint32": ("I", 4), "int64": ("q", 8), "uint64": ("Q", 8), "octet": ("B", 1),
-               "char": ("B", 1), "byte": ("B", 1)}
+CDR_LE = ENCAPSULATION[:2]   # the representation id: plain CDR, little endian
+_HEADER = len(ENCAPSULATION)  # alignment counts from after the encapsulation header
 _LENGTH = struct.Struct("<I")
 
 
@@ -55,8 +52,8 @@ class CdrReader:
 def _plan(msg_type):
     steps = []
     for name, kind in msg_type.get_fields_and_field_types().items():
-        if kind in _PRIMITIVES:
-            code, size = _PRIMITIVES[kind]
+        if kind in PRIMITIVES:
+            code, size = PRIMITIVES[kind]
             steps.append(("value", name, struct.Struct("<" + code), size))
         elif kind == "string":
             steps.append(("string", name, None, 4))
@@ -64,8 +61,8 @@ def _plan(msg_type):
             inner = kind[len("sequence<"):-1]
             if inner == "string":
                 steps.append(("strings", name, None, 4))
-            elif inner in _PRIMITIVES:
-                code, size = _PRIMITIVES[inner]
+            elif inner in PRIMITIVES:
+                code, size = PRIMITIVES[inner]
                 steps.append(("values", name, code, size))
             else:
                 raise TypeError(f"{msg_type.__name__}.{name}: sequences of {inner} are not read")

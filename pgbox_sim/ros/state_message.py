@@ -24,6 +24,8 @@ WRITTEN = {"speed": "speeds", "clutch_slip": "slips", "clutch_torque": "torques"
            "engine_speed": "engine_speed", "turbine_speed": "turbine_speed",
            "vehicle_speed": "vehicle_speed", "vehicle_acceleration": "acceleration",
            "clutch_pressure_command": "setpoints", "clutch_fill": "fill"}
+# message fields that repeat another one: engine_torque is the input torque
+REPEATS = {"engine_torque": "input_torque"}
 
 
 class StateMessages:
@@ -50,8 +52,8 @@ class StateMessages:
         # message field -> byte offset, as the simulator's output_writer writes them
         self._offsets = {out: at[field] for field, out in WRITTEN.items()}
         self._offsets.update(stamp=at["header.stamp.sec"], gear=at["gear"])
-        # engine_torque is the input torque: copied within the message
-        self._copies = [(at["engine_torque"], at["input_torque"], 8)]
+        # fields that repeat another: copied within the message
+        self._copies = [(at[field], at[source], 8) for field, source in REPEATS.items()]
         self._buffer = None   # the last message's bytes, rewritten in place each tick
         self._writer = self._sim = None
 
@@ -60,20 +62,13 @@ class StateMessages:
         """The variable fields of the state of `sim` at stamp `t` [s] (simulated time plus
         any clock offset), by their paths in the message."""
         sec, nsec = split(t)
-        o = sim.outputs()
+        o = sim.outputs()   # pressures: actual (the piston's where hydraulics)
         gear = o["gear"]
-        return {"header.stamp.sec": sec, "header.stamp.nanosec": nsec,
-                "speed": o["speeds"], "clutch_slip": o["slips"], "clutch_torque": o["torques"],
-                "clutch_capacity": o["capacities"],
-                "clutch_pressure": o["pressures"],   # actual (the piston's where hydraulics)
-                "clutch_locked": o["locked"], "shaft_torque": o["shaft_torque"],
-                "input_torque": o["input_torque"], "load_torque": o["load_torque"],
-                "gear": GearboxState.GEAR_NONE if gear is None else gear,
-                "engine_speed": o["engine_speed"], "turbine_speed": o["turbine_speed"],
-                "vehicle_speed": o["vehicle_speed"],
-                "vehicle_acceleration": o["acceleration"],
-                "engine_torque": o["input_torque"],
-                "clutch_pressure_command": o["setpoints"], "clutch_fill": o["fill"]}
+        out = {"header.stamp.sec": sec, "header.stamp.nanosec": nsec,
+               "gear": GearboxState.GEAR_NONE if gear is None else gear}
+        out.update((field, o[name]) for field, name in WRITTEN.items())
+        out.update((field, out[source]) for field, source in REPEATS.items())
+        return out
 
     def fill(self, sim, t):
         """The state of `sim` stamped at `t` [s], as a message object."""

@@ -16,10 +16,11 @@ publishing message objects when they differ (another middleware's encoding).
 import struct
 
 ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, no options
-_PRIMITIVES = {"double": ("d", 8), "float": ("f", 4), "int8": ("b", 1), "uint8": ("B", 1),
-               "boolean": ("?", 1), "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4),
-               "uint32": ("I", 4), "int64": ("q", 8), "uint64": ("Q", 8), "octet": ("B", 1),
-               "char": ("B", 1), "byte": ("B", 1)}
+# a ROS primitive type: its struct code and size [bytes] in CDR
+PRIMITIVES = {"double": ("d", 8), "float": ("f", 4), "int8": ("b", 1), "uint8": ("B", 1),
+              "boolean": ("?", 1), "int16": ("h", 2), "uint16": ("H", 2), "int32": ("i", 4),
+              "uint32": ("I", 4), "int64": ("q", 8), "uint64": ("Q", 8), "octet": ("B", 1),
+              "char": ("B", 1), "byte": ("B", 1)}
 
 
 class LayoutError(ValueError):
@@ -100,8 +101,8 @@ class CdrLayout:
     def _walk(self, msg, prefix):
         for name, kind in type(msg).get_fields_and_field_types().items():
             path, value = prefix + name, getattr(msg, name)
-            if kind in _PRIMITIVES:
-                code, size = _PRIMITIVES[kind]
+            if kind in PRIMITIVES:
+                code, size = PRIMITIVES[kind]
                 if path in self._variable:
                     self._align(size)
                     self._flush()
@@ -120,8 +121,8 @@ class CdrLayout:
                 if inner == "string":
                     for text in value:
                         self._string(text)
-                elif inner in _PRIMITIVES:
-                    code, size = _PRIMITIVES[inner]
+                elif inner in PRIMITIVES:
+                    code, size = PRIMITIVES[inner]
                     if not len(value):
                         continue
                     self._align(size)
