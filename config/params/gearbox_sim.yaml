@@ -23,3 +23,5 @@
     executor: single_threaded     # single_threaded | events (C++ EventsExecutor) | inline (one thread)
     publish_serialized: true      # publish the state's packed CDR bytes (no message object per tick)
     gc_every_ticks: 1000          # the collector runs after every this many ticks, off the tick's work
+    publish_thread: true          # realtime: the state published by a thread of its own, outside the GIL
+    loop_trace: ""                # file of the node's record of each tick (stamp, work start, publish time); empty: none

@@ -41,11 +41,13 @@ from ..model.powertrain_sim import PowertrainSimulator
 from ..model.vehicle import BRAKE
 from ..model.validate import ConfigError
 from .loop_timing import LoopStats
+from .loop_trace import LoopTrace
 from .node_main import run_node
 from .qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 from .realtime_loop import RealtimeLoop
 from .stamps import seconds
 from .state_message import StateMessages
+from .state_publisher import StatePublisherThread
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
 GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
@@ -57,6 +59,7 @@ class GearboxSimNode(Node):
     def __init__(self, **kwargs):
         super().__init__("gearbox_sim", **kwargs)
         self._loop = None   # the realtime clock's thread (clock_mode realtime)
+        self.failure = None   # set when the realtime loop failed (the process then ends, status 1)
         gearbox_params.declare(self)
         # parameters read on every tick, kept here (get_parameter costs microseconds)
         self._live = {n: self.get_parameter(n).value for n in gearbox_params.LIVE}
@@ -79,6 +82,8 @@ class GearboxSimNode(Node):
                           "driver_input": None, "road_grade": None, "torque_reduction": None}
         self._driver = {}   # powertrain inputs received, applied from the next tick
         self._stats = LoopStats()
+        trace = self.get_parameter("loop_trace").value
+        self._trace = LoopTrace(trace) if trace else None
         self.clock_mode = self.get_parameter("clock_mode").value
         self._reset_model(self.get_parameter("initial_gear").value,
                           self.get_parameter("initial_input_speed").value,
@@ -115,6 +120,17 @@ class GearboxSimNode(Node):
         self._state_handle = self.state_pub.handle
         self._publish_state = (self._state_handle.publish_raw if self._serialized
                                else self._state_handle.publish)
+        # realtime mode: the bytes go to the middleware from a thread of their own, outside
+        # the GIL (state_publisher: a write held up by the middleware held up the loop)
+        self._state_thread = None
+        if self.clock_mode == "realtime" and self._serialized and \
+                self.get_parameter("publish_thread").value:
+            try:
+                self._state_thread = StatePublisherThread(self.state_pub,
+                                                          logger=self.get_logger())
+                self._publish_state = self._state_thread.publish
+            except OSError as exc:
+                self.get_logger().warning(f"publish_thread: {exc}; the loop publishes itself")
         self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)
         self._not_commanded = ({BRAKE: "is the service brake: command it on driver_input.brake"}
                                if self.powertrain.vehicle is not None else {})
@@ -142,9 +158,8 @@ class GearboxSimNode(Node):
                 alive=rclpy.ok, logger=self.get_logger(),
                 priority=self.get_parameter("realtime_priority").value,
                 spin_wait_s=self.get_parameter("spin_wait_us").value * 1e-6,
-                gc_every=self.get_parameter("gc_every_ticks").value)
-            if self.executor_kind != "inline":
-                self._loop.start()   # inline: run_node calls run_inline from its own thread
+                gc_every=self.get_parameter("gc_every_ticks").value,
+                on_failure=self._on_loop_failure)
         elif mode == "sim_time":
             self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
         elif mode == "lockstep":
@@ -162,6 +177,10 @@ class GearboxSimNode(Node):
         self.get_logger().info(
             f"{self.gearbox.name}: {self.rate_hz:g} Hz x {self.substeps} substeps, "
             f"clock {mode}, gear {self.sim.gear}, config {config}")
+        # last: the loop thread's first tick may come at once, and finds the node complete
+        # (started earlier, a first tick before the diagnostics' set-up killed the thread)
+        if self._loop is not None and self.executor_kind != "inline":
+            self._loop.start()   # inline: run_node calls run_inline from its own thread
 
     # ---- parameters ------------------------------------------------------------------------
     def _on_set_parameters(self, params):
@@ -348,6 +367,7 @@ class GearboxSimNode(Node):
         publish; returns the compute time [s]."""
         t0 = time.perf_counter()
         self._intake.take()
+        t_taken = time.perf_counter()
         with self._lock:
             pressures, in_cmd, load = self._inputs()
             sim = self.sim
@@ -360,14 +380,31 @@ class GearboxSimNode(Node):
             stamp = sim.t + (self._time_offset or 0.0)
             msg = self._state_of(sim, stamp)
             readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
-        with self._state_handle:   # the publisher's own call: rclpy's wrapper checks types
+        t_stepped = time.perf_counter()
+        if self._state_thread is not None:
             self._publish_state(msg)
+        else:
+            with self._state_handle:   # the publisher's own call: rclpy's wrapper checks types
+                self._publish_state(msg)
+        trace = self._trace
+        if trace is not None:
+            trace.record(stamp, t0, t_taken, t_stepped, time.perf_counter())
         if readings is not None:
             self.sensor_pub.publish(readings)
         compute = time.perf_counter() - t0
         if self._diag_every is not None and self._ticks % self._diag_every == 0:
             self._publish_diagnostics()   # after the tick's work: not counted in it
         return compute
+
+    def _on_loop_failure(self, exc):
+        """The loop thread's tick raised: a bug, not bad input (bad input is refused before it
+        reaches the tick). The node must not go on answering services while it publishes
+        nothing: it logs the traceback and ends, exit status 1 (:func:`run_node`)."""
+        import traceback
+        text = "".join(traceback.format_exception(exc)).rstrip()
+        self.failure = f"the realtime loop's tick {self._ticks + 1} raised: {exc!r}"
+        self.get_logger().error(f"{self.failure}; gearbox_sim stops\n{text}")
+        rclpy.try_shutdown(context=self.context)
 
     def _subscribers_ready(self):
         """Whether the clock may run: `state` has start_after_subscribers matched
@@ -459,6 +496,17 @@ class GearboxSimNode(Node):
                   "cpu_latency_request": self._cpu_latency.status(),
                   "loop_scheduling": (self._loop.scheduling() if self._loop is not None
                                       else "no loop")}
+        if self._state_thread is not None:
+            pub = self._state_thread
+            values.update(state_publisher="thread", states_queued=str(pub.queued()),
+                          states_queued_max=str(pub.max_queued),
+                          states_dropped=str(pub.dropped), states_failed=str(pub.failed),
+                          publish_call_us_max_run=f"{pub.call_max_s * 1e6:.0f}")
+            if pub.dropped or pub.failed:
+                st.level = DiagnosticStatus.WARN
+                msgs.append(f"{pub.dropped + pub.failed} states not published "
+                            f"(middleware held the writer)")
+            st.message = "; ".join(msgs) or "ok"
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})
         for topic, tally in self._tallies.items():
@@ -480,8 +528,13 @@ class GearboxSimNode(Node):
     def destroy_node(self):
         if self._loop is not None:
             self._loop.stop()
+        if self._state_thread is not None:
+            self._state_thread.close()
         self._intake.destroy()
         self._cpu_latency.release()
+        trace, self._trace = self._trace, None
+        if trace is not None:
+            trace.close()
         return super().destroy_node()
 
 

@@ -75,11 +75,19 @@ PARAMETERS = (
     Parameter("gc_every_ticks", 1000, "realtime mode: the collector is off in the loop; it "
               "runs after every this many ticks' publish, outside the tick's work (0: Python's "
               "own thresholds)", 0, 1000000),
+    Parameter("publish_thread", True, "realtime mode: the state's bytes go to the middleware "
+              "from a thread of their own, outside the GIL, so that a write the middleware "
+              "holds up (50 readers joining: up to 370 ms measured) does not stop the loop; "
+              "false: the loop thread publishes"),
+    Parameter("loop_trace", "", "file of the node's own record of each tick (the state's stamp, "
+              "when its work began, when it was published; monotonic clock), a ring of the "
+              "newest 600 000 ticks readable while the node runs (pgbox_sim.ros.loop_trace); "
+              "empty: none"),
 )
 
 #: Fixed at start: a change needs a restart of the node.
 FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor",
-         "publish_serialized", "gc_every_ticks", "cpu_dma_latency_us")
+         "publish_serialized", "gc_every_ticks", "cpu_dma_latency_us", "loop_trace", "publish_thread")
 #: Read on every tick: the node keeps their values in a cache updated on accepted changes.
 LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")
 #: Parameters with a fixed set of values.

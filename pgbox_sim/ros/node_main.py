@@ -23,7 +23,8 @@ def run_node(make_node, args=None):
     """Create the node with `make_node()` and spin it until Ctrl-C / SIGTERM / shutdown.
 
     A ``SystemExit`` raised while the node is made (a bad config) is printed as one line and
-    ends the process with status 2; any other end is status 0.
+    ends the process with status 2; a node that sets a ``failure`` text (its realtime loop
+    failed) ends it with status 1; any other end is status 0.
     """
     rclpy.init(args=args)
     node = None
@@ -50,3 +51,5 @@ def run_node(make_node, args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    if getattr(node, "failure", None):
+        raise SystemExit(1)

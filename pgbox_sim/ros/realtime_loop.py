@@ -52,11 +52,15 @@ class RealtimeLoop:
         The collector is switched off while the loop runs and run by the loop after every
         `gc_every` ticks, once the tick has published (timed into `stats`); 0 leaves it to
         Python's thresholds, which can start a collection in the middle of a tick.
+    on_failure : callable, optional
+        ``on_failure(exc)``, called in the loop's thread when `tick` raises while the loop is
+        not ending; the loop then ends. None: the exception ends the thread.
     """
 
     def __init__(self, period_s, tick, stats, ready=lambda: True, alive=lambda: True,
-                 logger=None, priority=0, spin_wait_s=0.0, gc_every=0):
+                 logger=None, priority=0, spin_wait_s=0.0, gc_every=0, on_failure=None):
         self.period_s, self.tick, self.stats = period_s, tick, stats
+        self.on_failure = on_failure
         self.ready, self.alive, self.logger = ready, alive, logger
         self.priority, self.spin_wait_s = priority, spin_wait_s
         self.gc_every, self._ticks = gc_every, 0
@@ -112,10 +116,14 @@ class RealtimeLoop:
         work recorded; False when the loop is ending (the context went away under it)."""
         try:
             compute = self.tick()
-        except Exception:  # noqa: BLE001 - the context goes away under us at shutdown
+        except Exception as exc:  # noqa: BLE001 - the context goes away under us at shutdown
             if self._stop.is_set() or not self.alive():
                 return False
-            raise
+            if self.on_failure is None:
+                raise
+            self._stop.set()
+            self.on_failure(exc)
+            return False
         self.stats.record(time.perf_counter() - deadline, compute, self.period_s)
         self._ticks += 1
         if self.gc_every and self._ticks % self.gc_every == 0:

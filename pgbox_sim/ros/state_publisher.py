@@ -1,0 +1,127 @@
+"""The state's bytes handed to the middleware by a thread of their own, outside the GIL, so that
+a write the middleware holds up does not hold up the realtime loop.
+
+Measured here (``python -m pgbox_sim.tools.bench_faults subscribers``, docs/measured.md): while
+50 reliable readers join and leave the state stream, Fast DDS's write of one state blocks for up
+to 370 ms (the writer's matching of each new reader against its 5000-deep history), and rclpy's
+``publish`` holds the GIL while it waits, so the loop thread that called it and every other
+thread of the node stopped. Here the loop only appends the bytes to a queue; this thread calls
+``rcl_publish_serialized_message`` through ctypes, which lets go of the GIL during the call.
+The states of a stall are published in order when the middleware takes them again; the plant
+keeps its clock and takes its commands on time. A queue fuller than `capacity` drops its oldest
+state, counted (``dropped``).
+"""
+import collections
+import ctypes
+import sys
+import threading
+import time
+from pathlib import Path
+
+RCL_RET_OK = 0
+QUEUE_STATES = 5000   # as deep as the state writer's history: 5 s at 1 kHz
+
+
+class _SerializedMessage(ctypes.Structure):
+    """``rcl_serialized_message_t`` (``rcutils_uint8_array_t``): the buffer, its length and
+    capacity, and an allocator of four functions and a state (not used to publish)."""
+
+    _fields_ = [("buffer", ctypes.c_char_p), ("buffer_length", ctypes.c_size_t),
+                ("buffer_capacity", ctypes.c_size_t), ("allocator", ctypes.c_void_p * 5)]
+
+
+def _librcl():
+    """librcl, as loaded by rclpy (the venv's lib/, or a ROS install's on the loader's path)."""
+    for name in ("librcl.so", str(Path(sys.prefix) / "lib" / "librcl.so")):
+        try:
+            lib = ctypes.CDLL(name)
+        except OSError:
+            continue
+        fn = lib.rcl_publish_serialized_message
+        fn.argtypes = (ctypes.c_void_p, ctypes.POINTER(_SerializedMessage), ctypes.c_void_p)
+        fn.restype = ctypes.c_int
+        return fn
+    return None
+
+
+class StatePublisherThread:
+    """Publish serialized states from a thread, in the order they were queued.
+
+    Parameters
+    ----------
+    publisher : rclpy.publisher.Publisher
+        The state's publisher (kept alive by this object).
+    capacity : int
+        States the queue holds before it drops its oldest.
+    logger : object, optional
+        With an ``error`` method: a publish the middleware refused.
+
+    Raises
+    ------
+    OSError
+        If librcl's ``rcl_publish_serialized_message`` cannot be found.
+    """
+
+    def __init__(self, publisher, capacity=QUEUE_STATES, logger=None):
+        self._publish = _librcl()
+        if self._publish is None:
+            raise OSError("librcl.so not found: rcl_publish_serialized_message is needed to "
+                          "publish outside the GIL")
+        self._publisher, self._pointer = publisher, publisher.handle.pointer
+        self._queue = collections.deque()
+        self._ready = threading.Condition(threading.Lock())
+        self._stop = False
+        self.capacity, self.logger = capacity, logger
+        self.published = self.dropped = self.failed = 0
+        self.max_queued = 0
+        self.call_max_s = 0.0   # the longest the middleware held one publish [s]
+        self._thread = threading.Thread(target=self._run, name="state_publisher", daemon=True)
+        self._thread.start()
+
+    def publish(self, data):
+        """Queue one state's bytes (the loop's side: an append and a notify)."""
+        with self._ready:
+            queue = self._queue
+            queue.append(data)
+            if len(queue) > self.capacity:
+                queue.popleft()
+                self.dropped += 1
+            if len(queue) > self.max_queued:
+                self.max_queued = len(queue)
+            self._ready.notify()
+
+    def queued(self):
+        """States waiting now."""
+        return len(self._queue)
+
+    def _run(self):
+        msg = _SerializedMessage()
+        pointer = ctypes.c_void_p(self._pointer)
+        while True:
+            with self._ready:
+                while not self._queue and not self._stop:
+                    self._ready.wait()
+                if not self._queue:
+                    return
+                data = self._queue.popleft()
+            msg.buffer, msg.buffer_length = data, len(data)
+            msg.buffer_capacity = len(data)
+            t0 = time.perf_counter()
+            ret = self._publish(pointer, ctypes.byref(msg), None)   # the GIL is let go here
+            held = time.perf_counter() - t0
+            if held > self.call_max_s:
+                self.call_max_s = held
+            if ret == RCL_RET_OK:
+                self.published += 1
+            else:
+                self.failed += 1
+                if self.logger is not None and self.failed == 1:
+                    self.logger.error(f"rcl_publish_serialized_message returned {ret}: a state "
+                                      f"was not published (counted in the diagnostics)")
+
+    def close(self, timeout=2.0):
+        """Publish what is queued (for at most `timeout` [s]), then end the thread."""
+        with self._ready:
+            self._stop = True
+            self._ready.notify()
+        self._thread.join(timeout)
