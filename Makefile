@@ -67,10 +67,10 @@ test: setup
 # The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes:
 # a car with the 8HP70 (GEARBOX=zf_8hp70: the bare box's drive; demo-paper: the paper's box).
 demo: setup
-	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo$(if $(GEARBOX), --gearbox $(GEARBOX))
+	$(PY) -m pgbox_sim.tools.demo --out $(OUT)/demo$(if $(GEARBOX), --gearbox $(GEARBOX))
 
 demo-paper: setup
-	$(PY) -m pgbox_sim.ros.demo --out $(OUT)/demo-paper --gearbox six_speed
+	$(PY) -m pgbox_sim.tools.demo --out $(OUT)/demo-paper --gearbox six_speed
 
 # The model core alone: one scenario offline, CSV + plot + located events.
 offline: setup
@@ -85,6 +85,7 @@ bench: setup
 	$(PY) -m pgbox_sim.tools.bench_tick
 	$(PY) -m pgbox_sim.tools.bench_sweep
 	$(PY) -m pgbox_sim.tools.bench_node --compare-executors --seconds $${BENCH_NODE_SECONDS:-20}
+	$(PY) -m pgbox_sim.tools.bench_faults
 
 clean:
 	rm -rf $(VENV) build $(OUT) *.egg-info
