@@ -18,25 +18,32 @@ import sys
 import time
 from pathlib import Path
 
-# topic (relative to the namespace) -> (message type, QoS name in the publishers' modules)
+# topic (relative to the namespace) -> (message type, QoS name in the publishers' modules):
+# every topic gearbox_sim subscribes to or publishes, and the controller's, so that a recorded
+# drive holds everything needed to replay it (docs/recording.md)
 GEARBOX_TOPICS = {
     "state": ("pgbox_msgs/msg/GearboxState", "state"),
+    "sensors": ("pgbox_msgs/msg/SpeedSensors", "state"),
     "clutch_pressures": ("pgbox_msgs/msg/ClutchPressures", "command"),
     "input_torque": ("pgbox_msgs/msg/TorqueCommand", "command"),
     "load_torque": ("pgbox_msgs/msg/TorqueCommand", "command"),
+    "driver_input": ("pgbox_msgs/msg/DriverInput", "command"),
+    "road_grade": ("pgbox_msgs/msg/RoadGrade", "command"),
+    "torque_reduction": ("pgbox_msgs/msg/TorqueCommand", "command"),
     "gear_request": ("pgbox_msgs/msg/GearRequest", "command"),
     "shift_status": ("pgbox_msgs/msg/ShiftStatus", "event"),
     "shift_quality": ("pgbox_msgs/msg/ShiftQuality", "event"),
     "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", "diagnostics"),
+    "/clock": ("rosgraph_msgs/msg/Clock", "clock"),
 }
 
 
 def _qos_profiles():
     from rclpy.qos import QoSProfile
 
-    from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
+    from .qos import CLOCK_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS
     return {"state": STATE_QOS, "command": COMMAND_QOS, "event": EVENT_QOS,
-            "diagnostics": QoSProfile(depth=10)}
+            "diagnostics": QoSProfile(depth=10), "clock": CLOCK_QOS}
 
 
 def _bag_qos(profile):
@@ -99,7 +106,7 @@ def main(argv=None):
     from rclpy.executors import SingleThreadedExecutor
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from .bag import typestore
+    from .bag_types import typestore
     from .bag_repair import flush
 
     store = typestore()

@@ -399,7 +399,7 @@ def _processes_with(text):
 
 def run_demo(tmp_path, *args, timeout=150):
     out = tmp_path / "demo"
-    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.ros.demo", "--out", str(out), *args],
+    proc = subprocess.run([sys.executable, "-m", "pgbox_sim.tools.demo", "--out", str(out), *args],
                           env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     text = proc.stdout
@@ -428,6 +428,19 @@ def test_make_demo_drives_the_car_from_standstill_through_every_gear(tmp_path):
     text, states = run_demo(tmp_path, timeout=200)
     for a, b in [(1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7), (7, 8)]:   # by the schedule
         assert f"done     shift {a}->{b}" in text, text[-3000:]
+    # the bag holds every input of the drive, as the MCAP project's own decoder reads it
+    from test_recording import read_mcap_topics
+    topics = read_mcap_topics(tmp_path / "demo" / "bag")
+    for rel in ("state", "sensors", "clutch_pressures", "driver_input", "road_grade",
+                "torque_reduction", "shift_status", "shift_quality"):
+        assert topics.get(f"/pgbox/{rel}"), (rel, {t: len(m) for t, m in topics.items()})
+    assert topics.get("/diagnostics")
+    assert len(topics["/pgbox/state"]) == len(states)
+    assert [m.header.stamp.sec * 1e9 + m.header.stamp.nanosec for m in topics["/pgbox/state"]] \
+        == [m.header.stamp.sec * 1e9 + m.header.stamp.nanosec for m in states]
+    pedal = [m.pedal for m in topics["/pgbox/driver_input"]]
+    assert min(pedal) == 0.0 and max(pedal) == pytest.approx(1.0)   # idle .. the kick-down
+    assert max(m.grade for m in topics["/pgbox/road_grade"]) == pytest.approx(0.08)
     first = states[0]
     assert first.vehicle_speed == pytest.approx(0.0, abs=1e-6)
     assert abs(first.engine_speed - 78.5) < 10.0
