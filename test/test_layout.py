@@ -13,7 +13,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pgbox_sim"
 SUBPACKAGES = ("model", "control", "ros", "tools")
 #: What each subpackage may import of pgbox_sim (itself included).
 ALLOWED = {"model": {"model"}, "control": {"model", "control"},
-           "ros": {"model", "control", "ros", "tools"}, "tools": set(SUBPACKAGES)}
+           "ros": {"model", "control", "ros"}, "tools": set(SUBPACKAGES)}
 ROS_MODULES = ("rclpy", "rosbags", "pgbox_msgs", "rcl_interfaces", "std_msgs", "std_srvs",
                "diagnostic_msgs", "rosgraph_msgs", "builtin_interfaces", "launch", "launch_ros")
 
@@ -54,6 +54,110 @@ def test_the_blocked_import_check_does_catch_a_ros_import(tmp_path):
     proc = subprocess.run([sys.executable, "-c", BLOCKED_IMPORT.format(ros=ROS_MODULES)],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode != 0 and "rclpy" in proc.stderr, proc.stderr[-2000:]
+
+
+def _module_imports(path):
+    """The pgbox_sim modules (dotted, ``model.gearbox``) that module `path` imports, anywhere
+    in it (inside functions too): ``from . import x`` and ``from .x import y`` alike."""
+    sub = path.parent.name
+    here = f"{sub}.{path.stem}"
+    found = set()
+
+    def add(dotted):
+        parts = dotted.split(".")
+        if parts[0] in SUBPACKAGES and len(parts) > 1:
+            found.add(".".join(parts[:2]))
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                base = (node.module or "").split(".")
+                if base[0] != "pgbox_sim":
+                    continue
+                base = base[1:]
+            elif node.level == 1:
+                base = [sub] + (node.module.split(".") if node.module else [])
+            else:
+                base = node.module.split(".") if node.module else []
+            if len(base) >= 2:
+                add(".".join(base))
+            else:   # from . import a, b / from ..model import a
+                for alias in node.names:
+                    add(".".join(base + [alias.name]))
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("pgbox_sim."):
+                    add(alias.name[len("pgbox_sim."):])
+    found.discard(here)
+    return found
+
+
+def import_graph(package=PACKAGE):
+    """Module -> the package's modules it imports, over every subpackage of `package`."""
+    return {f"{sub}.{p.stem}": _module_imports(p)
+            for sub in SUBPACKAGES for p in sorted((package / sub).glob("*.py"))
+            if p.stem != "__init__"}
+
+
+def import_circles(graph):
+    """The circles of `graph`: each a sorted list of modules that import each other, directly
+    or through others (strongly connected components of more than one module)."""
+    index, low, stack, on_stack, circles = {}, {}, [], set(), []
+
+    def visit(v):   # Tarjan's algorithm
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph.get(v, ()):
+            if w not in graph:
+                continue
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            part = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                part.append(w)
+                if w == v:
+                    break
+            if len(part) > 1:
+                circles.append(sorted(part))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return circles
+
+
+def test_no_two_modules_import_each_other():
+    """No circle in the import graph, however long, and whether the imports are at the top
+    or inside functions: each module imports only what lies below it."""
+    graph = import_graph()
+    assert len(graph) > 50 and graph["ros.gearbox_node"] >= {"ros.realtime_loop",
+                                                             "model.powertrain_sim"}
+    assert import_circles(graph) == []
+
+
+def test_the_circle_check_finds_a_circle_of_two_and_of_three():
+    graph = {"model.a": {"model.b"}, "model.b": {"model.a"}, "model.c": {"model.a"},
+             "ros.x": {"ros.y"}, "ros.y": {"ros.z"}, "ros.z": {"ros.x", "model.c"}}
+    assert import_circles(graph) == [["model.a", "model.b"], ["ros.x", "ros.y", "ros.z"]]
+
+
+def test_the_circle_check_reads_function_level_and_relative_imports(tmp_path):
+    for sub in SUBPACKAGES:
+        (tmp_path / sub).mkdir()
+    (tmp_path / "model" / "first.py").write_text("def f():\n    from .second import g\n")
+    (tmp_path / "model" / "second.py").write_text("from . import first\n")
+    (tmp_path / "ros" / "node.py").write_text("from ..model import first\n"
+                                             "import pgbox_sim.model.second\n")
+    graph = import_graph(tmp_path)
+    assert graph["ros.node"] == {"model.first", "model.second"}
+    assert import_circles(graph) == [["model.first", "model.second"]]
 
 
 def _imports(path):

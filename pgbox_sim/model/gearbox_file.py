@@ -44,21 +44,6 @@ def bundled_gearboxes():
     return sorted(p.stem for p in config_path("gearboxes").glob("*.yaml"))
 
 
-def gearbox_of_run(clutches, n_inertias, name=None):
-    """The bundled gearbox a run came from: the one named `name` (a bag's frame id), else the
-    first whose elements are `clutches` (in order) and that has `n_inertias` members; None if
-    no bundled box fits."""
-    from .powertrain import load_powertrain   # a powertrain file names its gearbox file
-    bundled = bundled_gearboxes() + sorted(p.stem for p in config_path("powertrains").glob("*.yaml"))
-    candidates = ([name] if name in bundled else []) + bundled
-    for box in candidates:
-        gearbox = load_powertrain(box).gearbox
-        if list(gearbox.clutch_names) == list(clutches) and \
-                len(gearbox.inertia_names) == n_inertias:
-            return gearbox
-    return None
-
-
 def load_gearbox(path):
     """Load and check a gearbox YAML file.
 

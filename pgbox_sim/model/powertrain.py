@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 
 from .converter import converter_from_dict
 from .engine import engine_from_dict
-from .gearbox_file import POWERTRAIN_SECTIONS, gearbox_from_dict, gearbox_path
+from .config_files import config_path
+from .gearbox_file import POWERTRAIN_SECTIONS, bundled_gearboxes, gearbox_from_dict, gearbox_path
 from .hydraulics import actuators_from_dict
 from .sensors import sensors_from_dict
 from .validate import ConfigError, load_yaml_file, mapping
@@ -153,3 +154,17 @@ def _with_parts(name, box, base, sections):
     sensors, seed = sensors_from_dict(sections["sensors"]) if "sensors" in sections else ({}, 0)
     return Powertrain(name=name, gearbox=gearbox, base=base, engine=engine, converter=converter,
                       actuators=actuators, vehicle=vehicle, sensors=sensors, sensor_seed=seed)
+
+
+def gearbox_of_run(clutches, n_inertias, name=None):
+    """The bundled gearbox a run came from: the one named `name` (a bag's frame id), else the
+    first whose elements are `clutches` (in order) and that has `n_inertias` members; None if
+    no bundled box fits."""
+    bundled = bundled_gearboxes() + sorted(p.stem for p in config_path("powertrains").glob("*.yaml"))
+    candidates = ([name] if name in bundled else []) + bundled
+    for box in candidates:
+        gearbox = load_powertrain(box).gearbox
+        if list(gearbox.clutch_names) == list(clutches) and \
+                len(gearbox.inertia_names) == n_inertias:
+            return gearbox
+    return None

@@ -1,46 +1,21 @@
 """rosbag2 files of gearbox runs, with the rosbags library (no ROS needed to read them).
 
-:func:`typestore` knows the standard Jazzy types and pgbox_msgs (from the installed .msg files,
-or the source tree's msg_defs/); :func:`read_run` turns a bag into the same columns as the run
-CSV plus pressures, the recorded shift requests and the live shift-quality reports.
+:func:`read_run` turns a bag into the same columns as the run CSV plus pressures, the recorded
+shift requests and the live shift-quality reports (the types: :mod:`~pgbox_sim.ros.bag_types`).
 """
 from pathlib import Path
 
 import numpy as np
 
-from ..model.config_files import SOURCE_TREE
 from ..model.run_csv import run_columns
+from .bag_repair import unfinished
+from .bag_types import MSG_PACKAGE, typestore
 from .stamps import seconds
 
-MSG_PACKAGE = "pgbox_msgs"
 GEAR_NONE = -128   # GearboxState.GEAR_NONE
 #: Columns of a bag's stream beyond the run CSV's and the per-clutch pressures, command, fill.
 STATE_EXTRAS = ("engine_speed", "turbine_speed", "vehicle_speed", "vehicle_acceleration",
                 "engine_torque", "gear")
-SOURCE_MSG_DIR = SOURCE_TREE / "msg_defs" / "msg"
-
-
-def msg_dir():
-    """Directory of the pgbox_msgs .msg files: the installed package share, else the source."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        installed = Path(get_package_share_directory(MSG_PACKAGE)) / "msg"
-        if installed.is_dir():
-            return installed
-    except Exception:  # noqa: BLE001 - not installed / no ament index: use the source tree
-        pass
-    return SOURCE_MSG_DIR
-
-
-def typestore():
-    """A rosbags typestore of ROS 2 Jazzy plus the pgbox_msgs messages."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types = {}
-    for path in sorted(msg_dir().glob("*.msg")):
-        types.update(get_types_from_msg(path.read_text(), f"{MSG_PACKAGE}/msg/{path.stem}"))
-    store.register(types)
-    return store
 
 
 def quality_from_msg(msg):
@@ -76,7 +51,6 @@ def read_run(path, namespace=None):
     from rosbags.highlevel import AnyReader
     path = Path(path)
     if not (path / "metadata.yaml").is_file():
-        from .bag_repair import unfinished
         if unfinished(path):
             raise ValueError(f"{path}: an unfinished bag (no metadata.yaml: the recorder was "
                              f"killed?); make it whole with: pgbox-sim bag-repair {path}")

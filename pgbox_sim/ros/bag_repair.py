@@ -108,7 +108,7 @@ def repair(path):
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from .bag import typestore
+    from .bag_types import typestore
     path = Path(path)
     if not unfinished(path):
         raise RepairError(f"{path}: not an unfinished bag (it has metadata.yaml, or no "

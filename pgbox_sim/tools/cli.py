@@ -79,7 +79,8 @@ def _load_run(path, namespace=None):
 def _run_gearbox(run, spec):
     """The gearbox of a run: `spec` (--gearbox) if given, else the bundled box the run names
     (a bag's frame id) or whose elements it has; None if none fits."""
-    from ..model.gearbox_file import gearbox_of_run, load_gearbox
+    from ..model.gearbox_file import load_gearbox
+    from ..model.powertrain import gearbox_of_run
     from ..model.run_csv import clutch_names
     if spec:
         return load_gearbox(spec)

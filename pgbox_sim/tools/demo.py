@@ -1,5 +1,5 @@
 """``make demo``: the whole loop, live.
-``python -m pgbox_sim.ros.demo [--out DIR] [--gearbox BOX | --script YAML]``
+``python -m pgbox_sim.tools.demo [--out DIR] [--gearbox BOX | --script YAML]``
 
 Starts gearbox_sim in real time, the example shift_controller and pgbox-record as separate
 processes (logs in OUT/logs), drives the scripted sequence of ``config/demos/<BOX>.yaml``
@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from .stamps import seconds
+from ..ros.stamps import seconds
 
 NAMESPACE = "/pgbox"
 DEFAULT_DEMO = "zf_8hp70_car"   # make demo: the car; the paper's box: make demo-paper
@@ -86,7 +86,7 @@ class DemoClient:
         from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, GearRequest,
                                     RoadGrade, ShiftQuality, ShiftStatus, TorqueCommand)
 
-        from .qos import COMMAND_QOS, EVENT_QOS
+        from ..ros.qos import COMMAND_QOS, EVENT_QOS
         self.procs, self.log_dir, self.gearbox = procs, log_dir, gearbox
         self._GearRequest, self._TorqueCommand = GearRequest, TorqueCommand
         rclpy.init()
@@ -293,8 +293,8 @@ def _expected_outcome(step):
 
 def _report(out, bag_dir, png, reports, codes, ok, gb):
     """Print the quality table, read the bag back, plot; the exit status."""
-    from .bag import quality_from_msg, read_run
-    from ..tools.plotting import plot_run
+    from ..ros.bag import quality_from_msg, read_run
+    from .plotting import plot_run
     from ..control.shift_quality import format_table
     print(f"processes stopped: " + ", ".join(f"{k} exit {v}" for k, v in codes.items()))
     live = [quality_from_msg(r) for r in reports]
