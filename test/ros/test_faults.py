@@ -21,6 +21,7 @@ from pgbox_msgs.msg import GearboxState, GearRequest, ShiftStatus  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.ros.loop_trace import read_trace  # noqa: E402
 from pgbox_sim.ros.stamps import seconds  # noqa: E402
+from pgbox_sim.tools.bench_faults import SUBSCRIBERS  # noqa: E402   (the 50 readers' process)
 from conftest import spin_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -271,32 +272,6 @@ def _rss_mib(pid):
         return next(int(x.split()[1]) for x in f if x.startswith("VmRSS")) / 1024.0
 
 
-_SUBSCRIBERS = """
-import sys, time, rclpy
-from pgbox_msgs.msg import GearboxState
-from pgbox_sim.ros.qos import STATE_QOS
-rclpy.init()
-ns, rounds = sys.argv[1], int(sys.argv[2])
-for r in range(rounds):
-    nodes = [rclpy.create_node(f"sub_{k}", namespace=ns) for k in range(50)]
-    got = [0] * 50
-    for k, n in enumerate(nodes):
-        n.create_subscription(GearboxState, "state", lambda m, k=k: got.__setitem__(k, got[k] + 1),
-                              STATE_QOS)
-    ex = rclpy.executors.SingleThreadedExecutor()
-    for n in nodes:
-        ex.add_node(n)
-    end = time.monotonic() + 20.0   # until every one has states (discovery takes seconds)
-    while time.monotonic() < end and min(got) < 100:
-        ex.spin_once(timeout_sec=0.01)
-    for n in nodes:
-        ex.remove_node(n)
-        n.destroy_node()
-    ex.shutdown()
-    print(f"round {r}: {sum(1 for g in got if g > 0)} of 50 got states", flush=True)
-    time.sleep(1.0)
-rclpy.shutdown()
-"""
 
 
 def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history_each(
@@ -310,7 +285,7 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     _wait_running(probe)
     # the first rounds: the state writer's history (5000 deep, kept until every reliable
     # reader has it) and DDS's pools grow to their size once
-    subs = subprocess.Popen([PY, "-c", _SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
+    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
                             text=True)
     while subs.poll() is None:
         probe.spin(0.2)
@@ -319,7 +294,7 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     probe.spin(1.0)
     rss0 = _rss_mib(node.pid)
     start = time.monotonic()
-    subs = subprocess.Popen([PY, "-c", _SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
+    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
                             text=True)
     while subs.poll() is None:
         probe.spin(0.2)
