@@ -55,7 +55,8 @@ $(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_
 # pgbox_sim itself, editable (PEP 660: pip's plain launchers in .venv/bin start without
 # importlib.metadata's entry-point search, 30 ms a process); setup.py builds the C step kernel
 # in place (pgbox_sim/model/_step_kernel.c). colcon installs put the scripts in lib/pgbox_sim.
-$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile pgbox_sim/model/_step_kernel.c
+$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile pgbox_sim/model/_step_kernel.c \
+    pgbox_sim/ros/_state_sender.c
 	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 	    --use-pep517 -e .
 	$(PY) -m pgbox_sim.model.step_kernel

@@ -18,11 +18,17 @@ def config_files():
 STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel", ["pgbox_sim/model/_step_kernel.c"],
                         extra_compile_args=["-O2", "-std=c99", "-fno-fast-math"], optional=True)
 
+# The state's publisher thread in C (pgbox_sim/ros/state_publisher.py). Optional as well: the
+# node falls back to a Python thread.
+STATE_SENDER = Extension(f"{PACKAGE}.ros._state_sender", ["pgbox_sim/ros/_state_sender.c"],
+                         extra_compile_args=["-O2", "-std=gnu99"], extra_link_args=["-pthread"],
+                         optional=True)
+
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    ext_modules=[STEP_KERNEL],
+    ext_modules=[STEP_KERNEL, STATE_SENDER],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

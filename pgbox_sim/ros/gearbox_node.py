@@ -47,7 +47,7 @@ from .qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
 from .realtime_loop import RealtimeLoop
 from .stamps import seconds
 from .state_message import StateMessages
-from .state_publisher import StatePublisherThread
+from .state_publisher import state_publisher
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
 GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
@@ -126,8 +126,9 @@ class GearboxSimNode(Node):
         if self.clock_mode == "realtime" and self._serialized and \
                 self.get_parameter("publish_thread").value:
             try:
-                self._state_thread = StatePublisherThread(self.state_pub,
-                                                          logger=self.get_logger())
+                size = len(self._state_of(self.sim, self.sim.t))
+                self._state_thread = state_publisher(self.state_pub, size,
+                                                     logger=self.get_logger())
                 self._publish_state = self._state_thread.publish
             except OSError as exc:
                 self.get_logger().warning(f"publish_thread: {exc}; the loop publishes itself")
@@ -497,15 +498,16 @@ class GearboxSimNode(Node):
                   "loop_scheduling": (self._loop.scheduling() if self._loop is not None
                                       else "no loop")}
         if self._state_thread is not None:
-            pub = self._state_thread
-            values.update(state_publisher="thread", states_queued=str(pub.queued()),
-                          states_queued_max=str(pub.max_queued),
-                          states_dropped=str(pub.dropped), states_failed=str(pub.failed),
-                          publish_call_us_max_run=f"{pub.call_max_s * 1e6:.0f}")
-            if pub.dropped or pub.failed:
+            pub = self._state_thread.stats()
+            values.update(state_publisher=self._state_thread.kind,
+                          states_queued=str(pub["queued"]),
+                          states_queued_max=str(pub["max_queued"]),
+                          states_dropped=str(pub["dropped"]), states_failed=str(pub["failed"]),
+                          publish_call_us_max_run=f"{pub['call_max_s'] * 1e6:.0f}")
+            if pub["dropped"] or pub["failed"]:
                 st.level = DiagnosticStatus.WARN
-                msgs.append(f"{pub.dropped + pub.failed} states not published "
-                            f"(middleware held the writer)")
+                msgs.append(f"{pub['dropped'] + pub['failed']} states not published "
+                            f"(dropped from a full queue, or refused by the middleware)")
             st.message = "; ".join(msgs) or "ok"
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})

@@ -5,8 +5,11 @@ Measured here (``python -m pgbox_sim.tools.bench_faults subscribers``, docs/meas
 50 reliable readers join and leave the state stream, Fast DDS's write of one state blocks for up
 to 370 ms (the writer's matching of each new reader against its 5000-deep history), and rclpy's
 ``publish`` holds the GIL while it waits, so the loop thread that called it and every other
-thread of the node stopped. Here the loop only appends the bytes to a queue; this thread calls
-``rcl_publish_serialized_message`` through ctypes, which lets go of the GIL during the call.
+thread of the node stopped. Here the loop only copies the bytes into a queue, and a thread that
+holds no GIL calls ``rcl_publish_serialized_message``: in C where the package's extension
+``_state_sender`` is built (:func:`state_publisher`; no Python in that thread at all, so the
+hand-over costs the loop no GIL round trips), else in Python through ctypes, which lets go of
+the GIL during the call (:class:`StatePublisherThread`).
 The states of a stall are published in order when the middleware takes them again; the plant
 keeps its clock and takes its commands on time. A queue fuller than `capacity` drops its oldest
 state, counted (``dropped``).
@@ -30,6 +33,61 @@ class _SerializedMessage(ctypes.Structure):
                 ("buffer_capacity", ctypes.c_size_t), ("allocator", ctypes.c_void_p * 5)]
 
 
+def state_publisher(publisher, message_bytes, capacity=QUEUE_STATES, logger=None):
+    """The state's publisher thread: the C one where it is built, else the Python one.
+
+    Parameters
+    ----------
+    publisher : rclpy.publisher.Publisher
+        The state's publisher (kept alive by the returned object).
+    message_bytes : int
+        The size of one serialized state [B] (a queue slot holds 256 B more: the state of a
+        box has one size for the run).
+    capacity : int
+        States the queue holds before it drops its oldest.
+    logger : object, optional
+        With an ``error`` method.
+
+    Raises
+    ------
+    OSError
+        If librcl's ``rcl_publish_serialized_message`` cannot be found.
+    """
+    try:
+        from . import _state_sender
+    except ImportError:
+        return StatePublisherThread(publisher, capacity, logger)
+    return CStatePublisher(_state_sender, publisher, message_bytes, capacity)
+
+
+class CStatePublisher:
+    """The C thread of ``_state_sender`` (same methods as :class:`StatePublisherThread`)."""
+
+    kind = "C thread"
+
+    def __init__(self, module, publisher, message_bytes, capacity):
+        fn = _librcl()
+        if fn is None:
+            raise OSError("librcl.so not found: rcl_publish_serialized_message is needed to "
+                          "publish outside the GIL")
+        self._publisher = publisher
+        self._sender = module.Sender(ctypes.cast(fn, ctypes.c_void_p).value,
+                                     publisher.handle.pointer, capacity,
+                                     message_bytes + 256)
+        self.publish = self._sender.push
+
+    def stats(self):
+        """``published``, ``dropped``, ``failed`` (and ``oversize``), ``queued``,
+        ``max_queued``, ``call_max_s`` (the longest the middleware held one publish)."""
+        out = self._sender.stats()
+        out["failed"] += out.pop("oversize")
+        return out
+
+    def close(self):
+        """Publish what is queued, then end the thread."""
+        self._sender.close()
+
+
 def _librcl():
     """librcl, as loaded by rclpy (the venv's lib/, or a ROS install's on the loader's path)."""
     for name in ("librcl.so", str(Path(sys.prefix) / "lib" / "librcl.so")):
@@ -45,7 +103,8 @@ def _librcl():
 
 
 class StatePublisherThread:
-    """Publish serialized states from a thread, in the order they were queued.
+    """Publish serialized states from a Python thread, in the order they were queued (the
+    fallback where ``_state_sender`` is not built).
 
     Parameters
     ----------
@@ -61,6 +120,8 @@ class StatePublisherThread:
     OSError
         If librcl's ``rcl_publish_serialized_message`` cannot be found.
     """
+
+    kind = "Python thread"
 
     def __init__(self, publisher, capacity=QUEUE_STATES, logger=None):
         self._publish = _librcl()
@@ -90,9 +151,11 @@ class StatePublisherThread:
                 self.max_queued = len(queue)
             self._ready.notify()
 
-    def queued(self):
-        """States waiting now."""
-        return len(self._queue)
+    def stats(self):
+        """As :meth:`CStatePublisher.stats`."""
+        return dict(published=self.published, dropped=self.dropped, failed=self.failed,
+                    queued=len(self._queue), max_queued=self.max_queued,
+                    call_max_s=self.call_max_s)
 
     def _run(self):
         msg = _SerializedMessage()

@@ -70,7 +70,7 @@ class StateProbe:
         from ..ros.stamps import seconds
         self.rclpy = rclpy
         self.ctx = rclpy.context.Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(args=[], context=self.ctx)   # not this process's command line
         self.node = rclpy.create_node("bench_probe", namespace=ns, context=self.ctx)
         self.stamps, self.arrivals = [], []
 
@@ -190,14 +190,18 @@ def run_kill(workdir, params=()):
 def main(argv=None):
     """Entry point: run the scenarios, print each run's figures against the targets."""
     ap = argparse.ArgumentParser(prog="bench_faults", description=__doc__.split("\n")[0])
-    ap.add_argument("scenarios", nargs="*", default=["subscribers", "kill"],
-                    choices=["subscribers", "kill"])
+    ap.add_argument("scenarios", nargs="*", metavar="subscribers|kill",
+                    help="the scenarios to run (default: both)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE")
     args = ap.parse_args(argv)
+    runs = {"subscribers": run_subscribers, "kill": run_kill}
+    unknown = [s for s in args.scenarios if s not in runs]
+    if unknown:
+        ap.error(f"scenario {unknown[0]!r}: expected subscribers or kill")
+    args.scenarios = args.scenarios or list(runs)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
-    runs = {"subscribers": run_subscribers, "kill": run_kill}
     with tempfile.TemporaryDirectory(prefix="bench_faults_") as tmp:
         for name in args.scenarios:
             for k in range(args.repeat):
