@@ -50,5 +50,7 @@ setup(
             "shift_controller = pgbox_sim.ros.shift_controller_node:main",
             "pgbox-record = pgbox_sim.ros.record:main",
         ],
+        # pytest SUITE.yaml: each case of a test-bench suite a test item (docs/testing.md)
+        "pytest11": ["pgbox_sim = pgbox_sim.tools.pytest_plugin"],
     },
 )

@@ -202,6 +202,11 @@ def _sweep_report(args):
     return 0
 
 
+def _test(args):
+    from .suite_run import main as run_tests
+    return run_tests(args)
+
+
 def build_parser():
     """The argparse parser of ``pgbox-sim``."""
     ap = argparse.ArgumentParser(prog="pgbox-sim", description=__doc__.split("\n")[0])
@@ -260,6 +265,14 @@ def build_parser():
     rr.add_argument("--y", help="factor on the maps' y axis (default: the second)")
     rr.add_argument("--no-plots", action="store_true", help="the table only")
     rr.set_defaults(func=_sweep_report)
+    t = sub.add_parser("test", help="run a test suite's cases against a controller, with "
+                                    "verdicts, junit.xml and report.md (docs/testing.md)")
+    t.add_argument("suite", help="test suite YAML")
+    t.add_argument("--out", required=True, help="directory of the reports")
+    t.add_argument("--case", action="append", metavar="NAME", help="run only this case "
+                                                                  "(repeat for more)")
+    t.add_argument("--jobs", type=int, default=1, help="cases run at once (worker processes)")
+    t.set_defaults(func=_test)
     return ap
 
 

@@ -1,0 +1,74 @@
+"""The test bench as a pytest plugin (registered by the package, entry point ``pytest11``):
+``pytest SUITE.yaml`` (and ``colcon test``, ``--junitxml``) collects each case of a suite file
+as a test item, with its verdicts as the failure's message.
+
+A YAML file is a suite when its top level has ``plant``, ``controller`` and ``cases``; other
+YAML files are left alone. A suite file that does not check out fails its collection with the
+one line ``pgbox-sim test`` prints.
+"""
+import pytest
+import yaml
+
+SUITE_MARKERS = ("plant", "controller", "cases")
+
+
+class CaseFailed(Exception):
+    """A case whose expectations did not all hold, or that could not run."""
+
+
+def _is_suite(path):
+    try:
+        with open(path) as f:
+            data = yaml.load(f, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(data, dict) and all(k in data for k in SUITE_MARKERS)
+
+
+def pytest_collect_file(parent, file_path):
+    """Collect suite files given to pytest (or found under its paths)."""
+    if file_path.suffix in (".yaml", ".yml") and _is_suite(file_path):
+        return SuiteFile.from_parent(parent, path=file_path)
+    return None
+
+
+class SuiteFile(pytest.File):
+    """One suite file: its cases."""
+
+    def collect(self):
+        from ..model.validate import ConfigError
+        from .suite_file import load_suite
+        try:
+            suite = load_suite(self.path)
+        except ConfigError as exc:
+            raise self.CollectError(f"pgbox-sim test: {exc}") from None
+        for case in suite.cases:
+            item = CaseItem.from_parent(self, name=case.name)
+            item.suite, item.case = suite, case
+            if case.requirement:
+                item.user_properties.append(("requirement", case.requirement))
+            yield item
+
+
+class CaseItem(pytest.Item):
+    """One case: runs it, fails with the failed expectations."""
+
+    suite = case = None
+
+    def runtest(self):
+        from .suite_run import run_one
+        result = run_one(self.suite, self.case)
+        self.user_properties.append(("simulated_s", f"{result.sim_s:.3f}"))
+        if result.status == "error":
+            raise CaseFailed(f"could not run: {result.error}")
+        if result.status == "failed":
+            raise CaseFailed("\n".join(f"{v.expectation.where} {v.expectation.text}: "
+                                       f"{v.message}" for v in result.failed_expectations))
+
+    def repr_failure(self, excinfo):
+        if isinstance(excinfo.value, CaseFailed):
+            return str(excinfo.value)
+        return super().repr_failure(excinfo)
+
+    def reportinfo(self):
+        return self.path, 0, f"case {self.name}"

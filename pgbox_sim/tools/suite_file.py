@@ -1,0 +1,262 @@
+"""Test-suite files of the controller test bench (``pgbox-sim test SUITE.yaml``,
+docs/testing.md): reading and checking them.
+
+Every failure raises :class:`~pgbox_sim.model.validate.ConfigError` naming the field as a
+dotted path (``cases[1].expect[2].within``) and the value, which the CLI prints as one line
+and exits 2 on.
+"""
+from dataclasses import dataclass, field
+
+from ..control.demo_script import _script_from_dict
+from ..model.powertrain import load_powertrain
+from ..model.validate import ConfigError, load_yaml_file, number
+
+CONTROLLER_KINDS = ("example", "command", "external", "python")
+MODES = ("lockstep", "realtime")
+SELECTORS = ("all", "upshifts", "downshifts", "power_on", "power_off")
+#: Conditions ``never`` takes by name (docs/testing.md defines each).
+NAMED_CONDITIONS = ("shift_failed", "shift_refused", "tie_up", "flare", "command_timeout")
+#: Per-shift metrics ``shifts`` expectations limit (the sweep's names, plus energy_<element>).
+SHIFT_METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare",
+                 "energy_total")
+SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks")
+CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect")
+
+
+@dataclass
+class Expectation:
+    """One expectation of a case (its mapping as written, checked, and where it stands)."""
+
+    kind: str                     # always, never, within, shifts
+    where: str                    # its dotted path in the file, for messages
+    spec: dict = field(default_factory=dict)    # checked, in the form the verdicts read
+    written: dict = field(default_factory=dict)  # as the file has it
+
+    @property
+    def text(self):
+        """The expectation as written, on one line."""
+        def one(v):
+            if isinstance(v, dict):
+                return "{" + ", ".join(f"{k}: {one(x)}" for k, x in v.items()) + "}"
+            return f"{v:g}" if isinstance(v, float) else str(v)
+        return one(self.written)
+
+
+@dataclass
+class Case:
+    """One test case."""
+
+    name: str
+    requirement: str
+    initial: dict
+    duration: float               # [s] simulated
+    steps: list                   # control.demo_script.Step
+    expect: list                  # Expectation
+
+
+@dataclass
+class Suite:
+    """A suite: the plant, the node's parameters, the controller under test, the cases."""
+
+    name: str
+    plant: str
+    powertrain: object
+    node: dict
+    controller: tuple             # (kind, value)
+    mode: str
+    cases: list
+    lockstep_delay_ticks: int = 1
+    path: str = ""
+
+
+def load_suite(path):
+    """Read and check a suite file; a :class:`Suite`.
+
+    Raises
+    ------
+    ConfigError
+        Naming the file, the field and the value.
+    """
+    suite = load_yaml_file(path, "test suite", suite_from_dict)
+    suite.path = str(path)
+    return suite
+
+
+def _limits(value, where):
+    """``{min: a, max: b}`` (either or both) as floats."""
+    if not isinstance(value, dict) or not value or set(value) - {"min", "max"}:
+        raise ConfigError(f"{where}: expected a mapping with min and/or max, got {value!r}")
+    out = {k: number(v, f"{where}.{k}") for k, v in value.items()}
+    if "min" in out and "max" in out and out["min"] > out["max"]:
+        raise ConfigError(f"{where}: min {out['min']:g} is above max {out['max']:g}")
+    return out
+
+
+def _window(spec, where, out):
+    for key in ("from", "to"):
+        if key in spec:
+            out[key] = number(spec[key], f"{where}.{key}")
+    if "from" in out and "to" in out and out["from"] > out["to"]:
+        raise ConfigError(f"{where}: from {out['from']:g} is after to {out['to']:g}")
+
+
+def _expectation(spec, where, n_steps, box):
+    if not isinstance(spec, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {spec!r}")
+    kinds = [k for k in ("always", "never", "within", "shifts") if k in spec]
+    if len(kinds) != 1:
+        raise ConfigError(f"{where}: give exactly one of always, never, within, shifts "
+                          f"(got {sorted(spec)})")
+    kind = kinds[0]
+    out = {kind: spec[kind]}
+    if kind == "always":
+        field_name = spec["always"]
+        if not isinstance(field_name, str) or not field_name:
+            raise ConfigError(f"{where}.always: expected a state field name, got {field_name!r}")
+        extra = set(spec) - {"always", "min", "max", "from", "to"}
+        if extra:
+            raise ConfigError(f"{where}: unknown key {sorted(extra)[0]!r} for always")
+        out.update(_limits({k: spec[k] for k in ("min", "max") if k in spec}, where))
+        _window(spec, where, out)
+    elif kind == "never":
+        name = spec["never"]
+        extra = set(spec) - {"never", "min", "max", "from", "to"}
+        if extra:
+            raise ConfigError(f"{where}: unknown key {sorted(extra)[0]!r} for never")
+        if not isinstance(name, str):
+            raise ConfigError(f"{where}.never: expected a condition name, got {name!r}")
+        if "min" in spec or "max" in spec:
+            out.update(_limits({k: spec[k] for k in ("min", "max") if k in spec}, where))
+        elif name not in NAMED_CONDITIONS:
+            raise ConfigError(f"{where}.never: {name!r} is not a named condition "
+                              f"({', '.join(NAMED_CONDITIONS)}); a field needs min or max")
+        _window(spec, where, out)
+    elif kind == "within":
+        out["within"] = number(spec["within"], f"{where}.within")
+        if out["within"] <= 0.0:
+            raise ConfigError(f"{where}.within: {out['within']:g} must be > 0 [s]")
+        if "after_step" in spec:
+            k = spec["after_step"]
+            if isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < n_steps:
+                raise ConfigError(f"{where}.after_step: {k!r} is not the index of a step "
+                                  f"(0..{n_steps - 1})")
+            out["after_step"] = k
+        conditions = {k: v for k, v in spec.items() if k not in ("within", "after_step")}
+        if len(conditions) != 1:
+            raise ConfigError(f"{where}: within takes one condition (gear: N, or a field with "
+                              f"min/max), got {sorted(conditions)}")
+        (name, value), = conditions.items()
+        if name == "gear":
+            if isinstance(value, bool) or not isinstance(value, int) or value not in box.gears:
+                raise ConfigError(f"{where}.gear: {value!r} is not a gear of {box.name}")
+            out["gear"] = value
+        else:
+            out["field"] = name
+            out.update(_limits(value, f"{where}.{name}"))
+    else:
+        sel = spec["shifts"]
+        if sel not in SELECTORS and not (isinstance(sel, str) and "->" in sel):
+            raise ConfigError(f"{where}.shifts: {sel!r}: expected one of "
+                              f"{', '.join(SELECTORS)} or a pair such as \"3->4\"")
+        if isinstance(sel, str) and "->" in sel:
+            parts = sel.split("->")
+            if len(parts) != 2 or None in (box.gear_by_label(p) for p in parts):
+                raise ConfigError(f"{where}.shifts: {sel!r} is not a shift between two gears "
+                                  f"of {box.name}")
+        metrics = {k: v for k, v in spec.items() if k != "shifts"}
+        if not metrics:
+            raise ConfigError(f"{where}: shifts needs a metric with min/max (shift_time, ...)")
+        known = set(SHIFT_METRICS) | {f"energy_{c}" for c in box.clutch_names}
+        for name, value in metrics.items():
+            if name not in known:
+                raise ConfigError(f"{where}.{name}: not a shift metric "
+                                  f"({', '.join(sorted(known))})")
+            out[name] = _limits(value, f"{where}.{name}")
+    return Expectation(kind, where, out, dict(spec))
+
+
+def _case(data, k, box, names):
+    where = f"cases[{k}]"
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {data!r}")
+    unknown = set(data) - set(CASE_KEYS)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key {sorted(unknown)[0]!r} "
+                          f"(allowed: {', '.join(CASE_KEYS)})")
+    name = data.get("name")
+    if not isinstance(name, str) or not name.strip() or name in names:
+        raise ConfigError(f"{where}.name: {name!r}: each case needs a name of its own")
+    duration = number(data.get("duration"), f"{where}.duration")
+    if not duration > 0.0:
+        raise ConfigError(f"{where}.duration: {duration:g} must be > 0 [s]")
+    initial = data.get("initial", {})
+    if not isinstance(initial, dict):
+        raise ConfigError(f"{where}.initial: expected a mapping of initial_* values")
+    if "gear" in initial and initial["gear"] not in box.gears:
+        raise ConfigError(f"{where}.initial.gear: {initial['gear']!r} is not a gear of "
+                          f"{box.name}")
+    for key, value in initial.items():
+        if key not in ("gear",):
+            number(value, f"{where}.initial.{key}")
+    try:
+        steps = _script_from_dict({"steps": data.get("steps", [])}).steps
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc}") from None
+    expect = data.get("expect", [])
+    if not isinstance(expect, list) or not expect:
+        raise ConfigError(f"{where}.expect: a case needs a list of expectations")
+    return Case(name=name, requirement=str(data.get("requirement", "")), initial=dict(initial),
+                duration=duration, steps=steps,
+                expect=[_expectation(e, f"{where}.expect[{j}]", len(steps), box)
+                        for j, e in enumerate(expect)])
+
+
+def suite_from_dict(data):
+    """A :class:`Suite` from the file's mapping (see :func:`load_suite`)."""
+    if not isinstance(data, dict):
+        raise ConfigError("expected a mapping")
+    unknown = set(data) - set(SUITE_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key {sorted(unknown)[0]!r} (allowed: {', '.join(SUITE_KEYS)})")
+    name = data.get("name")
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"name: {name!r}: a suite needs a name")
+    plant = data.get("plant")
+    if not isinstance(plant, str):
+        raise ConfigError(f"plant: {plant!r}: a gearbox or powertrain file, or a bundled name")
+    try:
+        powertrain = load_powertrain(plant)
+    except ConfigError as exc:
+        raise ConfigError(f"plant: {exc}") from None
+    node = data.get("node", {})
+    if not isinstance(node, dict):
+        raise ConfigError(f"node: expected a mapping of gearbox_sim parameters, got {node!r}")
+    ctl = data.get("controller")
+    if not isinstance(ctl, dict) or len(ctl) != 1 or next(iter(ctl)) not in CONTROLLER_KINDS:
+        raise ConfigError(f"controller: {ctl!r}: give exactly one of "
+                          f"{', '.join(CONTROLLER_KINDS)}")
+    (kind, value), = ctl.items()
+    if kind == "command" and (not isinstance(value, list) or not value or
+                              not all(isinstance(v, str) for v in value)):
+        raise ConfigError(f"controller.command: {value!r}: a command line as a list of strings")
+    if kind != "command" and (not isinstance(value, str) or not value):
+        raise ConfigError(f"controller.{kind}: {value!r}: expected a name")
+    if kind == "python" and ":" not in value:
+        raise ConfigError(f"controller.python: {value!r}: expected module:Class")
+    mode = data.get("mode", "lockstep")
+    if mode not in MODES:
+        raise ConfigError(f"mode: {mode!r}: expected lockstep or realtime")
+    delay = data.get("lockstep_delay_ticks", 1)
+    if isinstance(delay, bool) or not isinstance(delay, int) or delay < 1:
+        raise ConfigError(f"lockstep_delay_ticks: {delay!r}: an integer >= 1 (the reply to "
+                          f"state k is applied at tick k + delay)")
+    cases = data.get("cases")
+    if not isinstance(cases, list) or not cases:
+        raise ConfigError("cases: a suite needs a list of cases")
+    parsed, names = [], set()
+    for k, c in enumerate(cases):
+        parsed.append(_case(c, k, powertrain.gearbox, names))
+        names.add(parsed[-1].name)
+    return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
+                 controller=(kind, value), mode=mode, cases=parsed,
+                 lockstep_delay_ticks=delay)

@@ -1,0 +1,185 @@
+"""A test case run without ROS: the plant of the suite and the controller as a Python object
+in one loop, in lockstep (the controller's reply to state k is applied at tick
+k + ``lockstep_delay_ticks``), deterministic to the last digit.
+
+The controller is the example one (``controller: {example: PARAMS}``, the class
+:class:`~pgbox_sim.control.shift_control.ShiftController` with the parameter set
+``config/params/PARAMS/shift_controller.yaml`` over the defaults) or a class of the user's
+(``controller: {python: module:Class}``), built and driven as a sweep's
+(:mod:`~pgbox_sim.tools.sweep_case`): ``request(gear)``, ``on_state(...) -> pressures``, and
+optionally ``torque_reduction``, ``phase`` and an ``on_event`` callback it calls with shift
+events (``ShiftEvent``: ``t, kind, from_gear, to_gear, message``).
+"""
+import collections
+import math
+
+import numpy as np
+import yaml
+
+from ..control.demo_script import ScriptRunner
+from ..control.shift_plan import ShiftParams
+from ..control.shift_quality import shift_reports
+from ..control.shift_schedule import load_schedule, schedule_path
+from ..model.config_files import config_path
+from ..model.modes import ModeTable
+from ..model.powertrain_sim import PowertrainSimulator
+from ..model.run_csv import csv_columns
+from ..model.validate import ConfigError
+
+#: The node's defaults for what a case does not set (gearbox_sim's parameters).
+NODE_DEFAULTS = {"rate_hz": 1000.0, "initial_gear": 3, "initial_input_speed": 150.0,
+                 "initial_engine_speed": -1.0, "initial_brake": 0.0,
+                 "initial_output_speed": 0.0, "holding_pressure": 1.0e6, "load_torque": 4000.0}
+
+
+class CaseRunError(RuntimeError):
+    """A case that could not run (an error, not a failure)."""
+
+
+def example_params(name):
+    """(ShiftParams, schedule or None) of the example controller's parameter set `name`."""
+    def values(path):
+        data = yaml.safe_load(path.read_text()) or {}
+        return next(iter(data.values()), {}).get("ros__parameters", {})
+    base = values(config_path("params", "shift_controller.yaml"))
+    path = config_path("params", name, "shift_controller.yaml")
+    if not path.is_file():
+        raise ConfigError(f"controller.example: {name!r}: no config/params/{name}/"
+                          f"shift_controller.yaml")
+    merged = {**base, **values(path)}
+    spec = merged.pop("shift_schedule", "")
+    merged.pop("gearbox_config", None)
+    fields = set(ShiftParams.__dataclass_fields__)
+    params = ShiftParams(**{k: float(v) for k, v in merged.items() if k in fields})
+    return params, (load_schedule(schedule_path(spec)) if spec else None)
+
+
+def make_controller(suite, on_event):
+    """The controller under test, for an offline run."""
+    kind, value = suite.controller
+    gb = suite.powertrain.gearbox
+    if kind == "example":
+        from ..control.shift_control import ShiftController
+        params, schedule = example_params(value)
+        return ShiftController(gb, params, on_event=on_event, schedule=schedule)
+    if kind == "python":
+        from .sweep_case import CaseError, make_controller as sweep_controller
+        try:
+            ctl = sweep_controller(value, gb, {})
+        except CaseError as exc:
+            raise CaseRunError(str(exc)) from None
+        if hasattr(ctl, "on_event"):
+            ctl.on_event = on_event
+        return ctl
+    raise CaseRunError(f"controller.{kind}: runs as a ROS 2 node; this runner takes example "
+                       f"and python controllers")
+
+
+def _node_value(suite, case, name):
+    short = name[len("initial_"):] if name.startswith("initial_") else None
+    if short is not None and short in case.initial:
+        return case.initial[short]
+    return suite.node.get(name, NODE_DEFAULTS[name])
+
+
+def run_case(suite, case):
+    """Run `case` of `suite` offline; its record (see :mod:`~pgbox_sim.tools.verdicts`).
+
+    Raises
+    ------
+    CaseRunError
+        If the case cannot run (a controller that cannot be built, a non-finite state).
+    """
+    pt = suite.powertrain
+    gb = pt.gearbox
+    dt = 1.0 / float(_node_value(suite, case, "rate_hz"))
+    sim = PowertrainSimulator(pt, dt, modes=ModeTable(gb, dt, eager=False))
+    gear = int(_node_value(suite, case, "initial_gear"))
+    hold = float(_node_value(suite, case, "holding_pressure"))
+    free = gb.free_direction
+    setpoints = [hold if i in gb.gears[gear] and not free[i] else 0.0
+                 for i in range(gb.n_clutches)]
+    if pt.vehicle is not None:
+        sim.set_inputs(brake=float(_node_value(suite, case, "initial_brake")))
+    engine = float(_node_value(suite, case, "initial_engine_speed"))
+    free_output = gb.rigid_speed_basis(gb.gears[gear]).shape[1] > 1
+    sim.reset(gear, float(_node_value(suite, case, "initial_input_speed")),
+              output_speed=float(_node_value(suite, case, "initial_output_speed"))
+              if free_output else None,
+              engine_speed=engine if engine >= 0.0 and pt.converter else None,
+              setpoints=setpoints, load_torque=float(_node_value(suite, case, "load_torque")))
+    runner = ScriptRunner(case.steps, 0.0)
+    events, requests = [], []
+
+    def on_event(ev):
+        events.append((ev.t, ev.kind, ev.from_gear, ev.to_gear, ev.message))
+        if ev.kind == "accepted":
+            requests.append((ev.request_time if ev.request_time is not None else ev.t,
+                             ev.from_gear, ev.to_gear))
+        runner.on_status(ev.kind, ev.to_gear, ev.message)
+
+    ctl = make_controller(suite, on_event)
+    load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))
+    in_cmd = None
+    i_in, i_out = gb.input_index, gb.output_index
+    plant = pt.has_parts and pt.vehicle is not None and pt.engine is not None
+    replies = collections.deque([None] * (suite.lockstep_delay_ticks - 1))
+    step_times = [None] * len(case.steps)
+    rows, extras, phases = [], [], []
+    pressures = setpoints
+    n = int(round(case.duration / dt))
+
+    def record_state():
+        out = sim.outputs()
+        rows.append(sim.sim.row())
+        extras.append([math.nan if out["gear"] is None else out["gear"], out["engine_speed"],
+                       out["turbine_speed"], out["vehicle_speed"], out["acceleration"],
+                       *out["pressures"], *out["setpoints"]])
+        phases.append(str(getattr(ctl, "phase", "") or ""))
+
+    record_state()
+    for _ in range(n):
+        t = sim.t
+        w = sim.speeds
+        before = runner.index
+        actions = runner.tick(t, w[i_in], w[i_out], sim.vehicle_speed if pt.vehicle else None,
+                              sim.gear)
+        last = runner.index if actions and actions[-1][0] == "request" else runner.index - 1
+        for i in range(before, last + 1):
+            if i < len(step_times) and step_times[i] is None:
+                step_times[i] = t
+        for kind, value in actions:
+            if kind == "request":
+                ctl.request(int(value))
+            elif kind in ("pedal", "brake", "grade"):
+                sim.set_inputs(**{kind: value})
+            elif kind == "load":
+                load = value
+            elif kind == "input_torque":
+                in_cmd = value
+        extra = dict(vehicle_speed=sim.vehicle_speed, pedal=sim.pedal,
+                     engine_torque=sim.input_torque) if plant else {}
+        reply = ctl.on_state(t, sim.gear, w[i_in], w[i_out], sim.slips, sim.locked, **extra)
+        replies.append((reply, getattr(ctl, "torque_reduction", None)))
+        applied = replies.popleft()
+        if applied is not None:
+            p, reduction = applied
+            if p is not None:
+                pressures = list(p)
+            if plant and reduction is not None:
+                sim.set_inputs(torque_reduction=reduction)
+        sim.step(pressures, in_cmd, load)
+        record_state()
+        if not all(map(math.isfinite, rows[-1])):
+            raise CaseRunError(f"non-finite state at t = {sim.t:.4f} s")
+    data = np.array(rows)
+    record = {c: data[:, j] for j, c in enumerate(csv_columns(gb))}
+    ex = np.array(extras, dtype=float)
+    names = (["gear", "engine_speed", "turbine_speed", "vehicle_speed", "vehicle_acceleration"]
+             + [f"pressure_{c}" for c in gb.clutch_names]
+             + [f"pressure_command_{c}" for c in gb.clutch_names])
+    record.update({c: ex[:, j] for j, c in enumerate(names)})
+    record["engine_torque"] = record["input_torque"]
+    record.update(phase=phases, events=events, step_times=step_times, gearbox=gb,
+                  shifts=shift_reports(record, gb, requests) if requests else [])
+    return record

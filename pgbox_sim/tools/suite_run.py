@@ -1,0 +1,132 @@
+"""``pgbox-sim test SUITE.yaml``: run a suite's cases against the controller under test, give
+each expectation its verdict, write the reports (docs/testing.md).
+
+    pgbox-sim test SUITE.yaml --out DIR [--case NAME ...] [--jobs N]
+
+Exit status 0 when every case passed, 1 when some failed or could not run (an *error*: the
+controller did not start, a non-finite state), 2 for a bad suite file (one line naming the
+field and the value).
+"""
+import math
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..model.validate import ConfigError
+from .suite_file import load_suite
+from .suite_offline import CaseRunError, run_case
+from .suite_reports import PLOT_COLUMNS, write_junit, write_report
+from .verdicts import evaluate
+
+
+@dataclass
+class CaseResult:
+    """What a case came to."""
+
+    case: object
+    status: str                   # passed, failed, error
+    verdicts: list = field(default_factory=list)
+    error: str = ""
+    wall_s: float = 0.0           # [s] of wall time
+    sim_s: float = 0.0            # [s] simulated
+    plot: dict = None             # PLOT_COLUMNS of the record (None: it did not run)
+
+    @property
+    def failed_expectations(self):
+        """The failed verdicts."""
+        return [v for v in self.verdicts if not v.passed]
+
+
+def run_one(suite, case):
+    """Run one case and judge it; never raises (a case that cannot run is an error)."""
+    t0 = time.perf_counter()
+    try:
+        record = run_case(suite, case)
+    except (CaseRunError, ConfigError) as exc:
+        return CaseResult(case, "error", error=str(exc), wall_s=time.perf_counter() - t0)
+    except Exception as exc:  # noqa: BLE001 - a controller of the user's may raise anything
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        return CaseResult(case, "error", error=f"{type(exc).__name__}: {exc} "
+                                               f"({Path(where.filename).name}:{where.lineno})",
+                          wall_s=time.perf_counter() - t0)
+    gb = suite.powertrain.gearbox
+    verdicts = [evaluate(e, record, gb) for e in case.expect]
+    status = "passed" if all(v.passed for v in verdicts) else "failed"
+    plot = {c: record[c] for c in PLOT_COLUMNS if c in record}
+    return CaseResult(case, status, verdicts, wall_s=time.perf_counter() - t0,
+                      sim_s=float(record["t"][-1] - record["t"][0]), plot=plot)
+
+
+def _run_by_name(path, name):
+    suite = load_suite(path)
+    return run_one(suite, next(c for c in suite.cases if c.name == name))
+
+
+def run_suite(suite, names=None, jobs=1, on_result=None):
+    """Run the cases of `suite` (all, or those named), `jobs` at once in worker processes;
+    results in the suite's order. `on_result(result)` is called as each one ends."""
+    cases = [c for c in suite.cases if names is None or c.name in names]
+    results = {}
+    if jobs <= 1 or len(cases) <= 1:
+        for c in cases:
+            results[c.name] = run_one(suite, c)
+            if on_result:
+                on_result(results[c.name])
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(_run_by_name, suite.path, c.name): c for c in cases}
+            for fut in as_completed(futures):
+                r = fut.result()
+                r.case = futures[fut]   # the parent's case object (same content)
+                for v in r.verdicts:    # and its expectations
+                    v.expectation = next(e for e in r.case.expect
+                                         if e.where == v.expectation.where)
+                results[r.case.name] = r
+                if on_result:
+                    on_result(r)
+    return [results[c.name] for c in cases]
+
+
+def main(args):
+    """``pgbox-sim test``: exit status 0, 1 or 2."""
+    try:
+        suite = load_suite(args.suite)
+    except ConfigError as exc:
+        print(f"pgbox-sim test: {exc}", file=sys.stderr)
+        return 2
+    names = args.case or None
+    unknown = [n for n in names or () if n not in {c.name for c in suite.cases}]
+    if unknown:
+        print(f"pgbox-sim test: --case {unknown[0]!r}: no such case in {args.suite} "
+              f"({', '.join(c.name for c in suite.cases)})", file=sys.stderr)
+        return 2
+    if args.jobs < 1:
+        print(f"pgbox-sim test: --jobs {args.jobs}: must be >= 1", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from tqdm import tqdm
+    n = len(names) if names else len(suite.cases)
+    t0 = time.perf_counter()
+    with tqdm(total=n, desc=suite.name, unit="case", file=sys.stderr,
+              disable=not sys.stderr.isatty()) as bar:
+        def report(r):
+            tail = (f": {r.error}" if r.status == "error" else
+                    "".join(f"\n    {v.expectation.where}: {v.message}"
+                            for v in r.failed_expectations))
+            bar.write(f"{r.status.upper():7s} {r.case.name} ({r.sim_s:.1f} s simulated in "
+                      f"{r.wall_s:.2f} s){tail}")
+            bar.update(1)
+        results = run_suite(suite, names, args.jobs, report)
+    wall = time.perf_counter() - t0
+    write_junit(results, suite, out / "junit.xml")
+    write_report(results, suite, out)
+    sim = sum(r.sim_s for r in results)
+    counts = {s: sum(r.status == s for r in results) for s in ("passed", "failed", "error")}
+    print(f"{suite.name}: {counts['passed']} passed, {counts['failed']} failed, "
+          f"{counts['error']} errors; {sim:.1f} s simulated in {wall:.1f} s "
+          f"({sim / wall if wall > 0 else math.inf:.1f}x real time); reports in {out}")
+    return 0 if counts["passed"] == len(results) else 1

@@ -1,0 +1,284 @@
+"""Verdicts of a test case's expectations on its record (docs/testing.md).
+
+A *record* is what a run of a case left: ``t`` [s] and the state's fields per tick (the run
+CSV's columns: ``omega_<k>``, ``slip_<element>``, ``torque_<element>``, ``locked_<element>``,
+``pressure_<element>``, and ``gear``, ``engine_speed``, ``vehicle_speed``,
+``vehicle_acceleration``, ...), ``phase`` (the controller's shift phase per tick, where known),
+``events`` (``(t, kind, from_gear, to_gear, message)`` of the controller: accepted, refused,
+done, failed), ``step_times`` (when each step was applied, None if never) and ``shifts``
+(:class:`~pgbox_sim.control.shift_quality.ShiftQuality` of each shift) and ``gearbox``.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.shift_quality import output_torque
+
+FLARE_LIMIT_RAD_S = 10.0    # [rad/s] input above the higher synchronous speed: a flare
+TIE_UP_FRACTION = 0.5       # output torque below the new gear's level by this part of it
+SETTLE_S = 0.2              # [s] a shift's window runs this long past its end
+#: GearboxState's array fields -> the record's column prefix
+ARRAY_FIELDS = {"clutch_slip": "slip_", "clutch_torque": "torque_", "clutch_locked": "locked_",
+                "clutch_pressure": "pressure_", "clutch_pressure_command": "pressure_command_",
+                "clutch_fill": "fill_"}
+
+
+@dataclass
+class Verdict:
+    """The outcome of one expectation: pass or fail, and where and how it failed."""
+
+    expectation: object          # suite_file.Expectation
+    passed: bool
+    message: str
+    time: float = math.nan       # [s] of the first violation
+    value: float = math.nan      # its value
+    worst: float = math.nan      # the worst value over the window
+    limit: str = ""
+    gear: object = None          # the gear at the first violation (None: between gears)
+    phase: str = ""              # the controller's shift phase then
+
+
+def column(record, name):
+    """The record's array of state field `name` (``engine_speed``, ``clutch_slip.TCC``,
+    ``speed.<member>``); KeyError naming the fields there are if it has none."""
+    if "." in name:
+        base, _, element = name.partition(".")
+        if base in ARRAY_FIELDS and ARRAY_FIELDS[base] + element in record:
+            return np.asarray(record[ARRAY_FIELDS[base] + element], dtype=float)
+        if base == "speed" and f"omega_{element}" in record:
+            return np.asarray(record[f"omega_{element}"], dtype=float)
+    elif name in record and name not in ("events", "step_times", "shifts", "phase", "gearbox"):
+        return np.asarray(record[name], dtype=float)
+    known = sorted(k for k in record if isinstance(record[k], np.ndarray))
+    raise KeyError(f"{name!r} is not a field of the state (e.g. {', '.join(known[:12])})")
+
+
+def _at(record, k):
+    gear = record["gear"][k] if "gear" in record else math.nan
+    phase = record["phase"][k] if "phase" in record and k < len(record["phase"]) else ""
+    return (None if not np.isfinite(gear) else int(gear)), phase
+
+
+def _window_mask(t, spec, start=0.0):
+    lo = spec.get("from", start)
+    hi = spec.get("to", math.inf)
+    return (t >= lo - 1e-12) & (t <= hi + 1e-12)
+
+
+def _limit_text(spec):
+    return " and ".join(f"{k} {spec[k]:g}" for k in ("min", "max") if k in spec)
+
+
+def _outside(values, spec):
+    bad = np.zeros(values.shape, dtype=bool)
+    if "min" in spec:
+        bad |= values < spec["min"]
+    if "max" in spec:
+        bad |= values > spec["max"]
+    return bad | ~np.isfinite(values)
+
+
+def _bound_check(exp, record, name, spec, must_hold):
+    """always (must_hold) or never (a range it must never enter)."""
+    t = np.asarray(record["t"])
+    values = column(record, name)
+    mask = _window_mask(t, spec)
+    outside = _outside(values, spec)
+    bad = mask & (outside if must_hold else ~outside)
+    window = values[mask]
+    if "max" in spec and must_hold:
+        worst = float(np.max(window)) if window.size else math.nan
+    elif "min" in spec and must_hold:
+        worst = float(np.min(window)) if window.size else math.nan
+    else:
+        worst = float(window[np.argmax(bad[mask])]) if bad.any() else math.nan
+    limit = _limit_text(spec) if must_hold else "not " + _limit_text(spec)
+    if not bad.any():
+        return Verdict(exp, True, f"{name} held {limit}", worst=worst, limit=limit)
+    k = int(np.argmax(bad))
+    gear, phase = _at(record, k)
+    return Verdict(exp, False, f"{name} = {values[k]:.6g} at t = {t[k]:.3f} s (limit {limit}; "
+                               f"worst {worst:.6g})", time=float(t[k]), value=float(values[k]),
+                   worst=worst, limit=limit, gear=gear, phase=phase)
+
+
+def _named(record, name, spec):
+    """(times, values) where named condition `name` holds."""
+    t = np.asarray(record["t"])
+    if name in ("shift_failed", "shift_refused"):
+        kind = name.split("_")[1]
+        times = [e[0] for e in record.get("events", ()) if e[1] == kind]
+        return np.array(times), np.ones(len(times))
+    if name == "command_timeout":
+        times = [e[0] for e in record.get("events", ()) if e[1] == "command_timeout"]
+        return np.array(times), np.ones(len(times))
+    # flare and tie-up, per shift between two forward gears, in its window (request to the
+    # lock of the new gear, plus SETTLE_S)
+    gearbox = record["gearbox"]
+    w_in = np.asarray(record[f"omega_{gearbox.input_index + 1}"])
+    w_out = np.asarray(record[f"omega_{gearbox.output_index + 1}"])
+    t_out = output_torque(record, gearbox) if name == "tie_up" else None
+    times, values = [], []
+    for sh in record.get("shifts", ()):
+        if sh.from_gear not in gearbox.gears or sh.to_gear not in gearbox.gears or \
+                min(sh.from_gear, sh.to_gear) < 1:
+            continue
+        r_a, r_b = gearbox.ratio(sh.from_gear), gearbox.ratio(sh.to_gear)
+        end = sh.request_time + (sh.shift_time if sh.completed else 2.0) + SETTLE_S
+        k = (t >= sh.request_time) & (t <= end)
+        if name == "flare":   # the input above the higher synchronous speed
+            excess = w_in[k] - np.maximum(r_a * w_out[k], r_b * w_out[k])
+            limit = FLARE_LIMIT_RAD_S
+        else:   # the output torque below the new gear's level: two elements fighting
+            before = (t >= sh.request_time - 0.05) & (t < sh.request_time)
+            level = float(np.mean(t_out[before])) * r_b / r_a if before.any() else 0.0
+            if level <= 0.0:   # power-off: the drive is not pushing, nothing to tie up
+                continue
+            excess = (level - t_out[k]) / level
+            limit = TIE_UP_FRACTION
+        hit = excess > limit
+        if hit.any():
+            times.append(float(t[k][np.argmax(hit)]))
+            values.append(float(excess.max()))
+    order = np.argsort(times)
+    return np.array(times)[order], np.array(values)[order]
+
+
+def _never_named(exp, record, name, spec):
+    t_all = np.asarray(record["t"])
+    times, values = _named(record, name, spec)
+    mask = _window_mask(times, spec) if times.size else np.array([], dtype=bool)
+    if not mask.any():
+        return Verdict(exp, True, f"no {name}", limit=f"never {name}")
+    k = int(np.argmax(mask))
+    idx = int(np.searchsorted(t_all, times[k]).clip(0, len(t_all) - 1))
+    gear, phase = _at(record, idx)
+    message = next((e[4] for e in record.get("events", ()) if e[0] == times[k]), "")
+    return Verdict(exp, False, f"{name} at t = {times[k]:.3f} s"
+                               + (f": {message}" if message else ""),
+                   time=float(times[k]), value=float(values[k]), worst=float(values[mask].max()),
+                   limit=f"never {name}", gear=gear, phase=phase)
+
+
+def _within(exp, record, spec):
+    t = np.asarray(record["t"])
+    if "after_step" in spec:
+        start = record["step_times"][spec["after_step"]]
+        if start is None:
+            return Verdict(exp, False, f"step {spec['after_step']} was never applied",
+                           limit=f"within {spec['within']:g} s")
+    else:
+        start = float(t[0]) if t.size else 0.0
+    end = start + spec["within"]
+    mask = (t >= start - 1e-12) & (t <= end + 1e-12)
+    if "gear" in spec:
+        values = np.asarray(record["gear"], dtype=float)
+        ok = values == spec["gear"]
+        what = f"gear {spec['gear']}"
+    else:
+        values = column(record, spec["field"])
+        ok = ~_outside(values, spec)
+        what = f"{spec['field']} {_limit_text(spec)}"
+    hit = mask & ok
+    limit = f"{what} within {spec['within']:g} s of t = {start:.3f} s"
+    if hit.any():
+        k = int(np.argmax(hit))
+        return Verdict(exp, True, f"{what} at t = {t[k]:.3f} s", time=float(t[k]),
+                       value=float(values[k]), limit=limit)
+    k = int(np.searchsorted(t, end).clip(0, len(t) - 1))
+    gear, phase = _at(record, k)
+    seen = values[mask]
+    worst = float(seen.max() if "max" not in spec else seen.min()) if seen.size else math.nan
+    return Verdict(exp, False, f"not {what} by t = {end:.3f} s (at the end of the window "
+                               f"{values[k]:.6g})", time=float(end), value=float(values[k]),
+                   worst=worst, limit=limit, gear=gear, phase=phase)
+
+
+def power_on(record, shift, gearbox):
+    """Whether the drive pushed into `shift`: the output torque's mean over the 50 ms before
+    its request is positive (the drive turning the output forward)."""
+    t = np.asarray(record["t"])
+    before = (t >= shift.request_time - 0.05) & (t < shift.request_time)
+    if not before.any():
+        return False
+    return float(np.mean(output_torque(record, gearbox)[before])) > 0.0
+
+
+def _selected(shift, selector, gearbox, power_on=None):
+    if "->" in str(selector):
+        a, b = (gearbox.gear_by_label(p) for p in str(selector).split("->"))
+        return shift.from_gear == a and shift.to_gear == b
+    if selector == "all":
+        return True
+    up = shift_direction(shift, gearbox)
+    if selector == "upshifts":
+        return up == "up"
+    if selector == "downshifts":
+        return up == "down"
+    return power_on is (selector == "power_on")
+
+
+def shift_direction(shift, gearbox):
+    """``up`` (to a lower ratio), ``down`` or ``other`` (from neutral, to reverse)."""
+    if shift.from_gear is None or shift.from_gear not in gearbox.gears or \
+            shift.to_gear not in gearbox.gears or min(shift.from_gear, shift.to_gear) < 1:
+        return "other"
+    ra, rb = abs(gearbox.ratio(shift.from_gear)), abs(gearbox.ratio(shift.to_gear))
+    return "up" if rb < ra else "down"
+
+
+def _metric(shift, name):
+    if name.startswith("energy_"):
+        element = name[len("energy_"):]
+        return float(sum(shift.clutch_energy.values()) if element == "total"
+                     else shift.clutch_energy.get(element, 0.0))
+    return float(getattr(shift, name))
+
+
+def _shifts(exp, record, spec, gearbox):
+    chosen = [s for s in record.get("shifts", ())
+              if _selected(s, spec["shifts"], gearbox,
+                           power_on(record, s, gearbox) if "power" in str(spec["shifts"])
+                           else None)]
+    if not chosen:
+        return Verdict(exp, False, f"no shift of {spec['shifts']!r} in the case",
+                       limit=str(spec["shifts"]))
+    for name, limits in spec.items():
+        if name == "shifts":
+            continue
+        values = np.array([_metric(s, name) for s in chosen])
+        bad = _outside(values, limits)
+        if bad.any():
+            k = int(np.argmax(bad))
+            s = chosen[k]
+            worst = float(values.max() if "max" in limits else values.min())
+            t = np.asarray(record["t"])
+            idx = int(np.searchsorted(t, s.request_time).clip(0, len(t) - 1))
+            gear, phase = _at(record, idx)
+            return Verdict(exp, False, f"shift {s.label} at t = {s.request_time:.3f} s: {name} "
+                                       f"= {values[k]:.6g} (limit {_limit_text(limits)}; worst "
+                                       f"{worst:.6g} over {len(chosen)} shifts)",
+                           time=float(s.request_time), value=float(values[k]), worst=worst,
+                           limit=f"{name} {_limit_text(limits)}", gear=gear, phase=phase)
+    return Verdict(exp, True, f"{len(chosen)} shifts within their limits",
+                   limit=", ".join(f"{k} {_limit_text(v)}" for k, v in spec.items()
+                                   if k != "shifts"))
+
+
+def evaluate(expectation, record, gearbox):
+    """The :class:`Verdict` of `expectation` on `record`; never raises on a record that lacks
+    a field: that is a failed expectation naming the field."""
+    spec = expectation.spec
+    try:
+        if expectation.kind == "always":
+            return _bound_check(expectation, record, spec["always"], spec, True)
+        if expectation.kind == "never":
+            if "min" in spec or "max" in spec:
+                return _bound_check(expectation, record, spec["never"], spec, False)
+            return _never_named(expectation, record, spec["never"], spec)
+        if expectation.kind == "within":
+            return _within(expectation, record, spec)
+        return _shifts(expectation, record, spec, gearbox)
+    except KeyError as exc:
+        return Verdict(expectation, False, f"{expectation.where}: {exc.args[0]}")

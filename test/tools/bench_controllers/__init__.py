@@ -1,0 +1,1 @@
+"""Controllers of the user's, as the test bench takes them (``controller: {python: ...}``)."""
