@@ -5,9 +5,11 @@
  * ctypes), so this module links against nothing of ROS.
  *
  * Sender(publish_fn_address, publisher_address, capacity, slot_bytes)
- *   push(bytes)   queue one state; a full ring drops its oldest (counted)
- *   stats()       dict: published, dropped, failed, oversize, queued, max_queued,
- *                 call_max_s, last_error
+ *   push(bytes)   queue one state; on a full ring it waits for room (the GIL let go):
+ *                 no state is ever dropped, a middleware more than the ring behind slows
+ *                 the loop instead (counted: waited, wait_max_s)
+ *   stats()       dict: published, waited, failed, oversize, queued, max_queued,
+ *                 call_max_s, wait_max_s, last_error
  *   close()       publish what is queued, then end the thread (waits for it)
  */
 #define PY_SSIZE_T_CLEAN
@@ -35,11 +37,11 @@ typedef struct {
     size_t *lengths;
     unsigned long long head, tail;     /* next to write, next to send */
     pthread_mutex_t mutex;
-    pthread_cond_t ready;
+    pthread_cond_t ready, room;
     int stop, running;
     pthread_t thread;
-    unsigned long long published, dropped, failed, oversize, max_queued;
-    double call_max_s;
+    unsigned long long published, waited, failed, oversize, max_queued;
+    double call_max_s, wait_max_s;
     int last_error;
 } Sender;
 
@@ -64,6 +66,7 @@ static void *run(void *arg) {
         size_t i = (size_t)(s->tail % s->capacity), n = s->lengths[i];
         memcpy(s->out, s->ring + i * s->slot, n);   /* the ring slot may be reused at once */
         s->tail++;
+        pthread_cond_signal(&s->room);
         pthread_mutex_unlock(&s->mutex);
         msg.buffer = s->out;
         msg.buffer_length = msg.buffer_capacity = n;
@@ -111,6 +114,7 @@ static int Sender_init(Sender *s, PyObject *args, PyObject *kwds) {
     }
     pthread_mutex_init(&s->mutex, NULL);
     pthread_cond_init(&s->ready, NULL);
+    pthread_cond_init(&s->room, NULL);
     if (pthread_create(&s->thread, NULL, run, s) != 0) {
         PyErr_SetString(PyExc_OSError, "Sender: the thread could not be started");
         return -1;
@@ -129,13 +133,25 @@ static PyObject *Sender_push(Sender *s, PyObject *arg) {
         return NULL;
     }
     pthread_mutex_lock(&s->mutex);
-    if ((size_t)view.len > s->slot)
+    if (s->head - s->tail == s->capacity && !s->stop) {   /* full: wait for room */
+        double t0 = now_s();
+        s->waited++;
+        /* never wait for the GIL with the mutex held (stats() takes it under the GIL) */
+        pthread_mutex_unlock(&s->mutex);
+        Py_BEGIN_ALLOW_THREADS
+        pthread_mutex_lock(&s->mutex);
+        while (s->head - s->tail == s->capacity && !s->stop)
+            pthread_cond_wait(&s->room, &s->mutex);
+        pthread_mutex_unlock(&s->mutex);
+        Py_END_ALLOW_THREADS
+        pthread_mutex_lock(&s->mutex);   /* the only producer: the room is still there */
+        double held = now_s() - t0;
+        if (held > s->wait_max_s)
+            s->wait_max_s = held;
+    }
+    if ((size_t)view.len > s->slot || s->head - s->tail == s->capacity)
         s->oversize++;
     else {
-        if (s->head - s->tail == s->capacity) {   /* full: the oldest goes */
-            s->tail++;
-            s->dropped++;
-        }
         size_t i = (size_t)(s->head % s->capacity);
         memcpy(s->ring + i * s->slot, view.buf, (size_t)view.len);
         s->lengths[i] = (size_t)view.len;
@@ -152,9 +168,10 @@ static PyObject *Sender_push(Sender *s, PyObject *arg) {
 static PyObject *Sender_stats(Sender *s, PyObject *unused) {
     pthread_mutex_lock(&s->mutex);
     PyObject *d = Py_BuildValue(
-        "{s:K,s:K,s:K,s:K,s:K,s:K,s:d,s:i}", "published", s->published, "dropped", s->dropped,
-        "failed", s->failed, "oversize", s->oversize, "queued", s->head - s->tail,
-        "max_queued", s->max_queued, "call_max_s", s->call_max_s, "last_error", s->last_error);
+        "{s:K,s:K,s:K,s:K,s:K,s:K,s:d,s:d,s:i}", "published", s->published, "waited",
+        s->waited, "failed", s->failed, "oversize", s->oversize, "queued", s->head - s->tail,
+        "max_queued", s->max_queued, "call_max_s", s->call_max_s, "wait_max_s", s->wait_max_s,
+        "last_error", s->last_error);
     pthread_mutex_unlock(&s->mutex);
     return d;
 }
@@ -165,6 +182,7 @@ static void stop_thread(Sender *s) {
     pthread_mutex_lock(&s->mutex);
     s->stop = 1;
     pthread_cond_signal(&s->ready);
+    pthread_cond_broadcast(&s->room);
     pthread_mutex_unlock(&s->mutex);
     pthread_join(s->thread, NULL);
     s->running = 0;

@@ -502,12 +502,16 @@ class GearboxSimNode(Node):
             values.update(state_publisher=self._state_thread.kind,
                           states_queued=str(pub["queued"]),
                           states_queued_max=str(pub["max_queued"]),
-                          states_dropped=str(pub["dropped"]), states_failed=str(pub["failed"]),
-                          publish_call_us_max_run=f"{pub['call_max_s'] * 1e6:.0f}")
-            if pub["dropped"] or pub["failed"]:
+                          states_waited=str(pub["waited"]), states_failed=str(pub["failed"]),
+                          publish_call_us_max_run=f"{pub['call_max_s'] * 1e6:.0f}",
+                          state_queue_wait_us_max_run=f"{pub['wait_max_s'] * 1e6:.0f}")
+            if pub["waited"]:
                 st.level = DiagnosticStatus.WARN
-                msgs.append(f"{pub['dropped'] + pub['failed']} states not published "
-                            f"(dropped from a full queue, or refused by the middleware)")
+                msgs.append(f"the middleware ran {pub['max_queued']} states behind: the loop "
+                            f"waited {pub['waited']} times for it")
+            if pub["failed"]:
+                st.level = DiagnosticStatus.WARN
+                msgs.append(f"{pub['failed']} states refused by the middleware")
             st.message = "; ".join(msgs) or "ok"
         values.update({f"rejected_{k}": str(v) for k, v in sorted(self._rejected.items())})
         values.update({f"command_age_s_{k}": f"{a:.3f}" for k, a in ages.items()})

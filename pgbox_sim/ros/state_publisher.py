@@ -11,8 +11,10 @@ holds no GIL calls ``rcl_publish_serialized_message``: in C where the package's 
 hand-over costs the loop no GIL round trips), else in Python through ctypes, which lets go of
 the GIL during the call (:class:`StatePublisherThread`).
 The states of a stall are published in order when the middleware takes them again; the plant
-keeps its clock and takes its commands on time. A queue fuller than `capacity` drops its oldest
-state, counted (``dropped``).
+keeps its clock and takes its commands on time. No state is ever dropped: a queue of `capacity`
+states (5 s) that is full makes the loop wait for room (counted: ``waited``, ``wait_max_s``),
+so a middleware that stays more than 5 s behind slows the plant, as it did before, instead of
+losing states.
 """
 import collections
 import ctypes
@@ -44,7 +46,7 @@ def state_publisher(publisher, message_bytes, capacity=QUEUE_STATES, logger=None
         The size of one serialized state [B] (a queue slot holds 256 B more: the state of a
         box has one size for the run).
     capacity : int
-        States the queue holds before it drops its oldest.
+        States the queue holds; a push to a full one waits for room.
     logger : object, optional
         With an ``error`` method.
 
@@ -77,10 +79,13 @@ class CStatePublisher:
         self.publish = self._sender.push
 
     def stats(self):
-        """``published``, ``dropped``, ``failed`` (and ``oversize``), ``queued``,
-        ``max_queued``, ``call_max_s`` (the longest the middleware held one publish)."""
+        """``published``, ``waited`` (pushes that found the queue full), ``failed`` (refused
+        by the middleware, or larger than a slot), ``queued``, ``max_queued``, ``call_max_s``
+        (the longest the middleware held one publish), ``wait_max_s`` (the longest a push
+        waited for room)."""
         out = self._sender.stats()
         out["failed"] += out.pop("oversize")
+        out.pop("last_error")
         return out
 
     def close(self):
@@ -111,7 +116,7 @@ class StatePublisherThread:
     publisher : rclpy.publisher.Publisher
         The state's publisher (kept alive by this object).
     capacity : int
-        States the queue holds before it drops its oldest.
+        States the queue holds; a push to a full one waits for room.
     logger : object, optional
         With an ``error`` method: a publish the middleware refused.
 
@@ -133,7 +138,8 @@ class StatePublisherThread:
         self._ready = threading.Condition(threading.Lock())
         self._stop = False
         self.capacity, self.logger = capacity, logger
-        self.published = self.dropped = self.failed = 0
+        self.published = self.waited = self.failed = 0
+        self.wait_max_s = 0.0
         self.max_queued = 0
         self.call_max_s = 0.0   # the longest the middleware held one publish [s]
         self._thread = threading.Thread(target=self._run, name="state_publisher", daemon=True)
@@ -143,19 +149,21 @@ class StatePublisherThread:
         """Queue one state's bytes (the loop's side: an append and a notify)."""
         with self._ready:
             queue = self._queue
+            if len(queue) >= self.capacity and not self._stop:
+                self.waited += 1
+                t0 = time.perf_counter()
+                self._ready.wait_for(lambda: len(queue) < self.capacity or self._stop)
+                self.wait_max_s = max(self.wait_max_s, time.perf_counter() - t0)
             queue.append(data)
-            if len(queue) > self.capacity:
-                queue.popleft()
-                self.dropped += 1
             if len(queue) > self.max_queued:
                 self.max_queued = len(queue)
-            self._ready.notify()
+            self._ready.notify_all()
 
     def stats(self):
         """As :meth:`CStatePublisher.stats`."""
-        return dict(published=self.published, dropped=self.dropped, failed=self.failed,
+        return dict(published=self.published, waited=self.waited, failed=self.failed,
                     queued=len(self._queue), max_queued=self.max_queued,
-                    call_max_s=self.call_max_s)
+                    call_max_s=self.call_max_s, wait_max_s=self.wait_max_s)
 
     def _run(self):
         msg = _SerializedMessage()
@@ -167,6 +175,7 @@ class StatePublisherThread:
                 if not self._queue:
                     return
                 data = self._queue.popleft()
+                self._ready.notify_all()   # room for a waiting push
             msg.buffer, msg.buffer_length = data, len(data)
             msg.buffer_capacity = len(data)
             t0 = time.perf_counter()

@@ -264,7 +264,9 @@ def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is
     last = probe.diags[-1][3]
     taken = int(last["commands_taken_clutch_pressures"])
     dropped = int(last["commands_dropped_clutch_pressures"])
-    assert sent > 150000 and taken + dropped == sent, (sent, taken, dropped)
+    # every command counted, taken or dropped; how many the flooder got out in its 10 s is
+    # the machine's (198 000 calm, 103 000 with a core kept busy): a figure, not asserted
+    assert sent > 10000 and taken + dropped == sent, (sent, taken, dropped)
 
 
 def _rss_mib(pid):
@@ -303,7 +305,11 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     probe.spin(1.0)
     rss1 = _rss_mib(node.pid)
     missing, n = probe.missing(since=start)
-    assert missing == 0 and n > 1000 and node.poll() is None, (missing, n, node.poll())
+    publisher = {k: v for k, v in probe.diags[-1][3].items() if k.startswith(("states_",
+                                                                               "publish_"))}
+    print(f"\nprobe: {n} states, {missing} missing; node's publisher: {publisher}")
+    assert missing == 0 and n > 1000 and node.poll() is None, (missing, n, node.poll(),
+                                                               publisher)
     # the node's own record: every tick of the rounds published, one tick apart
     published = read_trace(trace)["stamp_s"]
     assert np.allclose(np.diff(published), 1e-3, atol=1e-9) and published[-1] > probe.stamps[-1] - 1.0

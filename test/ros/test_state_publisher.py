@@ -53,25 +53,35 @@ def test_states_go_out_in_order_to_the_publisher_given(kind, monkeypatch):
     pub.close()   # publishes what is queued first
     assert [b for _, b in rcl.sent] == states and {p for p, _ in rcl.sent} == {0xBEEF}
     st = pub.stats()
-    assert (st["published"], st["dropped"], st["failed"], st["queued"]) == (50, 0, 0, 0)
+    assert (st["published"], st["waited"], st["failed"], st["queued"]) == (50, 0, 0, 0)
 
 
 @pytest.mark.parametrize("kind", ["c", "python"])
-def test_a_held_publish_does_not_hold_the_loop_and_a_full_queue_drops_its_oldest(
+def test_a_held_publish_does_not_hold_the_loop_until_the_queue_is_full_then_it_waits(
         kind, monkeypatch):
+    """The middleware holds the first publish: the loop's next 4 states queue at once; the
+    5th waits for room (none is dropped), and goes out in order once the middleware lets go."""
     rcl = FakeRcl()
-    rcl.gate.clear()   # the middleware holds the first publish
+    rcl.gate.clear()
     pub = _publisher(kind, rcl, monkeypatch, capacity=4)
     pub.publish(b"first")
     assert rcl.entered.wait(10.0)
-    for k in range(10):   # returns at once although nothing goes out
+    for k in range(4):   # returns at once although nothing goes out
         pub.publish(f"s{k}".encode())
     st = pub.stats()
-    assert st["queued"] == 4 and st["dropped"] == 6 and st["max_queued"] == 4
+    assert st["queued"] == 4 and st["waited"] == 0 and st["max_queued"] == 4
+    pushed = threading.Event()
+    loop = threading.Thread(target=lambda: (pub.publish(b"s4"), pushed.set()))
+    loop.start()
+    assert not pushed.wait(0.3)          # the 5th waits (the GIL let go: this thread runs)
+    assert pub.stats()["queued"] == 4    # stats while a push waits: no deadlock
     rcl.gate.set()
+    assert pushed.wait(10.0)
+    loop.join()
     pub.close()
-    assert [b for _, b in rcl.sent] == [b"first", b"s6", b"s7", b"s8", b"s9"]
-    assert pub.stats()["call_max_s"] > 0.0
+    assert [b for _, b in rcl.sent] == [b"first", b"s0", b"s1", b"s2", b"s3", b"s4"]
+    st = pub.stats()
+    assert st["waited"] == 1 and st["wait_max_s"] > 0.2 and st["call_max_s"] > 0.2
 
 
 @pytest.mark.parametrize("kind", ["c", "python"])
