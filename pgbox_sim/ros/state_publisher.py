@@ -101,7 +101,7 @@ def _librcl():
         except OSError:
             continue
         fn = lib.rcl_publish_serialized_message
-        fn.argtypes = (ctypes.c_void_p, ctypes.POINTER(_SerializedMessage), ctypes.c_void_p)
+        fn.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)   # the message by address
         fn.restype = ctypes.c_int
         return fn
     return None
@@ -167,6 +167,7 @@ class StatePublisherThread:
 
     def _run(self):
         msg = _SerializedMessage()
+        address = ctypes.addressof(msg)
         pointer = ctypes.c_void_p(self._pointer)
         while True:
             with self._ready:
@@ -179,7 +180,7 @@ class StatePublisherThread:
             msg.buffer, msg.buffer_length = data, len(data)
             msg.buffer_capacity = len(data)
             t0 = time.perf_counter()
-            ret = self._publish(pointer, ctypes.byref(msg), None)   # the GIL is let go here
+            ret = self._publish(pointer, address, None)   # the GIL is let go here
             held = time.perf_counter() - t0
             if held > self.call_max_s:
                 self.call_max_s = held

@@ -100,3 +100,40 @@ def test_read_trace_wraps_the_ring_oldest_first(tmp_path):
     (tmp_path / "bad.bin").write_bytes(b"\0" * 4)
     with pytest.raises(ValueError, match="not a loop trace"):
         read_trace(tmp_path / "bad.bin")
+
+
+def test_a_publish_the_middleware_holds_does_not_hold_the_loop(monkeypatch, tmp_path):
+    """The stall of issue 18: with 50 readers joining, one write of the state was held by the
+    middleware for up to 370 ms, with the GIL, and the loop stopped with it. Here the publish
+    is held until we let go: the loop ticks on (its trace grows) meanwhile, and every state
+    goes out in order afterwards. (On the old code the loop published itself: held here, it
+    would not tick at all.)"""
+    from test_state_publisher import FakeRcl
+    from pgbox_sim.ros import state_publisher
+    rcl = FakeRcl()
+    rcl.gate.clear()
+    monkeypatch.setattr(state_publisher, "_librcl", lambda: rcl.fn)
+    trace = tmp_path / "trace.bin"
+    rclpy.init()   # the default context: the loop runs while rclpy.ok()
+    node = gearbox_node.GearboxSimNode(parameter_overrides=[
+        rclpy.parameter.Parameter("cpu_dma_latency_us", value=-1),
+        rclpy.parameter.Parameter("realtime_priority", value=0),
+        rclpy.parameter.Parameter("loop_trace", value=str(trace))])
+    try:
+        assert rcl.entered.wait(30.0)   # the first publish is held from here on
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and len(read_trace(trace)["stamp_s"]) < 300:
+            time.sleep(0.05)
+        ticked = read_trace(trace)["stamp_s"]
+        assert len(ticked) >= 300 and not rcl.sent, (len(ticked), len(rcl.sent))
+        rcl.gate.set()
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and len(rcl.sent) < 300:
+            time.sleep(0.05)
+        stamps = [int.from_bytes(b[4:8], "little") + int.from_bytes(b[8:12], "little") * 1e-9
+                  for _, b in rcl.sent[:300]]
+        np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)   # in order, none lost
+    finally:
+        rcl.gate.set()
+        node.destroy_node()
+        rclpy.try_shutdown()

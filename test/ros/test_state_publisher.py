@@ -9,8 +9,15 @@ import pytest
 from pgbox_sim.ros import state_publisher
 from pgbox_sim.ros.state_publisher import _SerializedMessage
 
-PUBLISH = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(_SerializedMessage),
-                           ctypes.c_void_p)
+class _Received(ctypes.Structure):
+    """The message as rcl receives it: the buffer as an address (bytes with NULs read whole)."""
+
+    _fields_ = [("buffer", ctypes.c_void_p), ("buffer_length", ctypes.c_size_t),
+                ("buffer_capacity", ctypes.c_size_t), ("allocator", ctypes.c_void_p * 5)]
+
+
+assert ctypes.sizeof(_Received) == ctypes.sizeof(_SerializedMessage)
+PUBLISH = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p)
 
 
 class FakeRcl:
@@ -24,7 +31,7 @@ class FakeRcl:
         def publish(publisher, msg, allocation):
             self.entered.set()
             self.gate.wait(30.0)
-            m = msg.contents
+            m = ctypes.cast(msg, ctypes.POINTER(_Received)).contents
             self.sent.append((publisher, ctypes.string_at(m.buffer, m.buffer_length)))
             return self.result
         self.fn = PUBLISH(publish)
@@ -47,7 +54,7 @@ def _publisher(kind, rcl, monkeypatch, capacity):
 def test_states_go_out_in_order_to_the_publisher_given(kind, monkeypatch):
     rcl = FakeRcl()
     pub = _publisher(kind, rcl, monkeypatch, capacity=100)
-    states = [bytes([k]) * (8 + k % 5) for k in range(50)]
+    states = [bytes([k, 0, 255 - k]) * (8 + k % 5) for k in range(50)]   # NULs inside
     for s in states:
         pub.publish(s)
     pub.close()   # publishes what is queued first
