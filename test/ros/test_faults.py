@@ -317,10 +317,12 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     published = read_trace(trace)["stamp_s"]
     assert np.allclose(np.diff(published), 1e-3, atol=1e-9) and published[-1] > probe.stamps[-1] - 1.0
     assert publisher.get("states_failed", "0") == "0", publisher
-    # and once the readers are gone, the stream reaches the probe whole again
-    caught_up = probe.stamps[-1]
-    assert probe.wait_for(lambda: probe.stamps[-1] >= caught_up + 2.0, 60.0)
-    assert probe.missing(since=time.monotonic() - 1.5)[0] == 0
+    # and once the readers are gone, every state published from then on reaches the probe
+    # (the node's newest stamp from its own record: the probe may still be behind)
+    gone = read_trace(trace)["stamp_s"][-1]
+    assert probe.wait_for(lambda: probe.stamps[-1] >= gone + 1.0, 120.0), (probe.stamps[-1], gone)
+    after = np.array([s for s in probe.stamps if s >= gone])
+    assert np.allclose(np.diff(after), 1e-3, atol=1e-9), int(np.sum(np.diff(after) > 1.5e-3))
     print(f"\n50 subscribers x 3 rounds after 3 rounds of warm-up: RSS {rss0:.1f} -> {rss1:.1f} MiB")
     # bounded: a state history kept per reader that left (5000 x 636 B) would be 3 MB each;
     # measured 1-60 kB per reader (the middleware's records of remote endpoints, the
