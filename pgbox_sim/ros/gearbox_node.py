@@ -118,8 +118,9 @@ class GearboxSimNode(Node):
                                       "serialization here: publishing message objects")
         self._state_of = self._messages.serialized if self._serialized else self._messages.fill
         self._state_handle = self.state_pub.handle
-        self._publish_state = (self._state_handle.publish_raw if self._serialized
-                               else self._state_handle.publish)
+        self._publish_handle = (self._state_handle.publish_raw if self._serialized
+                                else self._state_handle.publish)
+        self._publish_state = self._publish_inline
         # realtime mode: the bytes go to the middleware from a thread of their own, outside
         # the GIL (state_publisher: a write held up by the middleware held up the loop)
         self._state_thread = None
@@ -382,11 +383,7 @@ class GearboxSimNode(Node):
             msg = self._state_of(sim, stamp)
             readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
         t_stepped = time.perf_counter()
-        if self._state_thread is not None:
-            self._publish_state(msg)
-        else:
-            with self._state_handle:   # the publisher's own call: rclpy's wrapper checks types
-                self._publish_state(msg)
+        self._publish_state(msg)   # chosen once: the publisher thread's queue, or inline
         trace = self._trace
         if trace is not None:
             trace.record(stamp, t0, t_taken, t_stepped, time.perf_counter())
@@ -406,6 +403,11 @@ class GearboxSimNode(Node):
         self.failure = f"the realtime loop's tick {self._ticks + 1} raised: {exc!r}"
         self.get_logger().error(f"{self.failure}; gearbox_sim stops\n{text}")
         rclpy.try_shutdown(context=self.context)
+
+    def _publish_inline(self, msg):
+        """The loop publishes the state itself (lockstep, sim_time, publish_thread false)."""
+        with self._state_handle:   # the publisher's own call: rclpy's wrapper checks types
+            self._publish_handle(msg)
 
     def _subscribers_ready(self):
         """Whether the clock may run: `state` has start_after_subscribers matched
