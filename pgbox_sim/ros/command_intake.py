@@ -17,19 +17,19 @@ topics with a matched publisher are polled, the set refreshed every ``refresh_s`
 taken after at most that long. Messages are taken raw and read by a
 :class:`~pgbox_sim.ros.command_wire.CdrReader` (a third of the cost of rclpy's conversion).
 
-These subscriptions have no QoS event handlers: an executor waiting on one is woken by every
-take (the middleware signals the subscription's events and its data alike), which kept the
-node's executor thread looping at the tick rate. What rclpy's default handler would say (a
-publisher whose QoS does not match) :meth:`CommandIntake.unmatched` finds from the graph
-instead: a publisher of the topic that the subscription has not matched.
+The subscriptions are :mod:`~pgbox_sim.ros.polled` ones, without QoS event handlers (an
+executor waiting on one was woken by every take, which kept the node's executor thread looping
+at the tick rate). What rclpy's default handler would say (a publisher whose QoS does not
+match) :meth:`CommandIntake.unmatched` finds from the graph instead: a publisher of the topic
+that the subscription has not matched.
 """
 import time
 
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.serialization import deserialize_message
 
 from .command_wire import CdrReader
 from .commands import CommandError
+from .polled import hand_back, polled_subscription, take_queued
 
 REFRESH_S = 0.01   # [s] between refreshes of the topics that have publishers (realtime mode)
 
@@ -59,12 +59,7 @@ class CommandIntake:
         (``info``: rclpy's message info, with ``publication_sequence_number``); bytes that
         hold no whole message go to ``malformed(error, info)`` with the
         :class:`~pgbox_sim.ros.commands.CommandError` (default: it is raised)."""
-        node = self._node
-        sub = node.create_subscription(
-            msg_type, topic, handler, qos,
-            event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
-        # detached from the executors: they wait on the node's list of subscriptions only
-        node._subscriptions.remove(sub)
+        sub = polled_subscription(self._node, msg_type, topic, qos, raw=True, callback=handler)
         self._subs.append((sub, handler, CdrReader(msg_type), malformed))
         self._refreshed = -float("inf")
         return sub
@@ -74,17 +69,11 @@ class CommandIntake:
         each) and hand it to the handlers; returns the number of messages taken."""
         now = time.monotonic()
         if now - self._refreshed >= self.refresh_s:
-            self._polled = [(sub.handle, sub.msg_type, *rest) for sub, *rest in self._subs
-                            if sub.get_publisher_count() > 0]
+            self._polled = [e for e in self._subs if e[0].get_publisher_count() > 0]
             self._refreshed = now
-        n, cap = 0, self.max_per_tick
-        for handle, msg_type, handler, reader, malformed in self._polled:
-            for _ in range(cap):
-                with handle:
-                    got = handle.take_message(msg_type, True)
-                if got is None:
-                    break
-                data, info = got
+        n = 0
+        for sub, handler, reader, malformed in self._polled:
+            for data, info in take_queued(sub, self.max_per_tick):
                 n += 1
                 try:
                     msg = reader.read(data)
@@ -93,7 +82,7 @@ class CommandIntake:
                         raise
                     malformed(exc, info)
                     continue
-                handler(msg if msg is not None else deserialize_message(data, msg_type), info)
+                handler(msg if msg is not None else deserialize_message(data, sub.msg_type), info)
         return n
 
     def unmatched(self):
@@ -109,5 +98,5 @@ class CommandIntake:
 
     def destroy(self):
         """Hand the subscriptions back to the node, which destroys them with itself."""
-        self._node._subscriptions.extend(e[0] for e in self._subs)
+        hand_back(self._node, [e[0] for e in self._subs])
         self._subs, self._polled = [], []

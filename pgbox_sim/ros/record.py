@@ -5,8 +5,10 @@
 
 A real rosbag2 (metadata.yaml plus MCAP storage with the message definitions embedded, so that
 ``ros2 bag info/play`` and Foxglove open it), written with the rosbags library. Messages are
-taken serialized (no conversion) and stamped with their receive time on the node's clock (the
-wall clock, or /clock with ``--ros-args -p use_sim_time:=true``). Stops on Ctrl-C / SIGTERM or
+taken serialized (no conversion), in batches every few milliseconds, not one by one through an
+executor (:mod:`~pgbox_sim.ros.polled`: a recorder that woke for each state used a whole core),
+and stamped with their receive time: the middleware's, on the wall clock, or the node's clock
+at the take with ``--ros-args -p use_sim_time:=true`` (/clock). Stops on Ctrl-C / SIGTERM or
 after ``--duration``, and always closes the bag so that it is complete. Every
 ``--flush-interval`` (0.5 s) what it holds goes to the file, so that a recorder killed with
 SIGKILL loses at most that much: ``pgbox-sim bag-repair DIR`` makes such a bag whole
@@ -38,12 +40,26 @@ GEARBOX_TOPICS = {
 }
 
 
+POLL_S = 0.005          # [s] the recorder sleeps when nothing was queued
+TAKE_PER_ROUND = 1000   # messages taken per topic before the next topic's turn
+RECEIVE_DEPTH = 5000    # the recorder's queue per topic: 5 s of states at 1 kHz
+
+
 def _qos_profiles():
     from rclpy.qos import QoSProfile
 
     from .qos import CLOCK_QOS, COMMAND_QOS, EVENT_QOS, STATE_QOS
     return {"state": STATE_QOS, "command": COMMAND_QOS, "event": EVENT_QOS,
             "diagnostics": QoSProfile(depth=10), "clock": CLOCK_QOS}
+
+
+def _deep(profile):
+    """`profile` with a queue of at least RECEIVE_DEPTH: what a recorder held up for a while
+    (a loaded machine) still finds queued. The depth is the reader's own: no publisher's QoS
+    is incompatible with it."""
+    from rclpy.qos import QoSProfile
+    return QoSProfile(history=profile.history, depth=max(profile.depth, RECEIVE_DEPTH),
+                      reliability=profile.reliability, durability=profile.durability)
 
 
 def _bag_qos(profile):
@@ -106,8 +122,9 @@ def main(argv=None):
     from rclpy.executors import SingleThreadedExecutor
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from .bag_types import typestore
     from .bag_repair import flush
+    from .bag_types import typestore
+    from .polled import hand_back, polled_subscription, take_queued
 
     store = typestore()
     qos = _qos_profiles()
@@ -125,26 +142,43 @@ def main(argv=None):
     signal.signal(signal.SIGINT, handler)
     signal.signal(signal.SIGTERM, handler)
     clock = node.get_clock()
+    sim_time = node.get_parameter("use_sim_time").value
+    taken = []   # (subscription, connection, topic)
     for rel in topics:
         msgtype, qos_name = GEARBOX_TOPICS[rel]
         name = _full_name(args.namespace, rel)
         conn = writer.add_connection(name, msgtype, typestore=store,
                                      offered_qos_profiles=[_bag_qos(qos[qos_name])])
         counts[name] = 0
+        sub = polled_subscription(node, _message_class(msgtype), name,
+                                  _deep(qos[qos_name]), raw=True)
+        taken.append((sub, conn, name))
 
-        def on_message(raw, conn=conn, name=name):
-            writer.write(conn, clock.now().nanoseconds, raw)
-            counts[name] += 1
+    def take_round():
+        """Write what is queued on every topic, in the order of its receive stamps; returns
+        how many messages were written."""
+        batch = []
+        for sub, conn, name in taken:
+            for raw, info in take_queued(sub, TAKE_PER_ROUND):
+                stamp = info.get("received_timestamp", 0)
+                if sim_time or not stamp:
+                    stamp = clock.now().nanoseconds
+                batch.append((stamp, conn, raw))
+                counts[name] += 1
+        batch.sort(key=lambda e: e[0])
+        for stamp, conn, raw in batch:
+            writer.write(conn, stamp, raw)
+        return len(batch)
 
-        node.create_subscription(_message_class(msgtype), name, on_message, qos[qos_name], raw=True)
     executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    executor.add_node(node)   # its services, and /clock for the node's clock in sim time
     print(f"pgbox-record: recording {len(topics)} topics to {out} ({args.storage})", flush=True)
     end = None if args.duration is None else time.monotonic() + args.duration
     next_flush = time.monotonic() + args.flush_interval
     try:
         while not stop and rclpy.ok() and (end is None or time.monotonic() < end):
-            executor.spin_once(timeout_sec=0.05)
+            if not take_round():
+                executor.spin_once(timeout_sec=POLL_S)
             if time.monotonic() >= next_flush:
                 if not flush(writer):
                     print("pgbox-record: this rosbags writer cannot be flushed; a killed "
@@ -155,9 +189,11 @@ def main(argv=None):
         # take what is already delivered, then close
         drain = time.monotonic() + 0.2
         while rclpy.ok() and time.monotonic() < drain:
-            executor.spin_once(timeout_sec=0.01)
+            if not take_round():
+                executor.spin_once(timeout_sec=0.01)
     finally:
         writer.close()
+        hand_back(node, [sub for sub, _, _ in taken])
         node.destroy_node()
         rclpy.try_shutdown()
     total = sum(counts.values())

@@ -12,7 +12,9 @@ publish times) or the probe stopped receiving (the publish times run on). Printe
   warm-up: the node's longest gap between publishes and its longest tick, the probe's longest
   gap between arrivals, states missing, and the node's memory growth per reader [kB];
 * ``kill``: a controller killed with SIGKILL while it commands: the states published and
-  received in the 2 s after, the longest gaps.
+  received in the 2 s after, the longest gaps;
+* ``recorder``: ``pgbox-record`` on the node's topics for 20 s: the share of one core it takes
+  while recording, and the states its bag lacks between its first and its last.
 """
 import argparse
 import os
@@ -27,6 +29,7 @@ import numpy as np
 
 from ..ros.loop_trace import longest_gap, read_trace
 
+TARGET_RECORDER_CPU = 0.3   # share of one core the recorder of a 1 kHz node may take
 TARGET_GAP_S = 0.2          # the longest gap between two states, either side
 TARGET_KB_PER_READER = 50.0  # memory the node keeps per reader that joined and left
 PY = sys.executable
@@ -187,18 +190,47 @@ def run_kill(workdir, params=()):
             _stop(node)
 
 
+def _cpu_s(pid):
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def run_recorder(workdir, params=(), seconds=20.0):
+    """One run of the recorder scenario; its figures (dict)."""
+    from ..ros.bag import read_run
+    ns, trace, bag = "/bench_rec", workdir / "rec.trace", workdir / f"rec_{time.time_ns()}"
+    with open(workdir / "rec_node.log", "w") as log, open(workdir / "rec.log", "w") as rlog:
+        node = _node(ns, trace, params, log)
+        rec = _start(["-m", "pgbox_sim.ros.record", "--namespace", ns, "--out", str(bag)], rlog)
+        probe = StateProbe(ns)
+        try:
+            assert probe.spin_until(lambda: len(probe.stamps) > 200, 60), "no states"
+            probe.spin_until(lambda: False, 2.0)   # the recorder's imports and match are done
+            cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
+            probe.spin_until(lambda: False, seconds)
+            share = (_cpu_s(rec.pid) - cpu0) / (time.monotonic() - t0)
+        finally:
+            probe.close()
+            _stop(rec)
+            _stop(node)
+    t = read_run(bag)["stream"]["t"]
+    return dict(recorder_cpu=share, states=t.size,
+                lost=int(round((t[-1] - t[0]) / 1e-3)) + 1 - t.size)
+
+
 def main(argv=None):
     """Entry point: run the scenarios, print each run's figures against the targets."""
     ap = argparse.ArgumentParser(prog="bench_faults", description=__doc__.split("\n")[0])
-    ap.add_argument("scenarios", nargs="*", metavar="subscribers|kill",
-                    help="the scenarios to run (default: both)")
+    ap.add_argument("scenarios", nargs="*", metavar="subscribers|kill|recorder",
+                    help="the scenarios to run (default: all)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE")
     args = ap.parse_args(argv)
-    runs = {"subscribers": run_subscribers, "kill": run_kill}
+    runs = {"subscribers": run_subscribers, "kill": run_kill, "recorder": run_recorder}
     unknown = [s for s in args.scenarios if s not in runs]
     if unknown:
-        ap.error(f"scenario {unknown[0]!r}: expected subscribers or kill")
+        ap.error(f"scenario {unknown[0]!r}: expected subscribers, kill or recorder")
     args.scenarios = args.scenarios or list(runs)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
@@ -206,6 +238,13 @@ def main(argv=None):
         for name in args.scenarios:
             for k in range(args.repeat):
                 r = runs[name](Path(tmp), args.node_param)
+                if name == "recorder":
+                    print(f"recorder run {k + 1}: {r['recorder_cpu'] * 100:.0f} % of a core "
+                          f"(target <= {TARGET_RECORDER_CPU * 100:.0f} %: "
+                          f"{'met' if r['recorder_cpu'] <= TARGET_RECORDER_CPU else 'missed'}), "
+                          f"{r['states']} states in the bag, {r['lost']} lost (target 0: "
+                          f"{'met' if r['lost'] == 0 else 'missed'})", flush=True)
+                    continue
                 gap_ok = r["node_gap_s"] <= TARGET_GAP_S and r["probe_gap_s"] <= TARGET_GAP_S
                 text = (f"{name} run {k + 1}: node publish gap {r['node_gap_s'] * 1e3:.1f} ms, "
                         f"longest tick {r['node_tick_max_s'] * 1e3:.1f} ms, probe arrival gap "

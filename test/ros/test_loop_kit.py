@@ -410,17 +410,14 @@ def run_demo(tmp_path, *args, timeout=150):
     assert "shift quality (live" in text and "t   " in text      # the table and status lines
     assert "recorder exit 0, gearbox_sim exit 0, shift_controller exit 0" in text
     assert (out / "bag" / "metadata.yaml").is_file() and (out / "demo.png").stat().st_size > 10000
-    # the bag holds the run from its first state to its end, in order. Every state is
-    # asserted where it is deterministic (test_recorder_writes_every_state_in_order, in
-    # lockstep): in real time on a slow or loaded VM the recorder, a Python process, has
-    # fallen behind and lost states (6 % in a calm clean-clone run with 3406 deadline
-    # overruns, 80 % with a core kept busy: docs/measured.md), an open problem of issue 18
+    # the bag holds every state of the run, from the first, in order: the recorder takes
+    # them in batches (a recorder woken by its executor for each state used a whole core and
+    # lost 6 % of them in a calm clean-clone run, 80 % with a core kept busy)
     conns, msgs = read_bag_independently(out / "bag")
     stamps = np.array([stamp_s(m.header) for _, m in msgs["/pgbox/state"]])
-    assert stamps[0] == pytest.approx(1e-3) and np.all(np.diff(stamps) > 0.5e-3)
-    assert np.diff(stamps).max() < 2.0, np.diff(stamps).max()
     lost = int(round((stamps[-1] - stamps[0]) / 1e-3)) + 1 - stamps.size
-    print(f"\nbag: {stamps.size} states, {lost} lost by the recorder")
+    assert stamps[0] == pytest.approx(1e-3) and lost == 0, (stamps.size, lost)
+    np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
     assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
     return text, [m for _, m in msgs["/pgbox/state"]]
 

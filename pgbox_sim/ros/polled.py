@@ -1,0 +1,61 @@
+"""Subscriptions that no executor waits on: their owner takes what is queued, in batches.
+
+Why: rclpy's executor rebuilds its wait set from every entity of the node for each message it
+hands on. On this project's VM that costs about 0.45 ms a message with 13 subscriptions
+(``python -m cProfile -m pgbox_sim.ros.record``: 17.5 s of 21.6 s in
+``_wait_for_ready_callbacks`` for 19 000 states), so a recorder of the 1 kHz state stream used
+a whole core and fell behind on a loaded machine. A take from the subscription's handle costs
+a few microseconds; the owner decides when to take (each tick, every few milliseconds).
+
+These subscriptions have no QoS event handlers: an executor waiting on the node would be woken
+by their events on every take (the middleware signals a subscription's events and its data
+alike).
+"""
+from rclpy.event_handler import SubscriptionEventCallbacks
+
+
+def polled_subscription(node, msg_type, topic, qos, raw=False, callback=None):
+    """A subscription of `node` (in the graph, with its QoS, destroyed with the node) that the
+    node's executors do not wait on; take its messages with :func:`take_queued`.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    msg_type : type
+        The message class.
+    topic : str
+    qos : rclpy.qos.QoSProfile
+    raw : bool
+        Take the serialized bytes instead of a message.
+    callback : callable, optional
+        Kept as the subscription's callback (rclpy requires one); never called by this module.
+    """
+    sub = node.create_subscription(
+        msg_type, topic, callback or (lambda *_: None), qos, raw=raw,
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+    # detached from the executors: they wait on the node's list of subscriptions only
+    node._subscriptions.remove(sub)
+    return sub
+
+
+def take_queued(sub, limit):
+    """Take up to `limit` messages queued on `sub`, oldest first.
+
+    Yields
+    ------
+    (message, info)
+        The message (bytes for a raw subscription) and rclpy's message info (a dict with
+        ``source_timestamp``, ``received_timestamp`` [ns] and ``publication_sequence_number``).
+    """
+    handle, msg_type, raw = sub.handle, sub.msg_type, sub.raw
+    for _ in range(limit):
+        with handle:
+            got = handle.take_message(msg_type, raw)
+        if got is None:
+            return
+        yield got
+
+
+def hand_back(node, subs):
+    """Give polled subscriptions back to `node`, which then destroys them with itself."""
+    node._subscriptions.extend(subs)
