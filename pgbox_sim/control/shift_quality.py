@@ -60,7 +60,10 @@ def gear_series(stream, gearbox):
     names = clutch_names(stream)
     idx = [gearbox.clutch_index(c) for c in names]
     locked = np.column_stack([np.asarray(stream[f"locked_{c}"]) > 0.5 for c in names])
-    return [gearbox.gear_of(idx[j] for j in np.flatnonzero(row)) for row in locked]
+    # each locked set once: a run has a few dozen of them in its thousands of samples
+    patterns, which = np.unique(locked, axis=0, return_inverse=True)
+    gears = [gearbox.gear_of(idx[j] for j in np.flatnonzero(row)) for row in patterns]
+    return [gears[k] for k in np.ravel(which)]
 
 
 def output_torque(stream, gearbox):

@@ -272,6 +272,10 @@ def build_parser():
     t.add_argument("--case", action="append", metavar="NAME", help="run only this case "
                                                                   "(repeat for more)")
     t.add_argument("--jobs", type=int, default=1, help="cases run at once (worker processes)")
+    t.add_argument("--controller", metavar="YAML", default=None,
+                   help="the controller under test instead of the suite's, as the suite's "
+                        "controller key: '{example: zf_8hp70_car_miscalibrated}', "
+                        "'{python: my_pkg.tcu:MyTcu}' (the next version against the same cases)")
     t.set_defaults(func=_test)
     return ap
 

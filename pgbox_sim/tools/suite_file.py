@@ -7,7 +7,10 @@ and exits 2 on.
 """
 from dataclasses import dataclass, field
 
+import yaml
+
 from ..control.demo_script import _script_from_dict
+from ..model.config_files import config_path
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError, load_yaml_file, number
 
@@ -67,10 +70,12 @@ class Suite:
     cases: list
     lockstep_delay_ticks: int = 1
     path: str = ""
+    controller_override: object = None   # what replaced the file's controller (None: none)
 
 
-def load_suite(path):
-    """Read and check a suite file; a :class:`Suite`.
+def load_suite(path, controller=None):
+    """Read and check a suite file; a :class:`Suite`. `controller` (a mapping as the file's
+    ``controller`` key, or its YAML text) replaces the file's controller under test.
 
     Raises
     ------
@@ -79,6 +84,14 @@ def load_suite(path):
     """
     suite = load_yaml_file(path, "test suite", suite_from_dict)
     suite.path = str(path)
+    if controller is not None:
+        if isinstance(controller, str):
+            try:
+                controller = yaml.safe_load(controller)
+            except yaml.YAMLError as exc:
+                raise ConfigError(f"--controller: {controller!r}: not YAML ({exc})") from None
+        suite.controller = parse_controller(controller, "--controller")
+        suite.controller_override = controller
     return suite
 
 
@@ -143,10 +156,15 @@ def _expectation(spec, where, n_steps, box):
             out["after_step"] = k
         conditions = {k: v for k, v in spec.items() if k not in ("within", "after_step")}
         if len(conditions) != 1:
-            raise ConfigError(f"{where}: within takes one condition (gear: N, or a field with "
-                              f"min/max), got {sorted(conditions)}")
+            raise ConfigError(f"{where}: within takes one condition (gear: N, occurs: a named "
+                              f"condition, or a field with min/max), got {sorted(conditions)}")
         (name, value), = conditions.items()
-        if name == "gear":
+        if name == "occurs":
+            if value not in NAMED_CONDITIONS:
+                raise ConfigError(f"{where}.occurs: {value!r} is not a named condition "
+                                  f"({', '.join(NAMED_CONDITIONS)})")
+            out["occurs"] = value
+        elif name == "gear":
             if isinstance(value, bool) or not isinstance(value, int) or value not in box.gears:
                 raise ConfigError(f"{where}.gear: {value!r} is not a gear of {box.name}")
             out["gear"] = value
@@ -211,6 +229,26 @@ def _case(data, k, box, names):
                         for j, e in enumerate(expect)])
 
 
+def parse_controller(ctl, where):
+    """``(kind, value)`` of a ``controller`` mapping (one of :data:`CONTROLLER_KINDS`)."""
+    if not isinstance(ctl, dict) or len(ctl) != 1 or next(iter(ctl)) not in CONTROLLER_KINDS:
+        raise ConfigError(f"{where}: {ctl!r}: give exactly one of "
+                          f"{', '.join(CONTROLLER_KINDS)}")
+    (kind, value), = ctl.items()
+    if kind == "command" and (not isinstance(value, list) or not value or
+                              not all(isinstance(v, str) for v in value)):
+        raise ConfigError(f"{where}.command: {value!r}: a command line as a list of strings")
+    if kind != "command" and (not isinstance(value, str) or not value):
+        raise ConfigError(f"{where}.{kind}: {value!r}: expected a name")
+    if kind == "python" and ":" not in value:
+        raise ConfigError(f"{where}.python: {value!r}: expected module:Class")
+    if kind == "example":
+        if not config_path("params", value, "shift_controller.yaml").is_file():
+            raise ConfigError(f"{where}.example: {value!r}: no parameter set config/params/"
+                              f"{value}/shift_controller.yaml")
+    return kind, value
+
+
 def suite_from_dict(data):
     """A :class:`Suite` from the file's mapping (see :func:`load_suite`)."""
     if not isinstance(data, dict):
@@ -231,18 +269,7 @@ def suite_from_dict(data):
     node = data.get("node", {})
     if not isinstance(node, dict):
         raise ConfigError(f"node: expected a mapping of gearbox_sim parameters, got {node!r}")
-    ctl = data.get("controller")
-    if not isinstance(ctl, dict) or len(ctl) != 1 or next(iter(ctl)) not in CONTROLLER_KINDS:
-        raise ConfigError(f"controller: {ctl!r}: give exactly one of "
-                          f"{', '.join(CONTROLLER_KINDS)}")
-    (kind, value), = ctl.items()
-    if kind == "command" and (not isinstance(value, list) or not value or
-                              not all(isinstance(v, str) for v in value)):
-        raise ConfigError(f"controller.command: {value!r}: a command line as a list of strings")
-    if kind != "command" and (not isinstance(value, str) or not value):
-        raise ConfigError(f"controller.{kind}: {value!r}: expected a name")
-    if kind == "python" and ":" not in value:
-        raise ConfigError(f"controller.python: {value!r}: expected module:Class")
+    kind, value = parse_controller(data.get("controller"), "controller")
     mode = data.get("mode", "lockstep")
     if mode not in MODES:
         raise ConfigError(f"mode: {mode!r}: expected lockstep or realtime")

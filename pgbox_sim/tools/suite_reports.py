@@ -39,8 +39,8 @@ def write_junit(results, suite, path):
         failed = [v for v in r.verdicts if not v.passed]
         if failed:
             el = ET.SubElement(tc, "failure", type="ExpectationFailed",
-                               message="; ".join(f"{v.expectation.where}: {v.message}"
-                                                 for v in failed))
+                               message="; ".join(f"{v.expectation.where} {v.expectation.text}: "
+                                                 f"{v.message}" for v in failed))
             el.text = "\n".join(_verdict_line(v) for v in failed)
         ET.SubElement(tc, "system-out").text = "\n".join(
             ([f"requirement: {r.case.requirement}"] if r.case.requirement else [])

@@ -1,7 +1,7 @@
 """``pgbox-sim test SUITE.yaml``: run a suite's cases against the controller under test, give
 each expectation its verdict, write the reports (docs/testing.md).
 
-    pgbox-sim test SUITE.yaml --out DIR [--case NAME ...] [--jobs N]
+    pgbox-sim test SUITE.yaml --out DIR [--case NAME ...] [--jobs N] [--controller YAML]
 
 Exit status 0 when every case passed, 1 when some failed or could not run (an *error*: the
 controller did not start, a non-finite state), 2 for a bad suite file (one line naming the
@@ -60,8 +60,8 @@ def run_one(suite, case):
                       sim_s=float(record["t"][-1] - record["t"][0]), plot=plot)
 
 
-def _run_by_name(path, name):
-    suite = load_suite(path)
+def _run_by_name(path, name, controller):
+    suite = load_suite(path, controller)
     return run_one(suite, next(c for c in suite.cases if c.name == name))
 
 
@@ -77,7 +77,8 @@ def run_suite(suite, names=None, jobs=1, on_result=None):
                 on_result(results[c.name])
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_run_by_name, suite.path, c.name): c for c in cases}
+            futures = {pool.submit(_run_by_name, suite.path, c.name, suite.controller_override): c
+                       for c in cases}
             for fut in as_completed(futures):
                 r = fut.result()
                 r.case = futures[fut]   # the parent's case object (same content)
@@ -93,7 +94,7 @@ def run_suite(suite, names=None, jobs=1, on_result=None):
 def main(args):
     """``pgbox-sim test``: exit status 0, 1 or 2."""
     try:
-        suite = load_suite(args.suite)
+        suite = load_suite(args.suite, args.controller)
     except ConfigError as exc:
         print(f"pgbox-sim test: {exc}", file=sys.stderr)
         return 2

@@ -18,6 +18,9 @@ from ..control.shift_quality import output_torque
 FLARE_LIMIT_RAD_S = 10.0    # [rad/s] input above the higher synchronous speed: a flare
 TIE_UP_FRACTION = 0.5       # output torque below the new gear's level by this part of it
 SETTLE_S = 0.2              # [s] a shift's window runs this long past its end
+#: named conditions that are an event of the record -> its kind
+EVENT_KINDS = {"shift_failed": "failed", "shift_refused": "refused",
+               "command_timeout": "command_timeout"}
 #: GearboxState's array fields -> the record's column prefix
 ARRAY_FIELDS = {"clutch_slip": "slip_", "clutch_torque": "torque_", "clutch_locked": "locked_",
                 "clutch_pressure": "pressure_", "clutch_pressure_command": "pressure_command_",
@@ -106,12 +109,8 @@ def _bound_check(exp, record, name, spec, must_hold):
 def _named(record, name, spec):
     """(times, values) where named condition `name` holds."""
     t = np.asarray(record["t"])
-    if name in ("shift_failed", "shift_refused"):
-        kind = name.split("_")[1]
-        times = [e[0] for e in record.get("events", ()) if e[1] == kind]
-        return np.array(times), np.ones(len(times))
-    if name == "command_timeout":
-        times = [e[0] for e in record.get("events", ()) if e[1] == "command_timeout"]
+    if name in EVENT_KINDS:   # an event the controller or the node reported
+        times = [e[0] for e in record.get("events", ()) if e[1] == EVENT_KINDS[name]]
         return np.array(times), np.ones(len(times))
     # flare and tie-up, per shift between two forward gears, in its window (request to the
     # lock of the new gear, plus SETTLE_S)
@@ -127,13 +126,17 @@ def _named(record, name, spec):
         r_a, r_b = gearbox.ratio(sh.from_gear), gearbox.ratio(sh.to_gear)
         end = sh.request_time + (sh.shift_time if sh.completed else 2.0) + SETTLE_S
         k = (t >= sh.request_time) & (t <= end)
+        above_sync = w_in[k] - np.maximum(r_a * w_out[k], r_b * w_out[k])
         if name == "flare":   # the input above the higher synchronous speed
-            excess = w_in[k] - np.maximum(r_a * w_out[k], r_b * w_out[k])
+            excess = above_sync
             limit = FLARE_LIMIT_RAD_S
-        else:   # the output torque below the new gear's level: two elements fighting
+        else:   # the output torque below the new gear's level in a shift that did not
+            # flare: two elements holding at once (a flare's torque hole is not a tie-up)
             before = (t >= sh.request_time - 0.05) & (t < sh.request_time)
             level = float(np.mean(t_out[before])) * r_b / r_a if before.any() else 0.0
             if level <= 0.0:   # power-off: the drive is not pushing, nothing to tie up
+                continue
+            if above_sync.max(initial=0.0) > FLARE_LIMIT_RAD_S:
                 continue
             excess = (level - t_out[k]) / level
             limit = TIE_UP_FRACTION
@@ -172,6 +175,23 @@ def _within(exp, record, spec):
         start = float(t[0]) if t.size else 0.0
     end = start + spec["within"]
     mask = (t >= start - 1e-12) & (t <= end + 1e-12)
+    if "occurs" in spec:   # a named condition, at least once in the window
+        times, _ = _named(record, spec["occurs"], spec)
+        # from one tick before the step: a controller answers a request applied with the
+        # state at t from the newest state it has (t - dt)
+        tick = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        hit = times[(times >= start - 1.5 * tick) & (times <= end + 1e-12)] \
+            if times.size else times
+        limit = f"{spec['occurs']} within {spec['within']:g} s of t = {start:.3f} s"
+        if hit.size:
+            message = next((e[4] for e in record.get("events", ()) if e[0] == hit[0]), "")
+            return Verdict(exp, True, f"{spec['occurs']} at t = {hit[0]:.3f} s"
+                                      + (f": {message}" if message else ""),
+                           time=float(hit[0]), limit=limit)
+        k = int(np.searchsorted(t, end).clip(0, len(t) - 1))
+        gear, phase = _at(record, k)
+        return Verdict(exp, False, f"no {spec['occurs']} by t = {end:.3f} s", time=float(end),
+                       limit=limit, gear=gear, phase=phase)
     if "gear" in spec:
         values = np.asarray(record["gear"], dtype=float)
         ok = values == spec["gear"]

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import junitparser
 import numpy as np
 import pytest
 import yaml
@@ -16,7 +17,7 @@ from pgbox_sim.control.shift_quality import ShiftQuality
 from pgbox_sim.model.gearbox_file import load_gearbox
 from pgbox_sim.model.validate import ConfigError
 from pgbox_sim.tools.suite_file import load_suite, suite_from_dict
-from pgbox_sim.tools.suite_run import run_one
+from pgbox_sim.tools.suite_run import run_one, run_suite
 from pgbox_sim.tools.verdicts import evaluate
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -161,6 +162,20 @@ def test_within_from_the_start_and_after_a_step(box):
     assert not v.passed and "never applied" in v.message
 
 
+def test_within_a_named_condition_occurs_after_a_step(box):
+    """A refusal the case asks for: at least once in the window, counted from the tick before
+    the step (the controller answers with the newest state it has)."""
+    rec = record(box)
+    rec["events"] = [(0.499, "refused", 3, -1, "stop first"), (1.4, "failed", 3, 4, "")]
+    v = verdict(box, rec, {"within": 0.1, "after_step": 0, "occurs": "shift_refused"})
+    assert v.passed and v.time == 0.499 and "stop first" in v.message
+    v = verdict(box, rec, {"within": 0.5, "after_step": 0, "occurs": "shift_failed"})
+    assert not v.passed and "no shift_failed by t = 1.000 s" in v.message
+    assert verdict(box, rec, {"within": 1.5, "occurs": "shift_failed"}).passed
+    with pytest.raises(ConfigError, match=r"expect\[0\]\.occurs: 'stall'"):
+        verdict(box, rec, {"within": 1.0, "occurs": "stall"})
+
+
 def test_shift_metrics_by_selector(box):
     rec = record(box)
     rec["shifts"] = [ShiftQuality(3, 4, 0.5, 0.4, {"F1": 900.0}, jerk_peak=100.0),
@@ -201,6 +216,11 @@ def test_flare_and_tie_up_from_the_synchronous_speeds_and_the_output_torque(box)
     level = 400.0 * r4 / r3
     assert not v.passed and v.value == pytest.approx((level - 100.0) / level)
     rec = shift_record(sync, lambda t: np.full(t.size, 400.0))
+    assert verdict(box, rec, {"never": "tie_up"}).passed
+    # the torque hole of a shift that flared is the flare's, not a tie-up
+    rec = shift_record(lambda t: sync(t) + np.where((t > 0.6) & (t < 0.65), 20.0, 0.0),
+                       lambda t: np.where((t > 0.55) & (t < 0.6), 100.0, 400.0))
+    assert not verdict(box, rec, {"never": "flare"}).passed
     assert verdict(box, rec, {"never": "tie_up"}).passed
     # the drive pushes (T_out = 400 N*m before the request): a power-on shift
     assert verdict(box, rec, {"shifts": "power_on", "shift_time": {"max": 1.0}}).passed
@@ -283,3 +303,48 @@ def test_the_pytest_plugin_collects_each_case_as_a_test(tmp_path):
     from junitparser import JUnitXml
     names = {c.name for s in JUnitXml.fromfile(str(tmp_path / "pytest.xml")) for c in s}
     assert names == {"passes", "fails"}
+
+
+# ---- the bundled release suite ---------------------------------------------------------------
+BUNDLED = ROOT / "config" / "tests" / "zf_8hp70_car.yaml"
+
+
+def test_the_bundled_release_suite_passes_against_the_example_controller(tmp_path):
+    suite = load_suite(BUNDLED)
+    assert len(suite.cases) >= 15 and suite.controller == ("example", "zf_8hp70_car")
+    words = " ".join(c.name for c in suite.cases)
+    for what in ("launch", "kick_down", "tip_in", "tip_out", "coast_down", "hill_start",
+                 "N_to_D", "N_to_R", "D_to_R", "reverse_refused"):
+        assert what in words, what
+    results = run_suite(suite, jobs=2)
+    assert [(r.case.name, r.status) for r in results] == \
+        [(c.name, "passed") for c in suite.cases], \
+        [(r.case.name, r.error, [v.message for v in r.failed_expectations])
+         for r in results if r.status != "passed"]
+    # every kind of expectation is in it, and the named conditions a release test watches
+    kinds = {e.kind for c in suite.cases for e in c.expect}
+    named = {e.spec.get("never") or e.spec.get("occurs") for c in suite.cases for e in c.expect}
+    assert kinds == {"always", "never", "within", "shifts"}
+    assert {"shift_failed", "shift_refused", "flare", "tie_up"} <= named
+
+
+def test_the_miscalibrated_set_fails_the_cases_that_watch_what_it_breaks(tmp_path):
+    """The fill too short: the brisk and the full-load launch flare in their 1->2 and the
+    brisk launch ties up in its 4->5; a garage shift (no torque phase) still passes. Through
+    the CLI's --controller, as a user runs the next calibration against the same cases."""
+    proc = subprocess.run(
+        [PY, "-m", "pgbox_sim.tools.cli", "test", str(BUNDLED), "--out", str(tmp_path),
+         "--controller", "{example: zf_8hp70_car_miscalibrated}", "--jobs", "2",
+         "--case", "launch_50_pct", "--case", "launch_full_load_1_to_7",
+         "--case", "garage_N_to_D"], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    suites = junitparser.JUnitXml.fromfile(str(tmp_path / "junit.xml"))
+    failed = {}
+    for ts in suites:
+        for tc in ts:
+            failed[tc.name] = " ".join(r.message or "" for r in tc.result
+                                       if isinstance(r, junitparser.Failure))
+    assert set(failed) == {"launch_50_pct", "launch_full_load_1_to_7", "garage_N_to_D"}
+    assert "never: flare" in failed["launch_50_pct"] and "never: tie_up" in failed["launch_50_pct"]
+    assert "never: flare" in failed["launch_full_load_1_to_7"]
+    assert failed["garage_N_to_D"] == ""
