@@ -41,6 +41,7 @@ from ..model.powertrain_sim import PowertrainSimulator
 from ..model.vehicle import BRAKE
 from ..model.validate import ConfigError
 from .loop_timing import LoopStats
+from .lockstep_replies import ReplyGate
 from .loop_trace import LoopTrace
 from .node_main import run_node
 from .qos import CLOCK_QOS, COMMAND_QOS, STATE_QOS
@@ -50,6 +51,7 @@ from .state_message import StateMessages
 from .state_publisher import state_publisher
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
+REPLY_POLL_S = 1e-4    # [s] lockstep: between takes while a tick waits for its reply
 GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
 
 
@@ -81,6 +83,7 @@ class GearboxSimNode(Node):
         self._cmd_time = {"clutch_pressures": None, "input_torque": None, "load_torque": None,
                           "driver_input": None, "road_grade": None, "torque_reduction": None}
         self._driver = {}   # powertrain inputs received, applied from the next tick
+        self._replies = None   # lockstep: the controller's replies, applied a fixed delay on
         self._stats = LoopStats()
         trace = self.get_parameter("loop_trace").value
         self._trace = LoopTrace(trace) if trace else None
@@ -166,6 +169,10 @@ class GearboxSimNode(Node):
             self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
         elif mode == "lockstep":
             self.create_service(Step, "~/step", self._on_step)
+            timeout = self.get_parameter("lockstep_reply_timeout").value
+            if timeout > 0.0:
+                self._replies = ReplyGate(self.get_parameter("lockstep_delay_ticks").value)
+                self._reply_timeout = timeout
         else:
             raise SystemExit(f"gearbox_sim: clock_mode: expected realtime, sim_time or "
                              f"lockstep, got {mode!r}")
@@ -220,6 +227,8 @@ class GearboxSimNode(Node):
             self._input_cmd = None
             self._load = self.get_parameter("load_torque").value
             self._ticks = 0
+            if self._replies is not None:
+                self._replies.reset()
 
     def _on_reset(self, request, response):
         try:
@@ -274,6 +283,12 @@ class GearboxSimNode(Node):
             self.get_logger().warning(text)
 
     def _on_pressures(self, msg):
+        if self._replies is not None:   # lockstep with the controller's replies awaited
+            self._replies.offer(seconds(msg.header), lambda: self._apply_pressures(msg))
+        else:
+            self._apply_pressures(msg)
+
+    def _apply_pressures(self, msg):
         try:
             with self._lock:
                 self._pressures = commands.clutch_pressures(
@@ -343,7 +358,11 @@ class GearboxSimNode(Node):
         except commands.CommandError as exc:
             self._reject(exc.kind, str(exc))
             return
-        self._store("torque_reduction", msg, torque_reduction=value)
+        if self._replies is not None:   # a reply too: applied with the pressures it came with
+            self._replies.offer(seconds(msg.header), lambda: self._store(
+                "torque_reduction", msg, torque_reduction=value), answers=False)
+        else:
+            self._store("torque_reduction", msg, torque_reduction=value)
 
     def _store(self, topic, msg, **inputs):
         with self._lock:
@@ -384,6 +403,8 @@ class GearboxSimNode(Node):
             readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
         t_stepped = time.perf_counter()
         self._publish_state(msg)   # chosen once: the publisher thread's queue, or inline
+        if self._replies is not None:
+            self._replies.published(stamp)
         trace = self._trace
         if trace is not None:
             trace.record(stamp, t0, t_taken, t_stepped, time.perf_counter())
@@ -432,6 +453,21 @@ class GearboxSimNode(Node):
         for _ in range(max(0, n)):
             self._tick()
 
+    def _await_reply(self):
+        """Lockstep with replies: take commands until the next tick's reply has come (up to
+        lockstep_reply_timeout of wall time), then put it in force; False if it did not come."""
+        gate = self._replies
+        deadline = time.monotonic() + self._reply_timeout
+        self._intake.take()
+        while not gate.ready():
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(REPLY_POLL_S)
+            self._intake.take()
+        self._intake.take()   # what came with the reply (its torque reduction)
+        gate.release()
+        return True
+
     def _on_step(self, request, response):
         if request.ticks < 1:
             response.success, response.message = False, f"ticks: {request.ticks} must be >= 1"
@@ -442,9 +478,16 @@ class GearboxSimNode(Node):
                                 f" of the {self._held} matched subscriptions that "
                                 f"start_after_subscribers asks for; call again")
         else:
-            for _ in range(request.ticks):
-                self._tick()
             response.success, response.message = True, ""
+            for _ in range(request.ticks):
+                if self._replies is not None and not self._await_reply():
+                    response.success = False
+                    response.message = (f"no reply from the controller to the state at t = "
+                                        f"{self._replies.due():.6f} s within "
+                                        f"{self._reply_timeout:g} s (lockstep_reply_timeout)")
+                    self._warn("lockstep_reply", response.message)
+                    break
+                self._tick()
         response.sim_time = self.sim.t + (self._time_offset or 0.0)
         return response
 

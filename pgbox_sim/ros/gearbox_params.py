@@ -34,6 +34,13 @@ PARAMETERS = (
     Parameter("rate_hz", 1000.0, "tick rate [Hz]", 1.0, 10000.0),
     Parameter("substeps", 1, "model steps per tick", 1, 100),
     Parameter("clock_mode", "realtime", "realtime | sim_time | lockstep"),
+    Parameter("lockstep_reply_timeout", 0.0, "lockstep: each tick waits up to this long [s of "
+              "wall time] for the controller's reply to an earlier state (its clutch_pressures "
+              "stamped with that state's stamp) and applies it then: the same run on any "
+              "machine (pgbox_sim.ros.lockstep_replies); 0: commands apply as they arrive",
+              0.0, 3600.0),
+    Parameter("lockstep_delay_ticks", 1, "lockstep with lockstep_reply_timeout: the reply to "
+              "state k is applied at tick k + this (a rig's fixed latency)", 1, 1000),
     Parameter("initial_gear", 3, "gear id at start/reset: 1..n, 0 neutral, -1 reverse (-2 R2 ..), "
               "64.. the variant gears of the table (pgbox-sim info)", -9, 127),
     Parameter("initial_input_speed", 150.0, "input speed at start [rad/s]", -1000.0, 1000.0),
@@ -87,6 +94,7 @@ PARAMETERS = (
 
 #: Fixed at start: a change needs a restart of the node.
 FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor",
+         "lockstep_reply_timeout", "lockstep_delay_ticks",
          "publish_serialized", "gc_every_ticks", "cpu_dma_latency_us", "loop_trace", "publish_thread")
 #: Read on every tick: the node keeps their values in a cache updated on accepted changes.
 LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")

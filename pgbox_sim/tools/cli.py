@@ -276,6 +276,12 @@ def build_parser():
                    help="the controller under test instead of the suite's, as the suite's "
                         "controller key: '{example: zf_8hp70_car_miscalibrated}', "
                         "'{python: my_pkg.tcu:MyTcu}' (the next version against the same cases)")
+    t.add_argument("--realtime", action="store_true",
+                   help="run gearbox_sim on its own clock, as on a rig (default: lockstep)")
+    t.add_argument("--offline", action="store_true",
+                   help="run the example controller in this process, without ROS")
+    t.add_argument("--keep-bags", choices=("all", "failed", "none"), default="all",
+                   help="which cases' rosbag2 to keep in DIR/bags (ROS runs)")
     t.set_defaults(func=_test)
     return ap
 

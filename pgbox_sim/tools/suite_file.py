@@ -22,7 +22,8 @@ NAMED_CONDITIONS = ("shift_failed", "shift_refused", "tie_up", "flare", "command
 #: Per-shift metrics ``shifts`` expectations limit (the sweep's names, plus energy_<element>).
 SHIFT_METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare",
                  "energy_total")
-SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks")
+SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks",
+              "offline", "start_timeout")
 CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect")
 
 
@@ -71,6 +72,8 @@ class Suite:
     lockstep_delay_ticks: int = 1
     path: str = ""
     controller_override: object = None   # what replaced the file's controller (None: none)
+    offline: bool = False         # the example controller in the bench's process, no ROS
+    start_timeout: float = 60.0   # [s] wall: gearbox_sim and a ROS controller up and matched
 
 
 def load_suite(path, controller=None):
@@ -277,6 +280,12 @@ def suite_from_dict(data):
     if isinstance(delay, bool) or not isinstance(delay, int) or delay < 1:
         raise ConfigError(f"lockstep_delay_ticks: {delay!r}: an integer >= 1 (the reply to "
                           f"state k is applied at tick k + delay)")
+    start_timeout = number(data.get("start_timeout", 60.0), "start_timeout")
+    if not start_timeout > 0.0:
+        raise ConfigError(f"start_timeout: {start_timeout:g} must be > 0 [s]")
+    offline = data.get("offline", False)
+    if not isinstance(offline, bool):
+        raise ConfigError(f"offline: {offline!r}: expected true or false")
     cases = data.get("cases")
     if not isinstance(cases, list) or not cases:
         raise ConfigError("cases: a suite needs a list of cases")
@@ -286,4 +295,4 @@ def suite_from_dict(data):
         names.add(parsed[-1].name)
     return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
                  controller=(kind, value), mode=mode, cases=parsed,
-                 lockstep_delay_ticks=delay)
+                 lockstep_delay_ticks=delay, offline=offline, start_timeout=start_timeout)

@@ -1,14 +1,19 @@
 """``pgbox-sim test SUITE.yaml``: run a suite's cases against the controller under test, give
 each expectation its verdict, write the reports (docs/testing.md).
 
-    pgbox-sim test SUITE.yaml --out DIR [--case NAME ...] [--jobs N] [--controller YAML]
+    pgbox-sim test SUITE.yaml --out DIR [--case NAME ...] [--jobs N] [--realtime] [--offline]
+        [--controller YAML] [--keep-bags all|failed|none]
 
 Exit status 0 when every case passed, 1 when some failed or could not run (an *error*: the
 controller did not start, a non-finite state), 2 for a bad suite file (one line naming the
 field and the value).
 """
 import math
+import multiprocessing
+import os
+import shutil
 import sys
+import tempfile
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -40,11 +45,30 @@ class CaseResult:
         return [v for v in self.verdicts if not v.passed]
 
 
-def run_one(suite, case):
-    """Run one case and judge it; never raises (a case that cannot run is an error)."""
+def runs_on_ros(suite):
+    """Whether the suite's cases run against a ROS 2 node: ``command:`` and ``external:``
+    always, ``example:`` unless the suite is run offline (``--offline``), ``python:`` never."""
+    kind = suite.controller[0]
+    return kind in ("command", "external") or (kind == "example" and not suite.offline)
+
+
+def run_one(suite, case, bag_dir=None):
+    """Run one case and judge it; never raises (a case that cannot run is an error). A ROS
+    run leaves the case's rosbag2 in `bag_dir` (default: a temporary directory, removed)."""
     t0 = time.perf_counter()
     try:
-        record = run_case(suite, case)
+        if runs_on_ros(suite):
+            from .suite_ros import run_case_ros
+            realtime = suite.mode == "realtime"
+            if bag_dir is None:
+                with tempfile.TemporaryDirectory(prefix="pgbox_case_") as tmp:
+                    record = run_case_ros(suite, case, Path(tmp) / "bag", realtime)
+            else:
+                shutil.rmtree(bag_dir, ignore_errors=True)
+                shutil.rmtree(f"{bag_dir}_logs", ignore_errors=True)
+                record = run_case_ros(suite, case, bag_dir, realtime)
+        else:
+            record = run_case(suite, case)
     except (CaseRunError, ConfigError) as exc:
         return CaseResult(case, "error", error=str(exc), wall_s=time.perf_counter() - t0)
     except Exception as exc:  # noqa: BLE001 - a controller of the user's may raise anything
@@ -60,25 +84,54 @@ def run_one(suite, case):
                       sim_s=float(record["t"][-1] - record["t"][0]), plot=plot)
 
 
-def _run_by_name(path, name, controller):
-    suite = load_suite(path, controller)
-    return run_one(suite, next(c for c in suite.cases if c.name == name))
+def _run_by_name(path, name, options, bag_dir):
+    suite = load_suite(path, options.get("controller"))
+    suite.offline = options.get("offline", suite.offline)
+    suite.mode = options.get("mode", suite.mode)
+    return run_one(suite, next(c for c in suite.cases if c.name == name), bag_dir)
 
 
-def run_suite(suite, names=None, jobs=1, on_result=None):
-    """Run the cases of `suite` (all, or those named), `jobs` at once in worker processes;
-    results in the suite's order. `on_result(result)` is called as each one ends."""
+def _own_domain(ids):
+    """A worker's initializer: a ROS domain id of its own, so that parallel cases do not meet."""
+    os.environ["ROS_DOMAIN_ID"] = str(ids.get())
+
+
+def _bag_dir(bags, case):
+    return None if bags is None else Path(bags) / case.name
+
+
+def _keep(result, keep, bag_dir):
+    """Remove a case's bag unless `keep` (all, failed, none) keeps it."""
+    if bag_dir is not None and (keep == "none" or (keep == "failed" and
+                                                   result.status == "passed")):
+        shutil.rmtree(bag_dir, ignore_errors=True)
+        shutil.rmtree(f"{bag_dir}_logs", ignore_errors=True)
+
+
+def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all"):
+    """Run the cases of `suite` (all, or those named), `jobs` at once in worker processes,
+    each with a ROS domain id of its own; results in the suite's order. `on_result(result)`
+    is called as each one ends. A ROS run writes each case's rosbag2 to ``bags/<case>``
+    (kept as `keep` says: all, failed, none)."""
     cases = [c for c in suite.cases if names is None or c.name in names]
     results = {}
     if jobs <= 1 or len(cases) <= 1:
         for c in cases:
-            results[c.name] = run_one(suite, c)
+            results[c.name] = r = run_one(suite, c, _bag_dir(bags, c))
+            _keep(r, keep, _bag_dir(bags, c))
             if on_result:
-                on_result(results[c.name])
+                on_result(r)
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {pool.submit(_run_by_name, suite.path, c.name, suite.controller_override): c
-                       for c in cases}
+        options = dict(controller=suite.controller_override, offline=suite.offline,
+                       mode=suite.mode)
+        base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+        ids = multiprocessing.get_context("spawn").Manager().Queue()
+        for k in range(jobs):
+            ids.put((base + 1 + k) % 230)
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context(
+                "spawn"), initializer=_own_domain, initargs=(ids,)) as pool:
+            futures = {pool.submit(_run_by_name, suite.path, c.name, options,
+                                   _bag_dir(bags, c)): c for c in cases}
             for fut in as_completed(futures):
                 r = fut.result()
                 r.case = futures[fut]   # the parent's case object (same content)
@@ -86,6 +139,7 @@ def run_suite(suite, names=None, jobs=1, on_result=None):
                     v.expectation = next(e for e in r.case.expect
                                          if e.where == v.expectation.where)
                 results[r.case.name] = r
+                _keep(r, keep, _bag_dir(bags, r.case))
                 if on_result:
                     on_result(r)
     return [results[c.name] for c in cases]
@@ -109,6 +163,10 @@ def main(args):
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.offline:
+        suite.offline = True
+    if args.realtime:
+        suite.mode = "realtime"
     from tqdm import tqdm
     n = len(names) if names else len(suite.cases)
     t0 = time.perf_counter()
@@ -121,7 +179,8 @@ def main(args):
             bar.write(f"{r.status.upper():7s} {r.case.name} ({r.sim_s:.1f} s simulated in "
                       f"{r.wall_s:.2f} s){tail}")
             bar.update(1)
-        results = run_suite(suite, names, args.jobs, report)
+        results = run_suite(suite, names, args.jobs, report, bags=out / "bags",
+                            keep=args.keep_bags)
     wall = time.perf_counter() - t0
     write_junit(results, suite, out / "junit.xml")
     write_report(results, suite, out)

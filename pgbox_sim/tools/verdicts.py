@@ -172,7 +172,7 @@ def _within(exp, record, spec):
             return Verdict(exp, False, f"step {spec['after_step']} was never applied",
                            limit=f"within {spec['within']:g} s")
     else:
-        start = float(t[0]) if t.size else 0.0
+        start = 0.0   # the case starts at t = 0 (a ROS run's first state is one tick later)
     end = start + spec["within"]
     mask = (t >= start - 1e-12) & (t <= end + 1e-12)
     if "occurs" in spec:   # a named condition, at least once in the window

@@ -31,7 +31,7 @@ CAR_CASE = {"name": "launch", "initial": {"gear": 1, "input_speed": 0.0, "engine
 
 def car_suite(*cases, **top):
     return copy.deepcopy({"name": "bench_test", "plant": "zf_8hp70_car",
-                          "node": {"holding_pressure": 1.6e6},
+                          "node": {"holding_pressure": 1.6e6}, "offline": True,
                           "controller": {"example": "zf_8hp70_car"},
                           "cases": list(cases) or [CAR_CASE], **top})
 
@@ -316,6 +316,7 @@ def test_the_bundled_release_suite_passes_against_the_example_controller(tmp_pat
     for what in ("launch", "kick_down", "tip_in", "tip_out", "coast_down", "hill_start",
                  "N_to_D", "N_to_R", "D_to_R", "reverse_refused"):
         assert what in words, what
+    suite.offline = True   # the example controller in process (as a ROS node: measured.md)
     results = run_suite(suite, jobs=2)
     assert [(r.case.name, r.status) for r in results] == \
         [(c.name, "passed") for c in suite.cases], \
@@ -334,7 +335,7 @@ def test_the_miscalibrated_set_fails_the_cases_that_watch_what_it_breaks(tmp_pat
     the CLI's --controller, as a user runs the next calibration against the same cases."""
     proc = subprocess.run(
         [PY, "-m", "pgbox_sim.tools.cli", "test", str(BUNDLED), "--out", str(tmp_path),
-         "--controller", "{example: zf_8hp70_car_miscalibrated}", "--jobs", "2",
+         "--controller", "{example: zf_8hp70_car_miscalibrated}", "--jobs", "2", "--offline",
          "--case", "launch_50_pct", "--case", "launch_full_load_1_to_7",
          "--case", "garage_N_to_D"], capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert proc.returncode == 1, proc.stdout + proc.stderr

@@ -1,0 +1,430 @@
+"""A test case run against a ROS 2 controller: gearbox_sim and the controller as processes under
+the case's namespace, the bench as the driver (docs/testing.md).
+
+Lockstep (the default) is deterministic: gearbox_sim runs with ``clock_mode: lockstep`` and
+``lockstep_reply_timeout`` (:mod:`~pgbox_sim.ros.lockstep_replies`), so each tick applies the
+controller's reply to the state ``lockstep_delay_ticks`` back, however long the controller
+takes. The bench advances it :data:`BENCH_STEP_TICKS` ticks per ``~/step`` call and applies
+the script's steps between the calls (the steps' times are multiples of that); what it sends
+(pedal, brake, grade, torques) it publishes before the next call, and a gear request waits
+for the controller's answer (``shift_status``; ANSWER_TIMEOUT_S from a controller that sends
+none). Its messages reach gearbox_sim and the controller before the next state does: they
+leave before the ``~/step`` call that makes it (one hop and a tick ahead). Fast DDS's
+``wait_for_all_acked`` would make sure, but waits for the writer's next heartbeat (2.8 s a
+call, measured), and a lost sample on loopback is what it would guard against. Realtime runs
+the node on its own clock and the bench follows the states as they come.
+
+The controller is the example node (``example: PARAMS``: ``shift_controller`` with
+``config/params/PARAMS/``), a command the bench starts under the case's namespace
+(``command: [...]``: the bench appends ``--ros-args -r __ns:=NS``), or a node already
+running (``external: NS``). In lockstep it must answer every state with its
+``clutch_pressures``, stamped with that state's stamp.
+
+Every state and shift event goes to the case's rosbag2 (MCAP) as it is taken; the record the
+verdicts read is read back from that bag (:func:`~pgbox_sim.ros.bag.read_run`).
+"""
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from ..control.demo_script import ScriptRunner
+from ..control.shift_quality import shift_reports
+from ..model.config_files import config_path
+from .suite_offline import CaseRunError
+
+BENCH_STEP_TICKS = 10       # ticks per ~/step call (the script's time resolution)
+REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
+ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
+PHASE_WORD = re.compile(r"(\w+) phase$")
+
+
+def _ros_value(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def namespace_of(suite, case):
+    """The case's namespace: ``/pgbox_test/<case>`` (its name in the characters ROS allows),
+    or the external controller's."""
+    kind, value = suite.controller
+    if kind == "external":
+        return "/" + value.strip("/")
+    return "/pgbox_test/" + (re.sub(r"[^A-Za-z0-9_]", "_", case.name) or "case")
+
+
+class _Procs:
+    """The case's processes, their logs in `log_dir`."""
+
+    def __init__(self, log_dir, env):
+        self.log_dir, self.env, self.procs = Path(log_dir), env, {}
+
+    def start(self, name, args):
+        log = open(self.log_dir / f"{name}.log", "w")
+        try:
+            self.procs[name] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                                 env=self.env, text=True,
+                                                 start_new_session=True), log)
+        except OSError as exc:
+            log.close()
+            raise CaseRunError(f"the controller could not be started: {args[0]}: "
+                               f"{exc.strerror}") from None
+
+    def dead(self):
+        """``(name, exit status)`` of a process that has ended, or None."""
+        for name, (p, _) in self.procs.items():
+            if p.poll() is not None:
+                return name, p.returncode
+        return None
+
+    def tail(self, name, n=600):
+        path = self.log_dir / f"{name}.log"
+        return path.read_text(errors="replace")[-n:].strip() if path.is_file() else ""
+
+    def stop(self):
+        for p, log in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except OSError:
+                    pass
+        for p, log in self.procs.values():
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+            log.close()
+
+
+def _node_command(suite, case, ns, realtime):
+    args = [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-r",
+            f"__ns:={ns}", "-p", f"gearbox_config:={suite.plant}",
+            "-p", f"clock_mode:={'realtime' if realtime else 'lockstep'}",
+            "-p", "start_after_subscribers:=2", "-p", "command_timeout:=1.0"]
+    if not realtime:
+        args += ["-p", f"lockstep_reply_timeout:={REPLY_TIMEOUT_S!r}",
+                 "-p", f"lockstep_delay_ticks:={suite.lockstep_delay_ticks}"]
+    values = dict(suite.node)
+    values.update({f"initial_{k}": v for k, v in case.initial.items()})
+    for k, v in values.items():
+        args += ["-p", f"{k}:={_ros_value(v)}"]
+    return args
+
+
+def _controller_command(suite, ns):
+    kind, value = suite.controller
+    if kind == "example":
+        return [sys.executable, "-m", "pgbox_sim.ros.shift_controller_node", "--ros-args",
+                "-r", f"__ns:={ns}",
+                "--params-file", str(config_path("params", "shift_controller.yaml")),
+                "--params-file", str(config_path("params", value, "shift_controller.yaml")),
+                "-p", "reply_every_state:=true"]
+    if kind == "command":
+        return list(value) + ["--ros-args", "-r", f"__ns:={ns}"]
+    return None   # external: already running
+
+
+class _Bench:
+    """The bench's node under the case's namespace: the driver, the state and status takes,
+    the bag."""
+
+    def __init__(self, context, ns, bag_dir, gearbox):
+        import rclpy
+        from pgbox_msgs.msg import (DriverInput, GearboxState, GearRequest, RoadGrade,
+                                    ShiftStatus, TorqueCommand)
+        from pgbox_msgs.srv import Step
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        from ..ros.bag_types import typestore
+        from ..ros.polled import polled_subscription
+        from ..ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
+        self.rclpy, self.gb = rclpy, gearbox
+        self.node = rclpy.create_node("pgbox_test_bench", namespace=ns, context=context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        node = self.node
+        self.GearboxState, self.ShiftStatus = GearboxState, ShiftStatus
+        self.state_sub = polled_subscription(node, GearboxState, "state", STATE_QOS, raw=True)
+        self.status_sub = polled_subscription(node, ShiftStatus, "shift_status", EVENT_QOS)
+        self.pubs = {
+            "driver": node.create_publisher(DriverInput, "driver_input", COMMAND_QOS),
+            "grade": node.create_publisher(RoadGrade, "road_grade", COMMAND_QOS),
+            "request": node.create_publisher(GearRequest, "gear_request", COMMAND_QOS),
+            "load": node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS),
+            "input_torque": node.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS),
+        }
+        self.msgs = dict(DriverInput=DriverInput, RoadGrade=RoadGrade, GearRequest=GearRequest,
+                         TorqueCommand=TorqueCommand)
+        self.step_client = node.create_client(Step, "gearbox_sim/step")
+        self.Step = Step
+        store = typestore()
+        self.writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.conn_state = self.writer.add_connection(f"{ns}/state", "pgbox_msgs/msg/GearboxState",
+                                                     typestore=store)
+        self.conn_status = self.writer.add_connection(f"{ns}/shift_status",
+                                                      "pgbox_msgs/msg/ShiftStatus",
+                                                      typestore=store)
+        self.serialize = store.serialize_cdr
+        self.last_raw, self.states, self.events = None, 0, []
+        self.pedal, self.brake = 0.0, None
+
+    def spin(self, seconds):
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def take(self):
+        """Take the states and statuses that have come: into the bag, the events; returns
+        the number of states."""
+        from rclpy.serialization import serialize_message
+
+        from ..ros.polled import take_queued
+        from ..ros.stamps import seconds as stamp_s
+        n = 0
+        for raw, _ in take_queued(self.state_sub, 100000):
+            self.writer.write(self.conn_state, self._stamp_ns(raw), raw)
+            self.last_raw = raw
+            n += 1
+        self.states += n
+        for msg, _ in take_queued(self.status_sub, 10000):
+            t = stamp_s(msg.header)
+            self.writer.write(self.conn_status, int(round(t * 1e9)),
+                              serialize_message(msg))
+            gear = lambda g: None if g == self.GearboxState.GEAR_NONE else int(g)  # noqa: E731
+            self.events.append((t, msg.event, gear(msg.from_gear), int(msg.to_gear),
+                                msg.message, msg.phase))
+        return n
+
+    @staticmethod
+    def _stamp_ns(raw):
+        # the header's stamp, read from the CDR bytes (4 bytes of encapsulation, then
+        # builtin_interfaces/Time: int32 sec, uint32 nanosec)
+        sec = int.from_bytes(raw[4:8], "little", signed=True)
+        nsec = int.from_bytes(raw[8:12], "little")
+        return sec * 1_000_000_000 + nsec
+
+    def newest(self):
+        """The newest state (a message), or None."""
+        if self.last_raw is None:
+            return None
+        from rclpy.serialization import deserialize_message
+        return deserialize_message(self.last_raw, self.GearboxState)
+
+    def step(self, ticks, timeout):
+        """Advance `ticks` in lockstep; the response (None if the call timed out)."""
+        future = self.step_client.call_async(self.Step.Request(ticks=ticks))
+        end = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < end:
+            self.spin(0.01)
+        return future.result() if future.done() else None
+
+    def send(self, kind, value):
+        """Publish a script action and wait until every subscriber has acknowledged it."""
+        m = self.msgs
+        if kind in ("pedal", "brake"):
+            setattr(self, kind, float(value))
+            msg = m["DriverInput"](pedal=self.pedal, brake=self.brake or 0.0)
+            pub = self.pubs["driver"]
+        elif kind == "grade":
+            msg, pub = m["RoadGrade"](grade=float(value)), self.pubs["grade"]
+        elif kind == "load":
+            msg, pub = m["TorqueCommand"](torque=float(value)), self.pubs["load"]
+        else:
+            msg, pub = m["TorqueCommand"](torque=float(value)), self.pubs["input_torque"]
+        pub.publish(msg)
+
+    def request(self, gear):
+        """Send a gear request; the controller's answer ``(event, to_gear, message)``, or
+        None from a controller that answers none within ANSWER_TIMEOUT_S."""
+        seen = len(self.events)
+        pub = self.pubs["request"]
+        pub.publish(self.msgs["GearRequest"](gear=int(gear)))
+        end = time.monotonic() + ANSWER_TIMEOUT_S
+        while time.monotonic() < end:
+            self.take()
+            for ev in self.events[seen:]:
+                if ev[1] in ("accepted", "refused") and ev[3] == int(gear):
+                    return ev[1], ev[3], ev[4]
+            self.spin(0.002)
+        return None
+
+    def close(self):
+        self.writer.close()
+        self.node.destroy_node()
+
+
+def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout):
+    """Until gearbox_sim's step service (lockstep) is there, the controller has subscribed
+    to the state and both sides of every topic are matched (`timeout` [s] of wall time)."""
+    end = time.monotonic() + timeout
+    node = bench.node
+
+    def missing():
+        if not realtime and not bench.step_client.service_is_ready():
+            return "gearbox_sim's ~/step service"
+        if node.count_subscribers(f"{ns}/state") < 2:
+            return "the controller's subscription of state"
+        if node.count_publishers(f"{ns}/clutch_pressures") < 1:
+            return "the controller's clutch_pressures"
+        if needs_vehicle and bench.pubs["driver"].get_subscription_count() < 1:
+            return "gearbox_sim's subscription of driver_input"
+        for pub in bench.pubs.values():   # every subscriber in the graph matched
+            if pub.get_subscription_count() < node.count_subscribers(pub.topic_name):
+                return f"a match of {pub.topic_name}"
+        return None
+    while time.monotonic() < end:
+        dead = procs.dead()
+        if dead is not None:
+            name, code = dead
+            raise CaseRunError(f"{name} ended with exit status {code} before the case started: "
+                               f"{procs.tail(name)}")
+        what = missing()
+        if what is None:
+            bench.spin(0.5)   # the last matches seen from the other side as well
+            return
+        bench.spin(0.05)
+    raise CaseRunError(f"the controller did not start: no {missing()} after {timeout:g} s "
+                       f"(start_timeout)")
+
+
+def _phases(record, events):
+    """The controller's shift phase at each state, from its phase events."""
+    t = record["t"]
+    out, k, phase = [], 0, "idle"
+    changes = [(e[0], e[5] or (PHASE_WORD.search(e[4]).group(1)
+                               if PHASE_WORD.search(e[4] or "") else "")) for e in events
+               if e[1] in ("phase", "done", "failed")]
+    for tk in t:
+        while k < len(changes) and changes[k][0] <= tk + 1e-9:
+            phase = changes[k][1] if changes[k][1] else "idle"
+            k += 1
+        out.append(phase)
+    return out
+
+
+def run_case_ros(suite, case, bag_dir, realtime=False):
+    """Run `case` of `suite` against its ROS 2 controller; its record (as
+    :func:`~pgbox_sim.tools.suite_offline.run_case`'s), its bag in `bag_dir`.
+
+    Raises
+    ------
+    CaseRunError
+        The case could not run: a process did not start or ended, a reply did not come.
+    """
+    import rclpy
+    from ..ros.bag import read_run
+    bag_dir = Path(bag_dir)
+    log_dir = bag_dir.parent / f"{bag_dir.name}_logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    ns = namespace_of(suite, case)
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    procs = _Procs(log_dir, env)
+    gb = suite.powertrain.gearbox
+    needs_vehicle = suite.powertrain.vehicle is not None
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
+    bench = None
+    try:
+        bench = _Bench(context, ns, bag_dir, gb)
+        ctl = _controller_command(suite, ns)
+        if ctl is not None:
+            procs.start("controller", ctl)
+        procs.start("gearbox_sim", _node_command(suite, case, ns, realtime))
+        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout)
+        record_steps = _drive(bench, procs, suite, case, realtime)
+    finally:
+        procs.stop()
+        if bench is not None:
+            bench.take()
+            bench.close()
+        rclpy.try_shutdown(context=context)
+    run = read_run(bag_dir)
+    record = dict(run["stream"])
+    events = bench.events
+    record["phase"] = _phases(record, events)
+    record["events"] = [e[:5] for e in events if e[1] != "phase"]
+    record["step_times"] = record_steps
+    record["gearbox"] = gb
+    requests = run["requests"]
+    record["shifts"] = shift_reports(record, gb, requests) if requests else []
+    return record
+
+
+def _drive(bench, procs, suite, case, realtime):
+    """The script against the running node; the times its steps were applied."""
+    gb = suite.powertrain.gearbox
+    runner = ScriptRunner(case.steps, 0.0)
+    step_times = [None] * len(case.steps)
+    seen = 0
+    t = 0.0
+    period = 1.0 / float(suite.node.get("rate_hz", 1000.0))
+    n_total = int(round(case.duration / period))
+    done = 0
+    while done < n_total:
+        if realtime:
+            bench.spin(0.005)
+            got = bench.take()
+            if not got:
+                if procs.dead() is not None:
+                    name, code = procs.dead()
+                    raise CaseRunError(f"{name} ended with exit status {code}: "
+                                       f"{procs.tail(name)}")
+                continue
+            done = bench.states
+        else:
+            n = min(BENCH_STEP_TICKS, n_total - done)
+            resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0)
+            start_end = time.monotonic() + suite.start_timeout
+            while done == 0 and resp is not None and not resp.success and \
+                    resp.message.startswith("not started") and time.monotonic() < start_end:
+                bench.spin(0.05)   # the node's side of the matches is still under way
+                resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0)
+            if resp is None or not resp.success:
+                dead = procs.dead()
+                why = (f"{dead[0]} ended with exit status {dead[1]}: {procs.tail(dead[0])}"
+                       if dead else (resp.message if resp is not None else
+                                     "gearbox_sim did not answer ~/step"))
+                raise CaseRunError(f"at t = {done * period:.3f} s: {why}")
+            done += n
+            # every state of the call has come (the node published them before it answered)
+            end = time.monotonic() + ANSWER_TIMEOUT_S
+            while bench.take() or bench.states < done:
+                if time.monotonic() > end:
+                    raise CaseRunError(f"at t = {done * period:.3f} s: {done - bench.states} "
+                                       f"states of gearbox_sim did not reach the bench")
+                bench.spin(0.001)
+        state = bench.newest()
+        from ..ros.stamps import seconds as stamp_s
+        t = stamp_s(state.header)
+        for ev in bench.events[seen:]:
+            if ev[1] != "phase":
+                runner.on_status(ev[1], ev[3], ev[4])
+        seen = len(bench.events)
+        gear = None if state.gear == bench.GearboxState.GEAR_NONE else int(state.gear)
+        w = state.speed
+        before = runner.index
+        actions = runner.tick(t, w[gb.input_index], w[gb.output_index],
+                              state.vehicle_speed if suite.powertrain.vehicle else None, gear)
+        last = runner.index if actions and actions[-1][0] == "request" else runner.index - 1
+        for i in range(before, last + 1):
+            if i < len(step_times) and step_times[i] is None:
+                step_times[i] = t
+        for kind, value in actions:
+            if kind == "request":
+                answer = bench.request(int(value))
+                if answer is not None:
+                    runner.on_status(*answer)
+                seen = len(bench.events)
+            else:
+                bench.send(kind, value)
+        if math.isnan(t):
+            raise CaseRunError("a state without a time")
+    return step_times

@@ -1,0 +1,95 @@
+"""The test bench against ROS 2 controllers: a black-box node given by ``command:``, a
+controller that never starts or ends at once (errors, not failures), the example node in
+lockstep run twice (the same values to the last digit), and each case's rosbag2."""
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pgbox_sim.ros.bag import read_run
+from pgbox_sim.tools.suite_file import suite_from_dict
+from pgbox_sim.tools.suite_run import run_one
+
+TESTS = Path(__file__).resolve().parent
+HOLDING_NODE = [sys.executable, str(TESTS / "bench_controllers" / "holding_node.py")]
+
+
+@pytest.fixture(autouse=True)
+def loopback(monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", os.environ.get("ROS_DOMAIN_ID", "71"))
+
+
+def box_suite(command, expect, **top):
+    return suite_from_dict({"name": "ros_box", "plant": "six_speed",
+                            "controller": {"command": command},
+                            "cases": [{"name": "hold", "initial": {"gear": 3,
+                                                                   "input_speed": 150.0},
+                                       "duration": 0.5, "expect": expect}], **top})
+
+
+def test_a_black_box_node_given_by_command_is_judged_and_its_bag_holds_every_state(tmp_path):
+    suite = box_suite(HOLDING_NODE, [{"always": "gear", "min": 3, "max": 3},
+                                     {"within": 0.3, "gear": 4}])
+    result = run_one(suite, suite.cases[0], tmp_path / "bag")
+    assert result.status == "failed", result.error
+    held, shifted = result.verdicts
+    assert held.passed, held.message
+    assert not shifted.passed and "not gear 4 by t = 0.300 s" in shifted.message
+    run = read_run(tmp_path / "bag")
+    t = run["stream"]["t"]
+    assert t.size == 500 and t[0] == pytest.approx(1e-3)
+    np.testing.assert_allclose(np.diff(t), 1e-3, atol=1e-9)
+    # the node held what the controller sent from the second tick on: 2 MPa on 3rd's elements
+    gb = suite.powertrain.gearbox
+    closed = sorted(gb.gears[3])
+    for i in closed:
+        assert run["stream"][f"pressure_command_{gb.clutch_names[i]}"][-1] == pytest.approx(2.0e6)
+    assert (tmp_path / "bag_logs" / "controller.log").is_file()
+
+
+def test_a_controller_that_never_starts_or_ends_at_once_is_an_error_not_a_failure(tmp_path):
+    sleeper = [sys.executable, "-c", "import time; time.sleep(600)"]
+    suite = box_suite(sleeper, [{"always": "gear", "min": 3}], start_timeout=8.0)
+    result = run_one(suite, suite.cases[0], tmp_path / "a")
+    assert result.status == "error" and "the controller did not start" in result.error, \
+        result.error
+    assert "start_timeout" in result.error and not result.verdicts
+    quits = [sys.executable, "-c", "import sys; print('no calibration'); sys.exit(3)"]
+    suite = box_suite(quits, [{"always": "gear", "min": 3}])
+    result = run_one(suite, suite.cases[0], tmp_path / "b")
+    assert result.status == "error" and "controller ended with exit status 3" in result.error
+    assert "no calibration" in result.error
+    suite = box_suite(["/nonexistent/tcu"], [{"always": "gear", "min": 3}])
+    result = run_one(suite, suite.cases[0], tmp_path / "c")
+    assert result.status == "error" and "/nonexistent/tcu" in result.error
+
+
+def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_verdicts(tmp_path):
+    """A launch on the car with the example controller as a ROS 2 node: two lockstep runs
+    give the same bag to the last digit, and the verdicts of the in-process run."""
+    case = {"name": "launch", "initial": {"gear": 1, "input_speed": 0.0, "engine_speed": 78.5,
+                                          "brake": 1.0},
+            "duration": 4.5, "steps": [{"brake": 0.0, "wait": 0.5}, {"pedal": 0.5, "wait": 0.5}],
+            "expect": [{"within": 4.0, "gear": 2}, {"never": "shift_failed"},
+                       {"shifts": "1->2", "shift_time": {"max": 0.6}},
+                       {"always": "engine_speed", "max": 300.0}]}
+    suite = suite_from_dict({"name": "car", "plant": "zf_8hp70_car",
+                             "node": {"holding_pressure": 1.6e6},
+                             "controller": {"example": "zf_8hp70_car"}, "cases": [case]})
+    runs = [run_one(suite, suite.cases[0], tmp_path / f"bag{k}") for k in range(2)]
+    for r in runs:
+        assert r.status == "failed", (r.error, [v.message for v in r.verdicts])
+        assert [v.passed for v in r.verdicts] == [True, True, True, False]
+    a, b = (read_run(tmp_path / f"bag{k}")["stream"] for k in range(2))
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+    for va, vb in zip(*(r.verdicts for r in runs)):
+        assert (va.message, va.value, va.worst) == (vb.message, vb.value, vb.worst) or \
+            np.isnan(va.value)
+    suite.offline = True
+    offline = run_one(suite, suite.cases[0])
+    assert [v.passed for v in offline.verdicts] == [True, True, True, False]
