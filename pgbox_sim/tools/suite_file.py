@@ -6,6 +6,7 @@ dotted path (``cases[1].expect[2].within``) and the value, which the CLI prints 
 and exits 2 on.
 """
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import yaml
 
@@ -24,7 +25,7 @@ SHIFT_METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak",
                  "energy_total")
 SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks",
               "offline", "start_timeout")
-CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect")
+CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect", "replay")
 
 
 @dataclass
@@ -85,7 +86,8 @@ def load_suite(path, controller=None):
     ConfigError
         Naming the file, the field and the value.
     """
-    suite = load_yaml_file(path, "test suite", suite_from_dict)
+    base = Path(path).resolve().parent
+    suite = load_yaml_file(path, "test suite", lambda data: suite_from_dict(data, base))
     suite.path = str(path)
     if controller is not None:
         if isinstance(controller, str):
@@ -196,7 +198,7 @@ def _expectation(spec, where, n_steps, box):
     return Expectation(kind, where, out, dict(spec))
 
 
-def _case(data, k, box, names):
+def _case(data, k, box, names, base_dir):
     where = f"cases[{k}]"
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping, got {data!r}")
@@ -207,7 +209,18 @@ def _case(data, k, box, names):
     name = data.get("name")
     if not isinstance(name, str) or not name.strip() or name in names:
         raise ConfigError(f"{where}.name: {name!r}: each case needs a name of its own")
-    duration = number(data.get("duration"), f"{where}.duration")
+    replay_end = None
+    if "replay" in data:
+        if "steps" in data:
+            raise ConfigError(f"{where}: give steps or replay, not both")
+        bag = data["replay"]
+        if not isinstance(bag, str) or not bag:
+            raise ConfigError(f"{where}.replay: {bag!r}: a rosbag2 directory")
+        bag = Path(bag) if Path(bag).is_absolute() or base_dir is None else base_dir / bag
+        from .suite_replay import replay_steps
+        replayed, replay_end = replay_steps(bag, f"{where}.replay")
+        data = dict(data, steps=replayed)
+    duration = number(data.get("duration", replay_end), f"{where}.duration")
     if not duration > 0.0:
         raise ConfigError(f"{where}.duration: {duration:g} must be > 0 [s]")
     initial = data.get("initial", {})
@@ -252,8 +265,10 @@ def parse_controller(ctl, where):
     return kind, value
 
 
-def suite_from_dict(data):
-    """A :class:`Suite` from the file's mapping (see :func:`load_suite`)."""
+def suite_from_dict(data, base_dir=None):
+    """A :class:`Suite` from the file's mapping (see :func:`load_suite`); `base_dir`: where
+    a case's ``replay`` bag is looked for when its path is relative (the suite file's
+    directory)."""
     if not isinstance(data, dict):
         raise ConfigError("expected a mapping")
     unknown = set(data) - set(SUITE_KEYS)
@@ -291,7 +306,7 @@ def suite_from_dict(data):
         raise ConfigError("cases: a suite needs a list of cases")
     parsed, names = [], set()
     for k, c in enumerate(cases):
-        parsed.append(_case(c, k, powertrain.gearbox, names))
+        parsed.append(_case(c, k, powertrain.gearbox, names, base_dir))
         names.add(parsed[-1].name)
     return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
                  controller=(kind, value), mode=mode, cases=parsed,

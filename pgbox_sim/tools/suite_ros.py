@@ -173,9 +173,17 @@ class _Bench:
         self.conn_status = self.writer.add_connection(f"{ns}/shift_status",
                                                       "pgbox_msgs/msg/ShiftStatus",
                                                       typestore=store)
-        self.serialize = store.serialize_cdr
+        # what the bench sends goes to the bag too: a case's bag replays (``replay: BAG``)
+        self.conn_sent = {
+            key: self.writer.add_connection(pub.topic_name, msgtype, typestore=store)
+            for key, pub, msgtype in (
+                ("driver", self.pubs["driver"], "pgbox_msgs/msg/DriverInput"),
+                ("grade", self.pubs["grade"], "pgbox_msgs/msg/RoadGrade"),
+                ("request", self.pubs["request"], "pgbox_msgs/msg/GearRequest"),
+                ("load", self.pubs["load"], "pgbox_msgs/msg/TorqueCommand"),
+                ("input_torque", self.pubs["input_torque"], "pgbox_msgs/msg/TorqueCommand"))}
         self.last_raw, self.states, self.events = None, 0, []
-        self.pedal, self.brake = 0.0, None
+        self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
 
     def spin(self, seconds):
         self.executor.spin_once(timeout_sec=seconds)
@@ -226,26 +234,29 @@ class _Bench:
         return future.result() if future.done() else None
 
     def send(self, kind, value):
-        """Publish a script action and wait until every subscriber has acknowledged it."""
+        """Publish a script action (a pedal or a brake goes with the other's value held)."""
         m = self.msgs
         if kind in ("pedal", "brake"):
             setattr(self, kind, float(value))
-            msg = m["DriverInput"](pedal=self.pedal, brake=self.brake or 0.0)
-            pub = self.pubs["driver"]
+            self._publish("driver", m["DriverInput"](pedal=self.pedal, brake=self.brake))
         elif kind == "grade":
-            msg, pub = m["RoadGrade"](grade=float(value)), self.pubs["grade"]
-        elif kind == "load":
-            msg, pub = m["TorqueCommand"](torque=float(value)), self.pubs["load"]
+            self._publish("grade", m["RoadGrade"](grade=float(value)))
         else:
-            msg, pub = m["TorqueCommand"](torque=float(value)), self.pubs["input_torque"]
-        pub.publish(msg)
+            self._publish(kind, m["TorqueCommand"](torque=float(value)))
+
+    def _publish(self, key, msg):
+        """Publish on the bench's `key` topic, and write it to the bag at the newest state's
+        stamp (after it: a replay applies it from there)."""
+        from rclpy.serialization import serialize_message
+        self.pubs[key].publish(msg)
+        stamp = self._stamp_ns(self.last_raw) + 1 if self.last_raw is not None else 0
+        self.writer.write(self.conn_sent[key], stamp, serialize_message(msg))
 
     def request(self, gear):
         """Send a gear request; the controller's answer ``(event, to_gear, message)``, or
         None from a controller that answers none within ANSWER_TIMEOUT_S."""
         seen = len(self.events)
-        pub = self.pubs["request"]
-        pub.publish(self.msgs["GearRequest"](gear=int(gear)))
+        self._publish("request", self.msgs["GearRequest"](gear=int(gear)))
         end = time.monotonic() + ANSWER_TIMEOUT_S
         while time.monotonic() < end:
             self.take()
@@ -334,6 +345,7 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     bench = None
     try:
         bench = _Bench(context, ns, bag_dir, gb)
+        bench.brake = float(case.initial.get("brake", suite.node.get("initial_brake", 0.0)))
         ctl = _controller_command(suite, ns)
         if ctl is not None:
             procs.start("controller", ctl)

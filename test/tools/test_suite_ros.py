@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pgbox_sim.model.validate import ConfigError
 from pgbox_sim.ros.bag import read_run
 from pgbox_sim.tools.suite_file import suite_from_dict
 from pgbox_sim.tools.suite_run import run_one
@@ -93,3 +94,19 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     suite.offline = True
     offline = run_one(suite, suite.cases[0])
     assert [v.passed for v in offline.verdicts] == [True, True, True, False]
+
+    # the drive in the bag replayed as a case: the same inputs at the same times
+    replayed = suite_from_dict({"name": "replay", "plant": "zf_8hp70_car", "offline": True,
+                                "node": {"holding_pressure": 1.6e6},
+                                "controller": {"example": "zf_8hp70_car"},
+                                "cases": [{**{k: v for k, v in case.items() if k != "steps"},
+                                           "replay": "bag0"}]}, tmp_path)
+    steps = replayed.cases[0].steps
+    assert [(s.brake, s.pedal) for s in steps] == [(0.0, None), (None, 0.5)]
+    replay = run_one(replayed, replayed.cases[0])
+    assert [v.passed for v in replay.verdicts] == [True, True, True, False]
+    assert abs(replay.verdicts[0].time - offline.verdicts[0].time) < 0.02   # 2nd gear reached
+    with pytest.raises(ConfigError, match=r"cases\[0\]\.replay: .*not a rosbag2"):
+        suite_from_dict({"name": "r", "plant": "zf_8hp70_car", "controller": {"example":
+                         "zf_8hp70_car"}, "cases": [{"name": "x", "replay": "nothing_here",
+                                                     "expect": [{"never": "flare"}]}]}, tmp_path)
