@@ -152,7 +152,8 @@ class _Bench:
         self.executor.add_node(self.node)
         node = self.node
         self.GearboxState, self.ShiftStatus = GearboxState, ShiftStatus
-        self.state_sub = polled_subscription(node, GearboxState, "state", STATE_QOS, raw=True)
+        self._state_sub_args = (node, GearboxState, "state", STATE_QOS)
+        self.state_sub = None   # subscribe_state(): in realtime its match starts the clock
         self.status_sub = polled_subscription(node, ShiftStatus, "shift_status", EVENT_QOS)
         self.pubs = {
             "driver": node.create_publisher(DriverInput, "driver_input", COMMAND_QOS),
@@ -185,6 +186,12 @@ class _Bench:
         self.last_raw, self.states, self.events = None, 0, []
         self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
 
+    def subscribe_state(self):
+        """Subscribe to the state (gearbox_sim's clock waits for this and the controller's)."""
+        from ..ros.polled import polled_subscription
+        if self.state_sub is None:
+            self.state_sub = polled_subscription(*self._state_sub_args, raw=True)
+
     def spin(self, seconds):
         self.executor.spin_once(timeout_sec=seconds)
 
@@ -196,7 +203,7 @@ class _Bench:
         from ..ros.polled import take_queued
         from ..ros.stamps import seconds as stamp_s
         n = 0
-        for raw, _ in take_queued(self.state_sub, 100000):
+        for raw, _ in take_queued(self.state_sub, 100000) if self.state_sub else ():
             self.writer.write(self.conn_state, self._stamp_ns(raw), raw)
             self.last_raw = raw
             n += 1
@@ -277,10 +284,15 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout):
     end = time.monotonic() + timeout
     node = bench.node
 
+    # realtime: the bench subscribes to the state last, when all else is there, so that the
+    # node's clock (start_after_subscribers: 2) starts as the bench begins to drive
+    if not realtime:
+        bench.subscribe_state()
+
     def missing():
         if not realtime and not bench.step_client.service_is_ready():
             return "gearbox_sim's ~/step service"
-        if node.count_subscribers(f"{ns}/state") < 2:
+        if node.count_subscribers(f"{ns}/state") < (1 if realtime else 2):
             return "the controller's subscription of state"
         if node.count_publishers(f"{ns}/clutch_pressures") < 1:
             return "the controller's clutch_pressures"
@@ -299,6 +311,7 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout):
         what = missing()
         if what is None:
             bench.spin(0.5)   # the last matches seen from the other side as well
+            bench.subscribe_state()
             return
         bench.spin(0.05)
     raise CaseRunError(f"the controller did not start: no {missing()} after {timeout:g} s "
