@@ -59,3 +59,23 @@ def take_queued(sub, limit):
 def hand_back(node, subs):
     """Give polled subscriptions back to `node`, which then destroys them with itself."""
     node._subscriptions.extend(subs)
+
+
+def wait_for_messages(subs, context, timeout_s):
+    """Block until one of the polled subscriptions `subs` has a message queued, `timeout_s`
+    [s] passes or the context shuts down; the wait set holds these subscriptions only (what
+    makes it cheap: rclpy's executor builds one from every entity of the node each time)."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    handles = [s.handle for s in subs]
+    with context.handle:
+        for h in handles:
+            h.__enter__()
+        try:
+            wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
+            wait_set.clear_entities()
+            for h in handles:
+                wait_set.add_subscription(h)
+            wait_set.wait(int(timeout_s * 1e9))
+        finally:
+            for h in handles:
+                h.__exit__(None, None, None)

@@ -30,9 +30,11 @@ from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError
 from .node_main import run_node
+from .polled import hand_back, polled_subscription, take_queued, wait_for_messages
 from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
 from .stamps import seconds, set_stamp
 
+SERVICE_EVERY_S = 0.02   # [s] polled: the executor's timer and services are served this often
 _UNITS = {"pressure": "Pa", "level": "Pa", "time": "s", "timeout": "s", "slip_gain": "Pa/(rad/s)",
           "slip_integral_gain": "Pa/rad", "speed": "rad/s"}
 
@@ -52,6 +54,11 @@ class ShiftControllerNode(Node):
             description="pressure commands per simulated second when idle [Hz]"))
         self.declare_parameter("reply_every_state", False, ParameterDescriptor(
             description="command after every state, also when idle (for lockstep co-simulation)"))
+        self.declare_parameter("executor", "polled", ParameterDescriptor(
+            description="polled: the node's own loop waits on its three subscriptions and "
+                        "takes each message (a fraction of the CPU per state); "
+                        "single_threaded: rclpy's executor wakes for each message",
+            read_only=True))
         self.declare_parameter("shift_schedule", "", ParameterDescriptor(
             description="shift schedule file or bundled name (config/schedules/); empty: gear "
                         "requests only"))
@@ -89,10 +96,22 @@ class ShiftControllerNode(Node):
         self.quality_pub = self.create_publisher(ShiftQuality, "shift_quality", EVENT_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.reduction_pub = self.create_publisher(TorqueCommand, "torque_reduction", COMMAND_QOS)
-        self.create_subscription(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
-        self.create_subscription(GearRequest, "gear_request", self._on_request, COMMAND_QOS)
+        kind = self.get_parameter("executor").value
+        if kind not in ("polled", "single_threaded"):
+            raise SystemExit(f"shift_controller: executor: expected polled or single_threaded, "
+                             f"got {kind!r}")
+        # polled: the node's own loop (run_inline) takes its messages; the executor serves
+        # only the timer, the services and the parameters
+        self.executor_kind = "inline" if kind == "polled" else "single_threaded"
+        subscribe = (self.create_subscription if kind == "single_threaded" else
+                     lambda t, name, cb, qos: polled_subscription(self, t, name, qos,
+                                                                  callback=cb))
+        # in the order a pass of the loop takes them: what the driver asked, then the state
+        self._polled = [
+            subscribe(GearRequest, "gear_request", self._on_request, COMMAND_QOS),
+            subscribe(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS),
+            subscribe(GearboxState, "state", self._on_state, STATE_QOS)]
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
                                f"{', '.join(self.gearbox.label(g) for g in sorted(self.gearbox.gears))}")
 
@@ -121,6 +140,35 @@ class ShiftControllerNode(Node):
             elif p.name == "keepalive_rate_hz":
                 self._keepalive_period = 1.0 / p.value
         return SetParametersResult(successful=True)
+
+    def run_inline(self, executor):
+        """The polled loop: wait on the three subscriptions only, take the requests and the
+        driver's inputs, then one state, and so on while there are states; the executor's
+        timer and services between (every SERVICE_EVERY_S). Taking each state this way costs
+        a fraction of rclpy's executor waking for it (docs/measured.md)."""
+        requests, driver, states = self._polled
+        context = self.context
+        next_service = 0.0
+        while context.ok():
+            wait_for_messages(self._polled, context, SERVICE_EVERY_S)
+            while True:
+                for msg, _ in take_queued(requests, 1000):
+                    self._on_request(msg)
+                for msg, _ in take_queued(driver, 1000):
+                    self._on_driver_input(msg)
+                got = next(take_queued(states, 1), None)
+                if got is None:
+                    break
+                self._on_state(got[0])
+            now = time.monotonic()
+            if now >= next_service:
+                next_service = now + SERVICE_EVERY_S
+                executor.spin_once(timeout_sec=0.0)
+
+    def destroy_node(self):
+        if self.executor_kind == "inline":
+            hand_back(self, self._polled)
+        return super().destroy_node()
 
     def _on_request(self, msg):
         self.ctl.request(int(msg.gear))

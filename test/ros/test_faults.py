@@ -20,6 +20,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 from pgbox_msgs.msg import GearboxState, GearRequest, ShiftStatus  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.ros.loop_trace import read_trace  # noqa: E402
+from pgbox_sim.ros.polled import hand_back, polled_subscription, take_queued  # noqa: E402
 from pgbox_sim.ros.stamps import seconds  # noqa: E402
 from pgbox_sim.tools.bench_faults import SUBSCRIBERS  # noqa: E402   (the 50 readers' process)
 from conftest import spin_until  # noqa: E402
@@ -49,14 +50,17 @@ def _stop(proc):
 
 
 class Probe:
-    """States, diagnostics and shift events of one namespace, gear requests into it."""
+    """States, diagnostics and shift events of one namespace, gear requests into it. The
+    states are taken in batches from a polled subscription (pgbox_sim.ros.polled), not by an
+    executor woken for each: a probe that way used half a core at 1 kHz and, on a loaded
+    machine, fell behind the stream it was there to watch."""
 
     def __init__(self, ns):
         self.ctx = rclpy.context.Context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node("fault_probe", namespace=ns, context=self.ctx)
         self.stamps, self.arrivals, self.gears, self.diags, self.events = [], [], [], [], []
-        self.node.create_subscription(GearboxState, "state", self._on_state, STATE_QOS)
+        self.state_sub = polled_subscription(self.node, GearboxState, "state", STATE_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
         self.node.create_subscription(ShiftStatus, "shift_status", self.events.append, EVENT_QOS)
         self.requests = self.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
@@ -64,10 +68,13 @@ class Probe:
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
 
-    def _on_state(self, msg):
-        self.stamps.append(seconds(msg.header))
-        self.arrivals.append(time.monotonic())
-        self.gears.append(msg.gear)
+    def _take_states(self):
+        # the arrival: the middleware's receive stamp (wall clock), on the monotonic clock
+        mono, wall_ns = time.monotonic(), time.time_ns()
+        for msg, info in take_queued(self.state_sub, 1000000):
+            self.stamps.append(seconds(msg.header))
+            self.arrivals.append(mono - (wall_ns - info["received_timestamp"]) * 1e-9)
+            self.gears.append(msg.gear)
 
     def _on_diag(self, msg):
         for st in msg.status:
@@ -79,7 +86,10 @@ class Probe:
         self.wait_for(lambda: False, seconds_)
 
     def wait_for(self, predicate, timeout):
-        return spin_until(self.executor, predicate, timeout)
+        def taken():
+            self._take_states()
+            return predicate()
+        return spin_until(self.executor, taken, timeout)
 
     def request(self, gear):
         self.requests.publish(GearRequest(gear=gear))
@@ -102,6 +112,7 @@ class Probe:
         return int(np.sum(np.round(np.diff(st) / 1e-3) - 1)), len(st)
 
     def close(self):
+        hand_back(self.node, [self.state_sub])
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 

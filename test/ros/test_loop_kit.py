@@ -403,8 +403,8 @@ def run_demo(tmp_path, *args, timeout=150):
                           env=ENV, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     # 1 only where a step's shift failed in real time (the demo's own verdict, which a slow
     # or loaded VM gives: the shifts are asserted offline and in lockstep)
-    assert proc.returncode == 0 or (proc.returncode == 1 and proc.stderr.strip() ==
-                                    "demo: not every step reached its gear"), \
+    assert proc.returncode == 0 or (proc.returncode == 1 and proc.stderr.strip().endswith(
+        "demo: not every step reached its gear")), \
         proc.stdout[-3000:] + proc.stderr[-3000:]
     text = proc.stdout
     assert "shift quality (live" in text and "t   " in text      # the table and status lines
@@ -418,7 +418,8 @@ def run_demo(tmp_path, *args, timeout=150):
     lost = int(round((stamps[-1] - stamps[0]) / 1e-3)) + 1 - stamps.size
     assert stamps[0] == pytest.approx(1e-3) and lost == 0, (stamps.size, lost)
     np.testing.assert_allclose(np.diff(stamps), 1e-3, atol=1e-9)
-    assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox")
+    # (the space: the bench's /pgbox_test/... namespaces are not the demo's)
+    assert not _processes_with(str(out)) and not _processes_with("__ns:=/pgbox ")
     return text, [m for _, m in msgs["/pgbox/state"]]
 
 
