@@ -29,7 +29,7 @@ from rclpy.serialization import deserialize_message
 
 from .command_wire import CdrReader
 from .commands import CommandError
-from .polled import hand_back, polled_subscription, take_queued
+from .polled import hand_back, polled_subscription, take_queued, wait_for_messages
 
 REFRESH_S = 0.01   # [s] between refreshes of the topics that have publishers (realtime mode)
 
@@ -84,6 +84,12 @@ class CommandIntake:
                     continue
                 handler(msg if msg is not None else deserialize_message(data, sub.msg_type), info)
         return n
+
+    def wait(self, timeout_s):
+        """Block until a message is queued on one of the subscriptions (or `timeout_s` [s]
+        passes): a wait set of these subscriptions only."""
+        if self._subs:
+            wait_for_messages([e[0] for e in self._subs], self._node.context, timeout_s)
 
     def unmatched(self):
         """Topics with publishers in the graph that the subscription has not matched (their QoS

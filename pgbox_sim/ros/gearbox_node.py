@@ -51,7 +51,7 @@ from .state_message import StateMessages
 from .state_publisher import state_publisher
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
-REPLY_POLL_S = 1e-4    # [s] lockstep: between takes while a tick waits for its reply
+REPLY_WAIT_S = 0.05    # [s] lockstep: the longest wait on the commands between checks
 GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
 
 
@@ -460,9 +460,10 @@ class GearboxSimNode(Node):
         deadline = time.monotonic() + self._reply_timeout
         self._intake.take()
         while not gate.ready():
-            if time.monotonic() > deadline:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
                 return False
-            time.sleep(REPLY_POLL_S)
+            self._intake.wait(min(left, REPLY_WAIT_S))   # wakes as a command comes
             self._intake.take()
         self._intake.take()   # what came with the reply (its torque reduction)
         gate.release()
