@@ -75,6 +75,18 @@ def make_controller(suite, on_event):
                        f"and python controllers")
 
 
+def tick_script(runner, step_times, t, input_speed, output_speed, vehicle_speed, gear):
+    """The script's actions for the state at `t` [s] (:class:`ScriptRunner.tick`), noting in
+    `step_times` when each step was applied (a request: when it was sent)."""
+    before = runner.index
+    actions = runner.tick(t, input_speed, output_speed, vehicle_speed, gear)
+    last = runner.index if actions and actions[-1][0] == "request" else runner.index - 1
+    for i in range(before, last + 1):
+        if i < len(step_times) and step_times[i] is None:
+            step_times[i] = t
+    return actions
+
+
 def _node_value(suite, case, name):
     short = name[len("initial_"):] if name.startswith("initial_") else None
     if short is not None and short in case.initial:
@@ -141,13 +153,8 @@ def run_case(suite, case):
     for _ in range(n):
         t = sim.t
         w = sim.speeds
-        before = runner.index
-        actions = runner.tick(t, w[i_in], w[i_out], sim.vehicle_speed if pt.vehicle else None,
-                              sim.gear)
-        last = runner.index if actions and actions[-1][0] == "request" else runner.index - 1
-        for i in range(before, last + 1):
-            if i < len(step_times) and step_times[i] is None:
-                step_times[i] = t
+        actions = tick_script(runner, step_times, t, w[i_in], w[i_out],
+                              sim.vehicle_speed if pt.vehicle else None, sim.gear)
         for kind, value in actions:
             if kind == "request":
                 ctl.request(int(value))

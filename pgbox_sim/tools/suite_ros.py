@@ -23,7 +23,6 @@ running (``external: NS``). In lockstep it must answer every state with its
 Every state and shift event goes to the case's rosbag2 (MCAP) as it is taken; the record the
 verdicts read is read back from that bag (:func:`~pgbox_sim.ros.bag.read_run`).
 """
-import math
 import os
 import re
 import signal
@@ -35,7 +34,8 @@ from pathlib import Path
 from ..control.demo_script import ScriptRunner
 from ..control.shift_quality import shift_reports
 from ..model.config_files import config_path
-from .suite_offline import CaseRunError
+from ..ros.stamps import seconds as stamp_s
+from .suite_offline import CaseRunError, tick_script
 
 BENCH_STEP_TICKS = 10       # ticks per ~/step call (the script's time resolution)
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
@@ -201,7 +201,6 @@ class _Bench:
         from rclpy.serialization import serialize_message
 
         from ..ros.polled import take_queued
-        from ..ros.stamps import seconds as stamp_s
         n = 0
         for raw, _ in take_queued(self.state_sub, 100000) if self.state_sub else ():
             self.writer.write(self.conn_state, self._stamp_ns(raw), raw)
@@ -427,7 +426,6 @@ def _drive(bench, procs, suite, case, realtime):
                                        f"states of gearbox_sim did not reach the bench")
                 bench.spin(0.001)
         state = bench.newest()
-        from ..ros.stamps import seconds as stamp_s
         t = stamp_s(state.header)
         for ev in bench.events[seen:]:
             if ev[1] != "phase":
@@ -435,13 +433,8 @@ def _drive(bench, procs, suite, case, realtime):
         seen = len(bench.events)
         gear = None if state.gear == bench.GearboxState.GEAR_NONE else int(state.gear)
         w = state.speed
-        before = runner.index
-        actions = runner.tick(t, w[gb.input_index], w[gb.output_index],
+        actions = tick_script(runner, step_times, t, w[gb.input_index], w[gb.output_index],
                               state.vehicle_speed if suite.powertrain.vehicle else None, gear)
-        last = runner.index if actions and actions[-1][0] == "request" else runner.index - 1
-        for i in range(before, last + 1):
-            if i < len(step_times) and step_times[i] is None:
-                step_times[i] = t
         for kind, value in actions:
             if kind == "request":
                 answer = bench.request(int(value))
@@ -450,6 +443,4 @@ def _drive(bench, procs, suite, case, realtime):
                 seen = len(bench.events)
             else:
                 bench.send(kind, value)
-        if math.isnan(t):
-            raise CaseRunError("a state without a time")
     return step_times
