@@ -25,6 +25,13 @@ def _is_suite(path):
     return isinstance(data, dict) and all(k in data for k in SUITE_MARKERS)
 
 
+def pytest_addoption(parser):
+    """``--pgbox-offline``: the suites' example controller in process, no ROS (as
+    ``pgbox-sim test --offline``)."""
+    parser.addoption("--pgbox-offline", action="store_true", default=False,
+                     help="pgbox_sim suites: run the example controller in process, no ROS")
+
+
 def pytest_collect_file(parent, file_path):
     """Collect suite files given to pytest (or found under its paths)."""
     if file_path.suffix in (".yaml", ".yml") and _is_suite(file_path):
@@ -42,6 +49,8 @@ class SuiteFile(pytest.File):
             suite = load_suite(self.path)
         except ConfigError as exc:
             raise self.CollectError(f"pgbox-sim test: {exc}") from None
+        if self.config.getoption("pgbox_offline", default=False):
+            suite.offline = True
         for case in suite.cases:
             item = CaseItem.from_parent(self, name=case.name)
             item.suite, item.case = suite, case
