@@ -303,6 +303,12 @@ def test_the_pytest_plugin_collects_each_case_as_a_test(tmp_path):
     from junitparser import JUnitXml
     names = {c.name for s in JUnitXml.fromfile(str(tmp_path / "pytest.xml")) for c in s}
     assert names == {"passes", "fails"}
+    # the bundled suite, its example controller in process (--pgbox-offline): no ROS started
+    proc = subprocess.run([PY, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           str(ROOT / "config" / "tests" / "zf_8hp70_car.yaml"),
+                           "--pgbox-offline", "-k", "garage_D_to_R or reverse_refused"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0 and "2 passed, 13 deselected" in proc.stdout, proc.stdout[-2000:]
 
 
 # ---- the bundled release suite ---------------------------------------------------------------
