@@ -11,6 +11,8 @@ These subscriptions have no QoS event handlers: an executor waiting on the node 
 by their events on every take (the middleware signals a subscription's events and its data
 alike).
 """
+import contextlib
+
 from rclpy.event_handler import SubscriptionEventCallbacks
 
 
@@ -66,16 +68,13 @@ def wait_for_messages(subs, context, timeout_s):
     [s] passes or the context shuts down; the wait set holds these subscriptions only (what
     makes it cheap: rclpy's executor builds one from every entity of the node each time)."""
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    handles = [s.handle for s in subs]
-    with context.handle:
+    with contextlib.ExitStack() as held:   # every handle kept alive through the wait
+        held.enter_context(context.handle)
+        handles = [s.handle for s in subs]
         for h in handles:
-            h.__enter__()
-        try:
-            wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
-            wait_set.clear_entities()
-            for h in handles:
-                wait_set.add_subscription(h)
-            wait_set.wait(int(timeout_s * 1e9))
-        finally:
-            for h in handles:
-                h.__exit__(None, None, None)
+            held.enter_context(h)
+        wait_set = _rclpy.WaitSet(len(handles), 0, 0, 0, 0, 0, context.handle)
+        wait_set.clear_entities()
+        for h in handles:
+            wait_set.add_subscription(h)
+        wait_set.wait(int(timeout_s * 1e9))

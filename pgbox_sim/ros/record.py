@@ -72,7 +72,7 @@ def _bag_qos(profile):
                zero, zero, QosLiveliness(1), zero, False)
 
 
-def _message_class(msgtype):
+def message_class(msgtype):
     """The Python class of ``pkg/msg/Name``."""
     import importlib
     pkg, kind, name = msgtype.split("/")
@@ -150,7 +150,7 @@ def main(argv=None):
         conn = writer.add_connection(name, msgtype, typestore=store,
                                      offered_qos_profiles=[_bag_qos(qos[qos_name])])
         counts[name] = 0
-        sub = polled_subscription(node, _message_class(msgtype), name,
+        sub = polled_subscription(node, message_class(msgtype), name,
                                   _deep(qos[qos_name]), raw=True)
         taken.append((sub, conn, name))
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..ros.loop_trace import longest_gap, read_trace
+from .proc_stats import cpu_seconds, rss_mib
 
 TARGET_RECORDER_CPU = 0.3   # share of one core the recorder of a 1 kHz node may take
 TARGET_GAP_S = 0.2          # the longest gap between two states, either side
@@ -114,11 +115,6 @@ def _stop(proc):
             proc.wait()
 
 
-def _rss_mib(pid):
-    with open(f"/proc/{pid}/status") as f:
-        return next(int(x.split()[1]) for x in f if x.startswith("VmRSS")) / 1024.0
-
-
 def _node(ns, trace, params, log):
     args = ["-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-r", f"__ns:={ns}",
             "-p", f"loop_trace:={trace}"]
@@ -146,13 +142,13 @@ def run_subscribers(workdir, params=()):
             assert probe.spin_until(lambda: len(probe.stamps) > 200, 60), "no states"
             for warm in (True, False):
                 if not warm:
-                    rss0, start = _rss_mib(node.pid), time.monotonic()
+                    rss0, start = rss_mib(node.pid), time.monotonic()
                 subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "3"], stdout=subprocess.PIPE,
                                         text=True)
                 probe.spin_until(lambda: subs.poll() is not None, 300)
                 subs.stdout.read()
                 probe.spin_until(lambda: False, 1.0)
-            rss1 = _rss_mib(node.pid)
+            rss1 = rss_mib(node.pid)
             st = probe.since(start)
             out = _gaps(trace, probe, start)
             out.update(missing=int(np.sum(np.round(np.diff(st) / 1e-3) - 1)),
@@ -190,12 +186,6 @@ def run_kill(workdir, params=()):
             _stop(node)
 
 
-def _cpu_s(pid):
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
 def run_recorder(workdir, params=(), seconds=20.0):
     """One run of the recorder scenario; its figures (dict)."""
     from ..ros.bag import read_run
@@ -207,9 +197,9 @@ def run_recorder(workdir, params=(), seconds=20.0):
         try:
             assert probe.spin_until(lambda: len(probe.stamps) > 200, 60), "no states"
             probe.spin_until(lambda: False, 2.0)   # the recorder's imports and match are done
-            cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
+            cpu0, t0 = cpu_seconds(rec.pid), time.monotonic()
             probe.spin_until(lambda: False, seconds)
-            share = (_cpu_s(rec.pid) - cpu0) / (time.monotonic() - t0)
+            share = (cpu_seconds(rec.pid) - cpu0) / (time.monotonic() - t0)
         finally:
             probe.close()
             _stop(rec)
@@ -219,45 +209,62 @@ def run_recorder(workdir, params=(), seconds=20.0):
                 lost=int(round((t[-1] - t[0]) / 1e-3)) + 1 - t.size)
 
 
+def _met(ok):
+    return "met" if ok else "missed"
+
+
+def _gaps_text(r):
+    ok = r["node_gap_s"] <= TARGET_GAP_S and r["probe_gap_s"] <= TARGET_GAP_S
+    return (f"node publish gap {r['node_gap_s'] * 1e3:.1f} ms, longest tick "
+            f"{r['node_tick_max_s'] * 1e3:.1f} ms, probe arrival gap "
+            f"{r['probe_gap_s'] * 1e3:.1f} ms (target <= {TARGET_GAP_S * 1e3:.0f}: {_met(ok)})")
+
+
+def report_subscribers(r):
+    """One line of a subscribers run's figures against their targets."""
+    return (f"{_gaps_text(r)}, missing {r['missing']}, memory {r['kb_per_reader']:.1f} kB per "
+            f"reader (target <= {TARGET_KB_PER_READER:.0f}: "
+            f"{_met(r['kb_per_reader'] <= TARGET_KB_PER_READER)})")
+
+
+def report_kill(r):
+    """One line of a kill run's figures."""
+    return (f"{_gaps_text(r)}, states in the 2 s after the kill: {r['published_2s']} "
+            f"published, {r['received_2s']} received")
+
+
+def report_recorder(r):
+    """One line of a recorder run's figures against their targets."""
+    return (f"{r['recorder_cpu'] * 100:.0f} % of a core (target <= "
+            f"{TARGET_RECORDER_CPU * 100:.0f} %: {_met(r['recorder_cpu'] <= TARGET_RECORDER_CPU)}), "
+            f"{r['states']} states in the bag, {r['lost']} lost (target 0: {_met(r['lost'] == 0)})")
+
+
+#: scenario -> (its run, its report)
+SCENARIOS = {"subscribers": (run_subscribers, report_subscribers),
+             "kill": (run_kill, report_kill),
+             "recorder": (run_recorder, report_recorder)}
+
+
 def main(argv=None):
     """Entry point: run the scenarios, print each run's figures against the targets."""
     ap = argparse.ArgumentParser(prog="bench_faults", description=__doc__.split("\n")[0])
-    ap.add_argument("scenarios", nargs="*", metavar="subscribers|kill|recorder",
+    ap.add_argument("scenarios", nargs="*", metavar="|".join(SCENARIOS),
                     help="the scenarios to run (default: all)")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE")
     args = ap.parse_args(argv)
-    runs = {"subscribers": run_subscribers, "kill": run_kill, "recorder": run_recorder}
-    unknown = [s for s in args.scenarios if s not in runs]
+    unknown = [s for s in args.scenarios if s not in SCENARIOS]
     if unknown:
-        ap.error(f"scenario {unknown[0]!r}: expected subscribers, kill or recorder")
-    args.scenarios = args.scenarios or list(runs)
+        ap.error(f"scenario {unknown[0]!r}: expected one of {', '.join(SCENARIOS)}")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(20 + os.getpid() % 80))
     with tempfile.TemporaryDirectory(prefix="bench_faults_") as tmp:
-        for name in args.scenarios:
+        for name in args.scenarios or list(SCENARIOS):
+            run, report = SCENARIOS[name]
             for k in range(args.repeat):
-                r = runs[name](Path(tmp), args.node_param)
-                if name == "recorder":
-                    print(f"recorder run {k + 1}: {r['recorder_cpu'] * 100:.0f} % of a core "
-                          f"(target <= {TARGET_RECORDER_CPU * 100:.0f} %: "
-                          f"{'met' if r['recorder_cpu'] <= TARGET_RECORDER_CPU else 'missed'}), "
-                          f"{r['states']} states in the bag, {r['lost']} lost (target 0: "
-                          f"{'met' if r['lost'] == 0 else 'missed'})", flush=True)
-                    continue
-                gap_ok = r["node_gap_s"] <= TARGET_GAP_S and r["probe_gap_s"] <= TARGET_GAP_S
-                text = (f"{name} run {k + 1}: node publish gap {r['node_gap_s'] * 1e3:.1f} ms, "
-                        f"longest tick {r['node_tick_max_s'] * 1e3:.1f} ms, probe arrival gap "
-                        f"{r['probe_gap_s'] * 1e3:.1f} ms (target <= {TARGET_GAP_S * 1e3:.0f}: "
-                        f"{'met' if gap_ok else 'missed'})")
-                if name == "subscribers":
-                    text += (f", missing {r['missing']}, memory {r['kb_per_reader']:.1f} kB per "
-                             f"reader (target <= {TARGET_KB_PER_READER:.0f}: "
-                             f"{'met' if r['kb_per_reader'] <= TARGET_KB_PER_READER else 'missed'})")
-                else:
-                    text += (f", states in the 2 s after the kill: {r['published_2s']} published, "
-                             f"{r['received_2s']} received")
-                print(text, flush=True)
+                print(f"{name} run {k + 1}: {report(run(Path(tmp), args.node_param))}",
+                      flush=True)
     return 0
 
 

@@ -30,6 +30,8 @@ import time
 
 import numpy as np
 
+from .proc_stats import cpu_seconds, rss_mib
+
 EXECUTORS = ("single_threaded", "events", "inline")
 TARGET_TICK_P50_US = 60.0
 TARGET_CPU_PCT = 15.0
@@ -39,20 +41,6 @@ DRIFT_WINDOW_S = 10.0
 # [N*m] load after each soak shift: in 4th the box slows down until 4->3 fits (input under the
 # controller's 240 rad/s), in 3rd it speeds up again (the paper box's input characteristic)
 SOAK_LOAD_NM = {4: 9000.0, 3: 2500.0}  # drift: median offset of the last window against the first
-
-
-def _proc_cpu_s(pid):
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _rss_mib(pid):
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS"):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 def _stop(proc, name):
@@ -171,7 +159,7 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     while time.monotonic() < warm:
         rclpy.spin_once(node, timeout_sec=0.002)
     arrivals.clear(), stamps.clear(), diags.clear(), received.clear()
-    cpu0, rss0, t0 = _proc_cpu_s(node_proc.pid), _rss_mib(node_proc.pid), time.monotonic()
+    cpu0, rss0, t0 = cpu_seconds(node_proc.pid), rss_mib(node_proc.pid), time.monotonic()
     rss_warm = None
     want["at"] = t0
     k, next_cmd = 0, time.monotonic()
@@ -182,7 +170,7 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
                 req_pub.publish(GearRequest(gear=want["gear"]))
                 want["at"] = now + 3.0   # asked again unless the shift reports first
             if rss_warm is None and now - t0 >= SOAK_WARM_S:
-                rss_warm = _rss_mib(node_proc.pid)
+                rss_warm = rss_mib(node_proc.pid)
         elif now >= next_cmd:
             k += 1
             value = float(k)  # [Pa]: negligible friction on the open brake F6
@@ -193,8 +181,8 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
             next_cmd += 0.05
         rclpy.spin_once(node, timeout_sec=0.002)
     wall = time.monotonic() - t0
-    cpu = 100.0 * (_proc_cpu_s(node_proc.pid) - cpu0) / wall
-    rss1 = _rss_mib(node_proc.pid)
+    cpu = 100.0 * (cpu_seconds(node_proc.pid) - cpu0) / wall
+    rss1 = rss_mib(node_proc.pid)
     for proc, name in ((ctl_proc, "shift_controller"), (node_proc, "gearbox_sim")):
         if proc is not None:
             _stop(proc, name)

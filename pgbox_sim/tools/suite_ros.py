@@ -40,6 +40,9 @@ from .suite_offline import CaseRunError, tick_script
 BENCH_STEP_TICKS = 10       # ticks per ~/step call (the script's time resolution)
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
+#: the bench's publishers by what they send -> their topic (relative to the namespace)
+SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
+               "load": "load_torque", "input_torque": "input_torque"}
 PHASE_WORD = re.compile(r"(\w+) phase$")
 
 
@@ -136,34 +139,28 @@ class _Bench:
     """The bench's node under the case's namespace: the driver, the state and status takes,
     the bag."""
 
-    def __init__(self, context, ns, bag_dir, gearbox):
+    def __init__(self, context, ns, bag_dir):
         import rclpy
-        from pgbox_msgs.msg import (DriverInput, GearboxState, GearRequest, RoadGrade,
-                                    ShiftStatus, TorqueCommand)
+        from pgbox_msgs.msg import GearboxState, ShiftStatus
         from pgbox_msgs.srv import Step
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         from ..ros.bag_types import typestore
         from ..ros.polled import polled_subscription
         from ..ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
-        self.rclpy, self.gb = rclpy, gearbox
+        from ..ros.record import GEARBOX_TOPICS, message_class
         self.node = rclpy.create_node("pgbox_test_bench", namespace=ns, context=context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         node = self.node
-        self.GearboxState, self.ShiftStatus = GearboxState, ShiftStatus
+        self.GearboxState = GearboxState
         self._state_sub_args = (node, GearboxState, "state", STATE_QOS)
         self.state_sub = None   # subscribe_state(): in realtime its match starts the clock
         self.status_sub = polled_subscription(node, ShiftStatus, "shift_status", EVENT_QOS)
-        self.pubs = {
-            "driver": node.create_publisher(DriverInput, "driver_input", COMMAND_QOS),
-            "grade": node.create_publisher(RoadGrade, "road_grade", COMMAND_QOS),
-            "request": node.create_publisher(GearRequest, "gear_request", COMMAND_QOS),
-            "load": node.create_publisher(TorqueCommand, "load_torque", COMMAND_QOS),
-            "input_torque": node.create_publisher(TorqueCommand, "input_torque", COMMAND_QOS),
-        }
-        self.msgs = dict(DriverInput=DriverInput, RoadGrade=RoadGrade, GearRequest=GearRequest,
-                         TorqueCommand=TorqueCommand)
+        # what the bench sends: the recorder's topics and types (ros.record.GEARBOX_TOPICS)
+        self.pubs = {key: node.create_publisher(message_class(GEARBOX_TOPICS[topic][0]), topic,
+                                                COMMAND_QOS)
+                     for key, topic in SENT_TOPICS.items()}
         self.step_client = node.create_client(Step, "gearbox_sim/step")
         self.Step = Step
         store = typestore()
@@ -175,14 +172,10 @@ class _Bench:
                                                       "pgbox_msgs/msg/ShiftStatus",
                                                       typestore=store)
         # what the bench sends goes to the bag too: a case's bag replays (``replay: BAG``)
-        self.conn_sent = {
-            key: self.writer.add_connection(pub.topic_name, msgtype, typestore=store)
-            for key, pub, msgtype in (
-                ("driver", self.pubs["driver"], "pgbox_msgs/msg/DriverInput"),
-                ("grade", self.pubs["grade"], "pgbox_msgs/msg/RoadGrade"),
-                ("request", self.pubs["request"], "pgbox_msgs/msg/GearRequest"),
-                ("load", self.pubs["load"], "pgbox_msgs/msg/TorqueCommand"),
-                ("input_torque", self.pubs["input_torque"], "pgbox_msgs/msg/TorqueCommand"))}
+        self.conn_sent = {key: self.writer.add_connection(self.pubs[key].topic_name,
+                                                          GEARBOX_TOPICS[topic][0],
+                                                          typestore=store)
+                          for key, topic in SENT_TOPICS.items()}
         self.last_raw, self.states, self.events = None, 0, []
         self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
 
@@ -241,14 +234,16 @@ class _Bench:
 
     def send(self, kind, value):
         """Publish a script action (a pedal or a brake goes with the other's value held)."""
-        m = self.msgs
         if kind in ("pedal", "brake"):
             setattr(self, kind, float(value))
-            self._publish("driver", m["DriverInput"](pedal=self.pedal, brake=self.brake))
+            self._publish("driver", self._message("driver", pedal=self.pedal, brake=self.brake))
         elif kind == "grade":
-            self._publish("grade", m["RoadGrade"](grade=float(value)))
+            self._publish("grade", self._message("grade", grade=float(value)))
         else:
-            self._publish(kind, m["TorqueCommand"](torque=float(value)))
+            self._publish(kind, self._message(kind, torque=float(value)))
+
+    def _message(self, key, **fields):
+        return self.pubs[key].msg_type(**fields)
 
     def _publish(self, key, msg):
         """Publish on the bench's `key` topic, and write it to the bag at the newest state's
@@ -262,7 +257,7 @@ class _Bench:
         """Send a gear request; the controller's answer ``(event, to_gear, message)``, or
         None from a controller that answers none within ANSWER_TIMEOUT_S."""
         seen = len(self.events)
-        self._publish("request", self.msgs["GearRequest"](gear=int(gear)))
+        self._publish("request", self._message("request", gear=int(gear)))
         end = time.monotonic() + ANSWER_TIMEOUT_S
         while time.monotonic() < end:
             self.take()
@@ -356,7 +351,7 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     bench = None
     try:
-        bench = _Bench(context, ns, bag_dir, gb)
+        bench = _Bench(context, ns, bag_dir)
         bench.brake = float(case.initial.get("brake", suite.node.get("initial_brake", 0.0)))
         ctl = _controller_command(suite, ns)
         if ctl is not None:
