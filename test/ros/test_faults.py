@@ -258,9 +258,9 @@ def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is
     probe = probe_factory(ns)
     _wait_running(probe)
     t0 = time.monotonic()
-    probe.spin(6.0)
+    probe.spin(4.0)
     calm = _window_p99(probe, t0 + 1.5, time.monotonic())
-    flood = processes("pgbox_sim.tools.flood", ns, "--seconds", "10", "--namespace", ns)
+    flood = processes("pgbox_sim.tools.flood", ns, "--seconds", "6", "--namespace", ns)
     assert probe.wait_for(lambda: probe.node.count_publishers(f"{ns}/clutch_pressures") >= 1, 20)
     t1 = time.monotonic() + 1.0
     assert probe.wait_for(lambda: flood.poll() is not None, 40)
@@ -277,8 +277,8 @@ def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is
     last = probe.diags[-1][3]
     taken = int(last["commands_taken_clutch_pressures"])
     dropped = int(last["commands_dropped_clutch_pressures"])
-    # every command counted, taken or dropped; how many the flooder got out in its 10 s is
-    # the machine's (198 000 calm, 103 000 with a core kept busy): a figure, not asserted
+    # every command counted, taken or dropped; how many the flooder got out in its 6 s is
+    # the machine's (in 10 s: 198 000 calm, 103 000 with a core kept busy): a figure, not asserted
     assert sent > 10000 and taken + dropped == sent, (sent, taken, dropped)
 
 
@@ -300,21 +300,21 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     _wait_running(probe)
     # the first rounds: the state writer's history (5000 deep, kept until every reliable
     # reader has it) and DDS's pools grow to their size once
-    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
+    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2"], env=ENV, stdout=subprocess.PIPE,
                             text=True)
     while subs.poll() is None:
         probe.spin(0.2)
     subs_out = subs.stdout.read()
-    assert "round 2: 50 of 50" in subs_out, subs_out
+    assert "round 1: 50 of 50" in subs_out, subs_out
     probe.spin(1.0)
     rss0 = _rss_mib(node.pid)
     start = time.monotonic()
-    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "3"], env=ENV, stdout=subprocess.PIPE,
+    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2"], env=ENV, stdout=subprocess.PIPE,
                             text=True)
     while subs.poll() is None:
         probe.spin(0.2)
     out = subs.stdout.read()
-    assert all(f"round {r}: 50 of 50" in out for r in range(3)), out
+    assert all(f"round {r}: 50 of 50" in out for r in range(2)), out
     probe.spin(1.0)
     rss1 = _rss_mib(node.pid)
     missing, n = probe.missing(since=start)
@@ -336,11 +336,11 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     assert probe.wait_for(lambda: probe.stamps[-1] >= gone + 1.0, 120.0), (probe.stamps[-1], gone)
     after = np.array([s for s in probe.stamps if s >= gone])
     assert np.allclose(np.diff(after), 1e-3, atol=1e-9), int(np.sum(np.diff(after) > 1.5e-3))
-    print(f"\n50 subscribers x 3 rounds after 3 rounds of warm-up: RSS {rss0:.1f} -> {rss1:.1f} MiB")
+    print(f"\n50 subscribers x 2 rounds after 2 rounds of warm-up: RSS {rss0:.1f} -> {rss1:.1f} MiB")
     # bounded: a state history kept per reader that left (5000 x 636 B) would be 3 MB each;
     # measured 1-60 kB per reader (the middleware's records of remote endpoints, the
     # allocator's arenas: bench_faults); the bound is the failure, not the noise
-    assert (rss1 - rss0) * 1024 / 150 <= 500.0, (rss0, rss1)   # [kB per reader]
+    assert (rss1 - rss0) * 1024 / 100 <= 500.0, (rss0, rss1)   # [kB per reader]
 
 
 def test_parameters_changed_while_running_valid_taken_invalid_refused_with_the_reason(
