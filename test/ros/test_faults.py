@@ -23,6 +23,7 @@ from pgbox_sim.ros.loop_trace import read_trace  # noqa: E402
 from pgbox_sim.ros.polled import hand_back, polled_subscription, take_queued  # noqa: E402
 from pgbox_sim.ros.stamps import seconds  # noqa: E402
 from pgbox_sim.tools.bench_faults import SUBSCRIBERS  # noqa: E402   (the 50 readers' process)
+from pgbox_sim.tools.proc_stats import rss_mib  # noqa: E402
 from conftest import spin_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -282,13 +283,6 @@ def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is
     assert sent > 10000 and taken + dropped == sent, (sent, taken, dropped)
 
 
-def _rss_mib(pid):
-    with open(f"/proc/{pid}/status") as f:
-        return next(int(x.split()[1]) for x in f if x.startswith("VmRSS")) / 1024.0
-
-
-
-
 def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history_each(
         processes, probe_factory, tmp_path):
     ns = "/fault_subs"
@@ -307,7 +301,7 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     subs_out = subs.stdout.read()
     assert "round 1: 50 of 50" in subs_out, subs_out
     probe.spin(1.0)
-    rss0 = _rss_mib(node.pid)
+    rss0 = rss_mib(node.pid)
     start = time.monotonic()
     subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2"], env=ENV, stdout=subprocess.PIPE,
                             text=True)
@@ -316,7 +310,7 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     out = subs.stdout.read()
     assert all(f"round {r}: 50 of 50" in out for r in range(2)), out
     probe.spin(1.0)
-    rss1 = _rss_mib(node.pid)
+    rss1 = rss_mib(node.pid)
     missing, n = probe.missing(since=start)
     publisher = {k: v for k, v in probe.diags[-1][3].items() if k.startswith(("states_",
                                                                                "publish_"))}
