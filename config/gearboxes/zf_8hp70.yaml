@@ -25,7 +25,8 @@ inertias:                          # [kg*m^2]
   # output: carrier 4, the drum of clutch D and the output shaft (0.03) + an 1800 kg car on
   # 0.33 m wheels through a 3.15 final drive reflected to the gearbox output:
   # 1800*0.33^2/3.15^2 = 19.75; so that the box runs against a constant load torque as in a car
-  - {name: output, inertia: 19.78}
+  # (stand_in: that part, which a driveline takes off: its body carries the car)
+  - {name: output, inertia: 19.78, stand_in: 19.75}
 
 planetary_sets:
   - {name: set1, sun: S12, ring: R1, carrier: C1R4, teeth: {sun: 48, ring: 96}}

@@ -26,15 +26,20 @@
 #define BRK_SHIFT 32
 
 /* constants vector: m, nc, nk, nu, in_obs, a, b, decay, eps, below, above, nseg, the offset of
- * the engine section (0: none), the offset of the converter section (0: none), then c_F[nc],
+ * the engine section (0: none), the offset of the converter section (0: none), the number of
+ * compliance torque states K (the shaft's and a driveline's), the offset of the tyre section
+ * (0: none), then c_F[nc],
  * capacity per pressure[nc], free direction[nc], segments[4 * nseg], then the sections:
  *   engine: reduction floor, drag table, full-load table
  *   converter: engine (pump) inertia index, turbine inertia index, 1/K^2 table, torque ratio table
+ *   tyre: wheel and body inertia index, the tread's state index in x, the index in u of its
+ *         two forcing terms, saturation torque, relaxation rate per body speed, damping over
+ *         stiffness (driveline.py: Tyre.forcing)
  * a table being n, x[n], y[n]. */
-#define HEAD 14
+#define HEAD 16
 
 typedef struct {
-    Py_ssize_t m, nc, nk, nu;
+    Py_ssize_t m, nc, nk, nu, K;
     Py_ssize_t X, OBS, U, UPREV, T, MU, MUPREV, P, DIR, ARMED, NEEDED, MINPREV, LOAD, INCMD,
         PEND, ENG, DRAG, WZ, WOUT, WU, WMU, size;
 } layout_t;
@@ -45,6 +50,7 @@ static void make_layout(layout_t *L, const double *con)
     L->nc = (Py_ssize_t)con[1];
     L->nk = (Py_ssize_t)con[2];
     L->nu = (Py_ssize_t)con[3];
+    L->K = (Py_ssize_t)con[14];
     L->X = 0;
     L->OBS = L->X + L->m;
     L->U = L->OBS + L->nk;
@@ -159,11 +165,20 @@ static void converter_torques(const double *sec, double wp, double wt, double *o
     out[0] = out[1] = t;
 }
 
+/* The tyre's two forcing terms from the trial's state: as driveline.Tyre.forcing. */
+static void tyre_forcing(const double *sec, const double *x, const double *speeds, double *u)
+{
+    const double mc = x[(Py_ssize_t)sec[2]], t_max = sec[4];
+    const double relax = sec[5] * fabs(speeds[(Py_ssize_t)sec[1]]);
+    u[0] = mc - t_max * tanh(mc / t_max) + sec[6] * relax * mc;
+    u[1] = -relax * mc;
+}
+
 static int64_t nominal_step(double *st, const double *con, const double *fast,
                             const double *react, int64_t mask, double in_end, double load_end,
                             const layout_t *L)
 {
-    const Py_ssize_t m = L->m, nc = L->nc, nk = L->nk, nu = L->nu;
+    const Py_ssize_t m = L->m, nc = L->nc, nk = L->nk, nu = L->nu, K = L->K;
     const Py_ssize_t in_obs = (Py_ssize_t)con[4];
     const double a = con[5], b = con[6], decay = con[7], eps = con[8];
     const double below = con[9], above = con[10];
@@ -216,6 +231,7 @@ static int64_t nominal_step(double *st, const double *con, const double *fast,
     const double *slip1 = out + m;
     double *T1 = out + m + nk;
     const Py_ssize_t eng_off = (Py_ssize_t)con[12], conv_off = (Py_ssize_t)con[13];
+    const Py_ssize_t tyre_off = (Py_ssize_t)con[15];
     if (have_in) {
         u1[0] = in_end;
     } else if (eng_off) {
@@ -249,14 +265,18 @@ static int64_t nominal_step(double *st, const double *con, const double *fast,
         u1[2 + i] += cF[i] * p_end[i] * mu1[i] * d[i];
     }
     if (conv_off) { /* pump and turbine torques from the trial's speeds */
-        const double *sec = con + conv_off, *speeds = out + m + nc + 1;
+        const double *sec = con + conv_off, *speeds = out + m + nc + K;
         converter_torques(sec, speeds[(Py_ssize_t)sec[0]], speeds[(Py_ssize_t)sec[1]], u1 + 2 + nc);
+    }
+    if (tyre_off) { /* the tyre's slip and relaxation from the trial's state */
+        const double *sec = con + tyre_off;
+        tyre_forcing(sec, out, out + m + nc + K, u1 + (Py_ssize_t)sec[3]);
     }
     /* the reactions corrected for u's true value */
     for (i = 0; i < nc; i++) {
         if (!((mask >> i) & 1))
             continue;
-        const double *row = react + i * (nu + 1);
+        const double *row = react + i * (nu + K);
         double acc = 0.0;
         for (j = 0; j < nu; j++)
             acc += row[j] * (u1[j] - up[j]);
@@ -395,7 +415,7 @@ static int get_model(PyObject *const *args, buffers_t *B, layout_t *L)
                     "fast") < 0)
         return -1;
     B->n = 3;
-    if (get_doubles(args[3], &B->react, L->nc * (L->nu + 1), 0, "react") < 0)
+    if (get_doubles(args[3], &B->react, L->nc * (L->nu + L->K), 0, "react") < 0)
         return -1;
     B->n = 4;
     return 0;
@@ -473,11 +493,11 @@ static PyObject *py_nominal_step(PyObject *self, PyObject *const *args, Py_ssize
 
 static void state_row(const double *st, const layout_t *L, double t, int64_t mask, double *row)
 {
-    const Py_ssize_t nc = L->nc, nw = L->nk - L->nc - 1;
+    const Py_ssize_t nc = L->nc, nw = L->nk - L->nc - L->K;
     const double *obs = st + L->OBS, *u = st + L->U, *T = st + L->T;
     row[0] = t;
     for (Py_ssize_t j = 0; j < nw; j++)
-        row[1 + j] = obs[nc + 1 + j];
+        row[1 + j] = obs[nc + L->K + j];
     for (Py_ssize_t i = 0; i < nc; i++) {
         const int locked = (mask >> i) & 1;
         row[1 + nw + i] = obs[i];
@@ -512,7 +532,7 @@ static PyObject *py_run_steps(PyObject *self, PyObject *const *args, Py_ssize_t 
         release_all(&B);
         return NULL;
     }
-    const Py_ssize_t ncol = 1 + (L.nk - L.nc - 1) + 3 * L.nc + 3;
+    const Py_ssize_t ncol = 1 + (L.nk - L.nc - L.K) + 3 * L.nc + 3;
     Py_buffer vp, vin, vrows;
     if (get_doubles(args[5], &vp, k1 * L.nc, 0, "P") < 0) {
         release_all(&B);
@@ -570,7 +590,7 @@ static PyObject *py_state_row_into(PyObject *self, PyObject *const *args, Py_ssi
         return NULL;
     if (get_doubles(args[0], &vst, L.size, 0, "st") < 0)
         return NULL;
-    if (get_doubles(args[4], &vrow, 1 + (L.nk - L.nc - 1) + 3 * L.nc + 3, 1, "row") < 0) {
+    if (get_doubles(args[4], &vrow, 1 + (L.nk - L.nc - L.K) + 3 * L.nc + 3, 1, "row") < 0) {
         PyBuffer_Release(&vst);
         return NULL;
     }
@@ -635,7 +655,7 @@ static PyObject *py_outputs_into(PyObject *self, PyObject *const *args, Py_ssize
     if (PyObject_GetBuffer(args[5], &vcp, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
         goto release;
     got = 5;
-    const Py_ssize_t nc = L.nc, nw = L.nk - L.nc - 1;
+    const Py_ssize_t nc = L.nc, nw = L.nk - L.nc - L.K;
     const Py_ssize_t size[NOUT] = {8 * nw, 8 * nc, 8 * nc, 8 * nc, 8 * nc, nc, 8, 8, 8, 8, 1};
     const int64_t *off = (const int64_t *)voff.buf, *cp = (const int64_t *)vcp.buf;
     const Py_ssize_t ncp = vcp.len / 8;
@@ -660,7 +680,7 @@ static PyObject *py_outputs_into(PyObject *self, PyObject *const *args, Py_ssize
     const double *st = (const double *)vst.buf, *obs = st + L.OBS, *u = st + L.U,
                  *T = st + L.T, *p = st + L.P, *cap_per_pa = con + HEAD + nc;
     char *buf = (char *)vbuf.buf;
-    put_doubles(buf, off[O_SPEEDS], obs + nc + 1, nw);
+    put_doubles(buf, off[O_SPEEDS], obs + nc + L.K, nw);
     put_doubles(buf, off[O_SLIPS], obs, nc);
     put_doubles(buf, off[O_PRESSURES], p, nc);
     put_doubles(buf, off[O_SHAFT], obs + nc, 1);
@@ -874,11 +894,11 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
                          DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
                          SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
                          HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT, "NOUT", NOUT,
-                         "STATE_DRAG", 1);
+                         "STATE_DRAG", 1, "TYRE", 1);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)

@@ -137,6 +137,19 @@ class TorqueCharacteristic:
 
 
 @dataclass(frozen=True)
+class Compliance:
+    """A torsional spring and damper between two members beyond the gearbox's own shaft (a
+    driveline's half-shafts, a tyre's tread): its torque state is one more state of the model,
+    as the shaft's elastic torque Mc is (docs/model.md section 10)."""
+
+    name: str
+    members: tuple       # (from, to) inertia names
+    row: np.ndarray      # (n,): w_from - w_to = row q
+    stiffness: float     # [N*m/rad]
+    damping: float       # [N*m*s/rad]
+
+
+@dataclass(frozen=True)
 class Gearbox:
     """A planetary gearbox with lumped inertias, an elastic shaft and friction elements.
 
@@ -180,6 +193,39 @@ class Gearbox:
     drive_index: int = None
     auxiliary: tuple = ()
     lockup: tuple = ()
+    # a driveline (docs/model.md section 10): the compliances after the shaft (their states
+    # follow Mc in x), the member the load torque acts on (None: the output), and for each
+    # extra torque the compliance whose state it drives instead of a member (-1: none)
+    compliances: tuple = ()
+    load_index: int = None
+    extra_rates: tuple = ()
+
+    @property
+    def n_compliances(self):
+        """Number of torque states in x: the shaft's Mc (zero without a shaft) and one per
+        :class:`Compliance`."""
+        return 1 + len(self.compliances)
+
+    @property
+    def compliance_rows(self):
+        """(k, n): row j gives the deflection rate of compliance j (0: the shaft) from q."""
+        return np.vstack([self.shaft_row, *(c.row for c in self.compliances)])
+
+    @property
+    def compliance_stiffness(self):
+        """(k,) [N*m/rad], the shaft's first."""
+        return np.array([self.stiffness, *(c.stiffness for c in self.compliances)])
+
+    @property
+    def compliance_damping(self):
+        """(k,) [N*m*s/rad], the shaft's first."""
+        return np.array([self.damping, *(c.damping for c in self.compliances)])
+
+    @property
+    def load_row(self):
+        """Row ``S[load]``: the speed of the member the load torque acts on (the output, or a
+        driveline's vehicle body)."""
+        return self.S[self.output_index if self.load_index is None else self.load_index]
 
     @property
     def drive(self):
@@ -289,6 +335,7 @@ class Gearbox:
         rows = [self.G[i] for i in sorted(set(locked) | set(self.lockup))]
         if self.shaft_names:
             rows.append(self.shaft_row)
+        rows += [c.row for c in self.compliances]
         if not rows:
             return np.eye(self.n_speeds)
         return null_space(np.vstack(rows))

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from .config_files import config_path
-from .gearbox import (GEAR_NEUTRAL, GEAR_VARIANT_BASE, GROUND, RANK_TOL, FrictionLaw, Gearbox,
-                      TorqueCharacteristic, gear_id, variant_of)
+from .gearbox import (GEAR_NEUTRAL, GEAR_VARIANT_BASE, GROUND, RANK_TOL, Compliance,
+                      FrictionLaw, Gearbox, TorqueCharacteristic, gear_id, variant_of)
 from .validate import (ConfigError, load_yaml_file, mapping, name, non_negative, number, positive,
                        sequence)
 
@@ -69,7 +69,8 @@ def load_gearbox(path):
 
 #: Sections of a gearbox file that describe the powertrain around it (read by
 #: :mod:`pgbox_sim.model.powertrain`; the gearbox alone ignores them).
-POWERTRAIN_SECTIONS = ("engine", "converter", "hydraulics", "vehicle", "sensors", "thermal")
+POWERTRAIN_SECTIONS = ("engine", "converter", "hydraulics", "vehicle", "sensors", "thermal",
+                       "driveline")
 
 
 def gearbox_from_dict(data, augment=None):
@@ -152,12 +153,12 @@ def gearbox_from_dict(data, augment=None):
         shaft_names=shaft_names, shaft_row=shaft_row, stiffness=stiffness, damping=damping,
         input_index=input_index, output_index=output_index, friction=friction, gears=gears,
         nominal_ratios=ratios, input_characteristic=characteristic, gear_keys=keys,
-        **_augmentation(augment, index, clutch_names))
+        **_augmentation(augment, index, clutch_names, S))
     _check_gears(gearbox)
     return gearbox
 
 
-def _augmentation(augment, index, clutch_names):
+def _augmentation(augment, index, clutch_names, S):
     """The Gearbox fields of a powertrain around the box (see :func:`gearbox_from_dict`)."""
     if not augment:
         return {}
@@ -168,17 +169,30 @@ def _augmentation(augment, index, clutch_names):
             row[index[member]] = direction
         row.setflags(write=False)
         rows.append(row)
+    compliances = []
+    for spec in augment.get("compliances", ()):
+        a, b = index[spec["from"]], index[spec["to"]]
+        row = S[a] - S[b]
+        row.setflags(write=False)
+        compliances.append(Compliance(name=spec["name"], members=(spec["from"], spec["to"]),
+                                      row=row, stiffness=float(spec["stiffness"]),
+                                      damping=float(spec["damping"])))
+    names = [c.name for c in compliances]
+    rates = tuple(names.index(r) + 1 if r is not None else -1
+                  for r in augment.get("extra_rates", [None] * len(rows)))
     return dict(drive_index=index[augment["drive"]] if augment.get("drive") else None,
                 auxiliary=tuple(clutch_names.index(c) for c in augment.get("auxiliary", ())),
                 lockup=tuple(clutch_names.index(c) for c in augment.get("lockup", ())),
-                extra_torque_rows=tuple(rows))
+                extra_torque_rows=tuple(rows), compliances=tuple(compliances),
+                load_index=index[augment["load"]] if augment.get("load") else None,
+                extra_rates=rates)
 
 
 def _inertias(items):
     sequence(items, "inertias", min_len=1)
     names, values = [], []
     for i, item in enumerate(items):
-        mapping(item, f"inertias[{i}]", required=("name", "inertia"))
+        mapping(item, f"inertias[{i}]", required=("name", "inertia"), optional=("stand_in",))
         nm = name(item["name"], f"inertias[{i}].name")
         if nm in names:
             raise ConfigError(f"inertias[{i}].name: duplicate inertia {nm!r}")
@@ -187,6 +201,11 @@ def _inertias(items):
                               "inertia; name the member otherwise")
         names.append(nm)
         values.append(positive(item["inertia"], f"inertias[{i}].inertia"))
+        if "stand_in" in item and not non_negative(item["stand_in"], f"inertias[{i}].stand_in") \
+                < values[-1]:
+            raise ConfigError(f"inertias[{i}].stand_in: {item['stand_in']!r} is not below the "
+                              f"member's inertia {item['inertia']!r} (it is the part of it that "
+                              "stands in for a vehicle)")
     return tuple(names), np.array(values)
 
 

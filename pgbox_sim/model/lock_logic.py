@@ -242,7 +242,8 @@ class ClutchLocks:
                 if mask >> i & 1 or (not free[i] and pressures[i] <= 0.0):
                     continue
                 trial = self.modes.mode(mask | 1 << i)
-                x_try = (trial.projection @ x[:-1]).tolist() + [x[-1]]
+                n = len(trial.projection)
+                x_try = (trial.projection @ x[:n]).tolist() + list(x[n:])
                 T_try = reactions(x_try, trial)
                 if free[i]:
                     holds = T_try[i] * free[i] <= 0.0   # the allowed sign (else a touch)

@@ -14,6 +14,10 @@ is solved once, symbolically, into two matrices that the real-time step only mul
 
 The state is ``x = (q, Mc)`` [rad/s, N*m] and the non-stiff forcing ``u = (Min, Mload, T_1..T_nc)``
 [N*m] enters linearly through ``f = B u - h My`` with ``My = Mc + mu h q`` (the shaft torque).
+A driveline adds compliances (docs/model.md section 10): ``Mc`` is then a vector, one torque
+state per compliance (the shaft's first, zero without a shaft), ``h`` a matrix ``H`` of their
+rows and ``f = B u - H^T My``; forcing terms may drive a compliance's state directly (a tyre's
+relaxation), through ``Bx``.
 Within a mode the dynamics are ``x' = A x + Bu u``; the trapezoidal rule over a step ``dt`` with
 ``u`` averaged between the ends gives ``x1 = Phi x0 + Gam (u0 + u1)``, stored as one matrix.
 """
@@ -41,21 +45,27 @@ class ModeTable:
     def __init__(self, gearbox, dt, eager=None):
         self.gearbox = gearbox
         self.dt = float(dt)
-        n, nc = gearbox.n_speeds, gearbox.n_clutches
+        n, nc, k = gearbox.n_speeds, gearbox.n_clutches, gearbox.n_compliances
         extra = gearbox.extra_torque_rows   # further external torques (a torque converter)
-        self.n, self.nc, self.m, self.nu = n, nc, n + 1, nc + 2 + len(extra)
+        self.n, self.nc, self.k, self.m, self.nu = n, nc, k, n + k, nc + 2 + len(extra)
         self.M_inv = np.linalg.inv(gearbox.M)
-        h = gearbox.shaft_row
+        H = self.H = gearbox.compliance_rows
+        self.stiffness, self.damping = gearbox.compliance_stiffness, gearbox.compliance_damping
         # generalized forces from the non-stiff torques u = (Min, Mload, T_1..T_nc, extra..)
-        self.B = np.column_stack([gearbox.drive_row, -gearbox.output_row, -gearbox.G.T,
+        self.B = np.column_stack([gearbox.drive_row, -gearbox.load_row, -gearbox.G.T,
                                   *(gearbox.S.T @ row for row in extra)])
-        # observation rows, the same in every mode: slips, shaft torque My, inertia speeds
+        # forcing terms that drive a compliance's torque state (a tyre's relaxation)
+        self.Bx = np.zeros((k, self.nu))
+        for j, rate in enumerate(gearbox.extra_rates):
+            if rate >= 0:
+                self.Bx[rate, nc + 2 + j] = 1.0
+        # observation rows, the same in every mode: slips, compliance torques My, speeds
         nw = gearbox.S.shape[0]
-        kin = np.zeros((nc + 1 + nw, self.m))
+        kin = np.zeros((nc + k + nw, self.m))
         kin[:nc, :n] = gearbox.G
-        kin[nc, :n] = gearbox.damping * h
-        kin[nc, n] = 1.0
-        kin[nc + 1:, :n] = gearbox.S
+        kin[nc:nc + k, :n] = self.damping[:, None] * H
+        kin[nc:nc + k, n:] = np.eye(k)
+        kin[nc + k:, :n] = gearbox.S
         self.kin = kin
         self._modes = {}
         build_all = nc <= EAGER_MODES_MAX_CLUTCHES if eager is None else eager
@@ -96,17 +106,18 @@ class Mode:
             R[list(self.locked)] = RL
         self.P, self.R = P, R
         self.projection = P @ gb.M  # M-orthogonal projection onto the mode's speeds
-        h = gb.shaft_row
+        H = table.H
         A = np.zeros((m, m))
-        A[:n, :n] = -gb.damping * np.outer(P @ h, h)
-        A[:n, n] = -P @ h
-        A[n, :n] = gb.stiffness * h
+        A[:n, :n] = -(P @ H.T) @ (table.damping[:, None] * H)
+        A[:n, n:] = -P @ H.T
+        A[n:, :n] = table.stiffness[:, None] * H
         self.A = A
         Bu = np.zeros((m, table.nu))
         Bu[:n] = P @ table.B
+        Bu[n:] = table.Bx
         self.Bu = Bu
-        # reactions from (u, My): T = R (B u - h My)
-        self.react = np.column_stack([R @ table.B, -(R @ h)])
+        # reactions from (u, My): T = R (B u - H^T My)
+        self.react = np.column_stack([R @ table.B, -(R @ H.T)])
         # d T_L / d u, per locked clutch: [(i, row over u), ...] for corrections in the step
         self.react_u = [(i, self.react[i, :table.nu].tolist()) for i in self.locked]
         self._table = table
@@ -118,9 +129,9 @@ class Mode:
         t = self._table
         nc, nu = t.nc, t.nu
         top = self.step  # (m + nkin, m + nu)
-        my = top[t.m + nc]  # shaft torque My1 as a function of [x0; u0 + u1]
-        react_my = self.react[:, nu]
-        rows_T = np.hstack([np.outer(react_my, my), self.react[:, :nu]])
+        my = top[t.m + nc:t.m + nc + t.k]  # compliance torques My1 of [x0; u0 + u1]
+        react_my = self.react[:, nu:]
+        rows_T = np.hstack([react_my @ my, self.react[:, :nu]])
         return np.vstack([np.hstack([top, np.zeros((top.shape[0], nu))]), rows_T])
 
     def step_matrix(self, dt):

@@ -14,7 +14,9 @@ The parts enter the one fixed-size model as data, so the exact lock framework co
   ``TCC`` is one more friction element between engine and turbine (the gearbox input);
 * the vehicle's translating mass joins the output member (m r^2 / i^2), its road load is the
   load torque, computed from its speed every step, and the service brake is one more friction
-  element ``BRAKE`` from the output member to the housing;
+  element ``BRAKE`` from the output member to the housing; with a driveline (driveline.py) the
+  mass is a member of its own behind shafts and tyres, the load acts on it and the brake on
+  the wheels;
 * hydraulics sit between the commanded setpoints and the clamp pressures the model sees;
 * temperatures (model/thermal.py) follow the elements' losses and change friction, fill, lag
   and the open elements' drag.
@@ -23,6 +25,7 @@ import copy
 from dataclasses import dataclass, field
 
 from .converter import converter_from_dict
+from .driveline import BODY, WHEELS, driveline_augment, driveline_from_dict
 from .engine import engine_from_dict
 from .config_files import config_path
 from .gearbox_file import POWERTRAIN_SECTIONS, bundled_gearboxes, gearbox_from_dict, gearbox_path
@@ -51,12 +54,27 @@ class Powertrain:
     sensor_seed: int = 0
     thermal: object = None    # ThermalData
     atf_sensor: object = None  # TemperatureSensorData: the ATF temperature as read
+    driveline: object = None  # DrivelineData
+    tyre: object = None       # driveline.Tyre: the tyres as the model sees them
+
+    @property
+    def body_index(self):
+        """Inertia index of the member carrying the car's mass: the body behind a driveline,
+        else the gearbox output."""
+        gb = self.gearbox
+        return gb.inertia_names.index(BODY) if self.driveline else gb.output_index
+
+    @property
+    def wheels_index(self):
+        """Inertia index of the driven wheels (the gearbox output without a driveline)."""
+        gb = self.gearbox
+        return gb.inertia_names.index(WHEELS) if self.driveline else gb.output_index
 
     @property
     def has_parts(self):
         """Whether anything beyond the gearbox is modelled."""
         return any((self.engine, self.converter, self.actuators, self.vehicle, self.sensors,
-                    self.thermal))
+                    self.thermal, self.driveline))
 
     @property
     def engine_index(self):
@@ -98,6 +116,18 @@ def powertrain_from_dict(data, base_dir="."):
             raise ConfigError(f"gearbox: {data['gearbox']!r} is not a gearbox file")
         sections = {k: data[k] for k in POWERTRAIN_SECTIONS if k in data}
         name = str(data.get("name", box.get("name", "powertrain")))
+        seen = {str(box_file.resolve())}
+        while isinstance(box.get("gearbox"), str):
+            # a powertrain built on another: its sections, ours in place of the same ones
+            sections = {**{k: box[k] for k in POWERTRAIN_SECTIONS if k in box}, **sections}
+            box_file = gearbox_path(box["gearbox"], base_dir=box_file.parent)
+            if str(box_file.resolve()) in seen:
+                raise ConfigError(f"gearbox: {data['gearbox']!r} names itself through "
+                                  f"{box['gearbox']!r}")
+            seen.add(str(box_file.resolve()))
+            box = load_yaml_file(box_file, "gearbox file", lambda d: d)
+            if not isinstance(box, dict):
+                raise ConfigError(f"gearbox: {data['gearbox']!r} is not a gearbox file")
     else:
         box = data
         sections = {k: data[k] for k in POWERTRAIN_SECTIONS if isinstance(data, dict) and k in data}
@@ -143,13 +173,24 @@ def _with_parts(name, box, base, sections):
         else:
             member = inertias[data["input"]]
             member["inertia"] = float(member["inertia"]) + engine.inertia
+    driveline = tyre = None
+    if "driveline" in sections:
+        if vehicle is None:
+            raise ConfigError("driveline: needs a vehicle section (its mass, wheel radius and "
+                              "final drive)")
+        driveline = driveline_from_dict(sections["driveline"])
     if vehicle is not None:
         if BRAKE in elements:
             raise ConfigError(f"vehicle: the gearbox already has an element named {BRAKE!r}, "
                               "which the vehicle's service brake takes")
-        out = inertias[data["output"]]
-        out["inertia"] = float(out["inertia"]) + vehicle.reflected_inertia
-        data["clutches"].append({"name": BRAKE, "kind": "brake", "inertia": data["output"],
+        if driveline is not None:   # the body behind shafts and tyres; the brakes on the wheels
+            tyre = driveline_augment(driveline, vehicle, data, inertias, augment)
+            braked = WHEELS
+        else:   # the car's mass on the output member, rigidly
+            out = inertias[data["output"]]
+            out["inertia"] = float(out["inertia"]) + vehicle.reflected_inertia
+            braked = data["output"]
+        data["clutches"].append({"name": BRAKE, "kind": "brake", "inertia": braked,
                                  "c_F": vehicle.brake_c_F(base.friction.mu_static)})
         augment["auxiliary"].append(BRAKE)
     gearbox = gearbox_from_dict(data, augment=augment)
@@ -169,7 +210,7 @@ def _with_parts(name, box, base, sections):
         atf_sensor = temperature_sensor_from_dict(sections["sensors"]["atf_temperature"])
     return Powertrain(name=name, gearbox=gearbox, base=base, engine=engine, converter=converter,
                       actuators=actuators, vehicle=vehicle, sensors=sensors, sensor_seed=seed,
-                      thermal=thermal, atf_sensor=atf_sensor)
+                      thermal=thermal, atf_sensor=atf_sensor, driveline=driveline, tyre=tyre)
 
 
 def gearbox_of_run(clutches, n_inertias, name=None):

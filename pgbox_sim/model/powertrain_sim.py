@@ -49,14 +49,27 @@ class PowertrainSimulator:
         # member indices read every step (the powertrain's are properties that search names)
         self._engine_at, self._turbine_at = pt.engine_index, pt.turbine_index
         self.engine = Engine(pt.engine) if pt.engine is not None else None
-        conv = pt.converter
+        conv, tyre = pt.converter, pt.tyre
         forcing = {}   # the same torques as the kernel evaluates them (step_kernel)
+        parts = []     # (extra torques of speeds and compliance states), in the model's order
         if conv is not None:
             e, t = pt.engine_index, pt.turbine_index
-
-            def external(w):
-                return list(conv.torques(w[e], w[t]))
+            parts.append(lambda w, states: conv.torques(w[e], w[t]))
             forcing["converter"] = (conv, e, t)
+        if tyre is not None:
+            body, tread = pt.body_index, gb.n_compliances - 1   # the tyres' state: the last
+            parts.append(lambda w, states: tyre.forcing(w[body], states[tread]))
+            forcing["tyre"] = tyre.kernel_section(
+                pt.wheels_index, body, gb.n_speeds + tread,
+                2 + gb.n_clutches + (2 if conv is not None else 0))
+        if len(parts) == 1:
+            only = parts[0]
+
+            def external(w, states):
+                return list(only(w, states))
+        elif parts:
+            def external(w, states):
+                return [v for part in parts for v in part(w, states)]
         else:
             external = None
         if self.engine is not None:
@@ -73,8 +86,10 @@ class PowertrainSimulator:
         self.sensors = {}
         self.faults = PlantFaults(self)   # healthy until a fault is injected
         self.sensors_read = False   # whether a sensor took a reading in the last step
-        self._w_out_prev = 0.0
+        self._w_out_prev = 0.0    # [rad/s] of the body's member (the output without driveline)
         self.acceleration = 0.0   # [m/s^2] of the vehicle
+        self.jerk = 0.0           # [m/s^3] of the vehicle
+        self._body_at, self._wheels_at = pt.body_index, pt.wheels_index
         self._parts = pt.has_parts
         nc = gb.n_clutches
         self._fault_capacity = [1.0] * nc     # x friction of each element by faults
@@ -126,8 +141,9 @@ class PowertrainSimulator:
                        input_torque=input_torque, load_torque=load_torque,
                        also_locked=also, member_speeds=members)
         w = self.sim.speeds
-        self._w_out_prev = w[gb.output_index]
-        self.acceleration = 0.0
+        self._w_out_prev = w[self._body_at]
+        self.acceleration = self.jerk = 0.0
+        self._accelerated = False   # no acceleration before the first step: no jerk there
         self._sensed = self._sensor_speeds(w)   # the sensed members' speeds now
         self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensed)
         self.faults.clear()   # a new run starts healthy
@@ -185,13 +201,16 @@ class PowertrainSimulator:
             self.engine.advance(self.dt, w[self._engine_at])
             sim.set_engine_state(engine_state(self.engine))
         if pt.vehicle is not None:
-            load_torque = pt.vehicle.load_torque(w[gb.output_index], self.grade)
+            load_torque = pt.vehicle.load_torque(w[self._body_at], self.grade)
         sim.step(clamp, input_torque, load_torque)
         w1 = sim.speeds
         if pt.vehicle is not None:
-            v = pt.vehicle
-            self.acceleration = (v.speed(w1[gb.output_index]) - v.speed(self._w_out_prev)) / self.dt
-            self._w_out_prev = w1[gb.output_index]
+            v, body = pt.vehicle, self._body_at
+            acceleration = (v.speed(w1[body]) - v.speed(self._w_out_prev)) / self.dt
+            self.jerk = (acceleration - self.acceleration) / self.dt if self._accelerated else 0.0
+            self._accelerated = True
+            self.acceleration = acceleration
+            self._w_out_prev = w1[body]
         if self.sensors:
             before, now = self._sensed, self._sensor_speeds(w1)
             read = False
@@ -347,7 +366,7 @@ class PowertrainSimulator:
         v = self.powertrain.vehicle
         if v is None:
             return float("nan")
-        return v.speed(self.sim.speeds[self.powertrain.gearbox.output_index])
+        return v.speed(self.sim.speeds[self._body_at])
 
     def outputs(self):
         """What a state message carries, at once (a real-time publisher's read per tick).
@@ -374,7 +393,7 @@ class PowertrainSimulator:
                 "setpoints": list(self.setpoints), "fill": self.fill,
                 "engine_speed": speeds[pt.engine_index] if pt.engine is not None else nan,
                 "turbine_speed": speeds[pt.turbine_index],
-                "vehicle_speed": v.speed(speeds[pt.gearbox.output_index]) if v else nan,
+                "vehicle_speed": v.speed(speeds[self._body_at]) if v else nan,
                 "acceleration": self.acceleration if v else nan,
                 "atf_temperature": self.atf_temperature,
                 "clutch_temperatures": self.clutch_temperatures}
@@ -432,7 +451,7 @@ class PowertrainSimulator:
         fill_at = offsets.get("fill") if len(self.actuators) else None
         vehicle = pt.vehicle
         vehicle_at = offsets.get("vehicle_speed") if vehicle is not None else None
-        output_at = speeds_at + 8 * pt.gearbox.output_index if speeds_at is not None else None
+        output_at = speeds_at + 8 * self._body_at if speeds_at is not None else None
         acceleration_at = offsets.get("acceleration") if vehicle is not None else None
         thermal = self.thermal
         atf_at = offsets.get("atf_temperature") if thermal is not None else None

@@ -60,14 +60,16 @@ class GearboxSimulator:
         self._has_drag = False
         # input torque of the input speed: the file's characteristic, or an engine model
         self._char = gearbox.input_characteristic if input_torque is None else input_torque
-        # external_torques(speeds) -> the extra torques of gearbox.extra_torque_rows [N*m]
+        # external_torques(speeds, compliance states) -> the extra torques of
+        # gearbox.extra_torque_rows [N*m]
         self._external = external_torques
         self._n_extra = len(gearbox.extra_torque_rows)
         self._nw = len(gearbox.inertia_names)
         self._nc = gearbox.n_clutches
-        self._m = self.modes.m
+        self._m, self._k = self.modes.m, self.modes.k
+        self._n_q = self._m - self._k   # generalized speeds; the compliances' states follow
         # index of the driven member's speed (the input, or the engine) in a trial's output
-        self._in_obs = self._m + self._nc + 1 + gearbox.drive
+        self._in_obs = self._m + self._nc + self._k + gearbox.drive
         self.locks = ClutchLocks(gearbox, self.modes)
         self._dir = self.locks.direction  # the same list: friction reads the lock logic's directions
         self._gear_of_mask = {}  # locked-set bitmask -> gear id (or None)
@@ -88,13 +90,14 @@ class GearboxSimulator:
         self._lists_ok = self._arrays_ok = True
         if (not step_kernel.available() or self._nc > step_kernel.MAX_KERNEL_CLUTCHES
                 or (input_torque is not None and "engine" not in forcing)
-                or (self._external is not None and "converter" not in forcing)):
+                or (self._external is not None and not {"converter", "tyre"} & set(forcing))):
             return
-        nk = self._nc + 1 + self._nw
+        nk = self._nc + self._k + self._nw
         layout = step_kernel.KernelLayout(self._m, self._nc, nk, self.modes.nu)
         con = step_kernel.constants(self.gearbox, layout, self._in_obs,
                                     engine=forcing.get("engine"),
-                                    converter=forcing.get("converter"))
+                                    converter=forcing.get("converter"),
+                                    tyre=forcing.get("tyre"))
         if con is None:
             return
         if step_kernel.state_size(con) != layout.size:
@@ -202,10 +205,10 @@ class GearboxSimulator:
         if not self._lists_ok:
             self._pull()
 
-    _NOW = {"obs": "_obs", "u": "_u", "T": "_T", "p": "_p"}
+    _NOW = {"obs": "_obs", "u": "_u", "T": "_T", "p": "_p", "x": "_x"}
 
     def _now(self, name):
-        """One of the lists (``obs``, ``u``, ``T``, ``p``) as it is now, read from the compiled
+        """One of the lists (``obs``, ``u``, ``T``, ``p``, ``x``) as it is now, read from the compiled
         step's state when that is newer, without making the other lists (a read per step)."""
         if self._lists_ok:
             return getattr(self, self._NOW[name])
@@ -260,9 +263,10 @@ class GearboxSimulator:
         slips = gb.G @ q
         mask = sum(1 << i for i in closed)
         self.locks.reset(mask, slips)
-        if shaft_torque is None:
-            shaft_torque = self._static_preload(q, closed)
-        self._x = np.append(q, float(shaft_torque)).tolist()
+        preload = self._static_preload(q, closed)
+        if shaft_torque is not None:
+            preload[0] = float(shaft_torque)
+        self._x = np.concatenate([q, preload]).tolist()
         self._set_mode(mask)
         self._history = False
         self.t = float(t)
@@ -279,6 +283,9 @@ class GearboxSimulator:
         rhs = [0.0] * len(closed) + [float(v) for v in member_speeds.values()]
         if gb.shaft_names:
             rows.append(gb.shaft_row)
+            rhs.append(0.0)
+        for compliance in gb.compliances:   # a driveline's: rigid at the start
+            rows.append(compliance.row)
             rhs.append(0.0)
         rows.append(gb.input_row)
         rhs.append(float(input_speed))
@@ -303,25 +310,33 @@ class GearboxSimulator:
         return q
 
     def _static_preload(self, q, closed):
-        """Shaft torque of a rigid shaft at t0: KKT with the gear's locks and w_from = w_to."""
+        """Torques of the compliances (the shaft's first) as if rigid at t0: KKT with the
+        gear's locks and every compliance's w_from = w_to (zero where there is none)."""
         gb = self.gearbox
-        if not gb.shaft_names:
-            return 0.0
+        k = self._k
+        rigid = ([0] if gb.shaft_names else []) + list(range(1, k))
+        preload = np.zeros(k)
+        if not rigid:
+            return preload
         slips = (gb.G @ q).tolist()
         w_in = float(gb.drive_row @ q)
         u = self._forcing(slips, w_in, self._p, self._input_cmd, self._load,
                           self.modes.mode(sum(1 << i for i in closed)), None,
-                          (gb.S @ q).tolist(), 0)
+                          (gb.S @ q).tolist(), 0, [0.0] * k)
         f = self.modes.B @ np.array(u)
-        Gx = np.vstack([gb.G[closed], gb.shaft_row]) if closed else gb.shaft_row[None, :]
+        H = self.modes.H[rigid]
+        Gx = np.vstack([gb.G[closed], H]) if closed else H
         Minv = self.modes.M_inv
         lam = np.linalg.pinv(Gx @ Minv @ Gx.T, rcond=1e-10) @ (Gx @ Minv @ f)
-        return float(lam[-1])
+        preload[rigid] = lam[len(closed):]
+        return preload
 
     # ---- forcing --------------------------------------------------------------------------
-    def _forcing(self, slips, w_in, p, input_cmd, load, mode, mu_out, obs=None, w_at=0):
+    def _forcing(self, slips, w_in, p, input_cmd, load, mode, mu_out, obs=None, w_at=0,
+                 states=None):
         """Non-stiff torques u = (Min, Mload, T_1..T_nc, extra..) [N*m]; friction only where
-        slipping; the extra (external) torques from the inertia speeds ``obs[w_at:w_at + nw]``.
+        slipping; the extra (external) torques from the inertia speeds ``obs[w_at:w_at + nw]``
+        and the compliances' torque states `states` (the shaft's first).
 
         `mu_out`, when a list, receives mu_d of each slipping clutch with pressure.
         """
@@ -339,7 +354,7 @@ class GearboxSimulator:
                 if drag[i]:
                     u[2 + i] += drag[i] * slips[i]
         if self._external is not None:
-            u += self._external(obs[w_at:w_at + self._nw])
+            u += self._external(obs[w_at:w_at + self._nw], states)
         return u
 
     def _predict(self, p_end, in_end, load_end, extrapolate):
@@ -522,14 +537,15 @@ class GearboxSimulator:
         u1 = self._predict(p_end, in_end, load_end, False)
         obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
         mu1 = [None] * nc
-        w_at = m + nc + 1
+        k, n = self._k, self._n_q
+        w_at = m + nc + k
         u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, None,
-                           obs, w_at)
+                           obs, w_at, obs[n:m])
         obs = (step_matrix @ np.array(x0 + [a + b for a, b in zip(u0, u1)])).tolist()
         u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1,
-                           obs, w_at)
+                           obs, w_at, obs[n:m])
         if mode.mask:
-            reactions = (mode.react @ np.array(u1 + [obs[m + nc]])).tolist()
+            reactions = (mode.react @ np.array(u1 + obs[m + nc:m + nc + k])).tolist()
         else:
             reactions = [0.0] * nc
         return obs, u1, reactions, mu1
@@ -545,7 +561,7 @@ class GearboxSimulator:
         obs = out[:nk]
         mu1 = [None] * nc
         u1 = self._forcing(obs[m:m + nc], obs[self._in_obs], p_end, in_end, load_end, mode, mu1,
-                           obs, m + nc + 1)
+                           obs, m + nc + self._k, obs[self._n_q:m])
         T = out[nk:]
         for i, row in mode.react_u:
             T[i] += sum([r * (a - b) for r, a, b in zip(row, u1, up)])
@@ -597,10 +613,11 @@ class GearboxSimulator:
         m, nc = self._m, self._nc
         obs = (self.modes.kin @ np.array(x)).tolist()
         mu = [None] * nc
-        u = self._forcing(obs[:nc], obs[nc + 1 + self.gearbox.drive], self._p,
-                          self._input_cmd, self._load, mode, mu, obs, nc + 1)
+        k = self._k
+        u = self._forcing(obs[:nc], obs[nc + k + self.gearbox.drive], self._p,
+                          self._input_cmd, self._load, mode, mu, obs, nc + k, list(x[m - k:m]))
         if mode.mask:
-            T = (mode.react @ np.array(u + [obs[nc]])).tolist()
+            T = (mode.react @ np.array(u + obs[nc:nc + k])).tolist()
         else:
             T = [0.0] * nc
         return obs, u, T, mu
@@ -611,9 +628,10 @@ class GearboxSimulator:
         self._lists()
         mode = self._mode
         obs = self.modes.kin @ x
-        u = self._forcing(obs[:self._nc], obs[self._nc + 1 + self.gearbox.drive],
+        k = self._k
+        u = self._forcing(obs[:self._nc], obs[self._nc + k + self.gearbox.drive],
                           pressures, self._input_cmd, self._load, mode, None,
-                          obs.tolist(), self._nc + 1)
+                          obs.tolist(), self._nc + k, list(x[self._m - k:self._m]))
         return mode.A @ x + mode.Bu @ np.array(u)
 
     def reactions(self, x, pressures):
@@ -696,7 +714,7 @@ class GearboxSimulator:
     @property
     def speeds(self):
         """Inertia speeds w_1..w_nw [rad/s]."""
-        return self._now("obs")[self._nc + 1:]
+        return self._now("obs")[self._nc + self._k:]
 
     @property
     def slips(self):
@@ -749,6 +767,18 @@ class GearboxSimulator:
         return self._now("obs")[self._nc]
 
     @property
+    def compliance_torques(self):
+        """Torques My [N*m] of the driveline's compliances (:attr:`Gearbox.compliances`, in
+        their order; empty without a driveline): state plus damping."""
+        nc = self._nc
+        return self._now("obs")[nc + 1:nc + self._k]
+
+    @property
+    def compliance_states(self):
+        """The compliances' torque states Mc [N*m], the shaft's first (x after q)."""
+        return self._now("x")[self._n_q:]
+
+    @property
     def input_torque(self):
         """Input torque [N*m] acting now."""
         return self._now("u")[0]
@@ -788,8 +818,8 @@ class GearboxSimulator:
         for i in locked_idx:
             torques[i] = T[i]
         capacities = [c * v for c, v in zip(self.locks.capacity_per_pa, p)]
-        return (obs[nc + 1:], obs[:nc], torques, capacities, p, locked, obs[nc], u[0], u[1],
-                self.gear)
+        return (obs[nc + self._k:], obs[:nc], torques, capacities, p, locked, obs[nc], u[0],
+                u[1], self.gear)
 
     def output_writer(self, offsets, copies=(), no_gear=-128):
         """A function that writes what :meth:`outputs` gives into a buffer (a publisher that

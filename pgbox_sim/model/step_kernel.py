@@ -41,7 +41,7 @@ ACCEPTED_RESOLVE = 1  # step taken, the locked set must be resolved at its end
 EVENT_INSIDE = 2    # nothing changed: an event lies inside the step, take it in Python
 
 _CAND_SHIFT, _BRK_SHIFT = 2, 32
-CON_HEAD = 14   # entries of the constants vector before the per-element ones
+CON_HEAD = 16   # entries of the constants vector before the per-element ones
 MAX_KERNEL_CLUTCHES = 29   # candidates and breakaways fit the bits of one int64
 #: What :func:`outputs_into` writes, in the order of its byte offsets: float64 arrays (speeds
 #: per inertia, the rest per element), ``locked`` as one byte (0/1) per element, three float64
@@ -61,7 +61,7 @@ class KernelLayout:
     """Offsets into the flat state vector of a gearbox with ``m`` states, ``nc`` elements,
     ``nk`` observations (slips, My, speeds) and ``nu`` forcing terms.
 
-    The vector holds, in order: x (q, Mc), the observation, u, u of the step before, the
+    The vector holds, in order: x (q, the compliances' Mc), the observation, u, u of the step before, the
     clutch torques T, mu_d and mu_d of the step before (NaN: not slipping with pressure),
     the pressures, the friction directions, armed (1.0/0.0), the needed capacity of each
     disarmed clutch, then Min of the step before, the load torque, the commanded input
@@ -91,7 +91,7 @@ class KernelLayout:
         return slice(start, start + self._sizes[name])
 
 
-def constants(gearbox, layout, in_obs, engine=None, converter=None):
+def constants(gearbox, layout, in_obs, engine=None, converter=None, tyre=None):
     """The gearbox's constants as the kernel reads them (one float vector).
 
     Parameters
@@ -105,6 +105,10 @@ def constants(gearbox, layout, in_obs, engine=None, converter=None):
     converter : tuple, optional
         ``(ConverterData, pump inertia index, turbine inertia index)``: the converter whose
         pump and turbine torques are the model's two external torques.
+    tyre : sequence of float, optional
+        A driveline's tyre as the kernel reads it (:meth:`Tyre.kernel_section
+        <pgbox_sim.model.driveline.Tyre.kernel_section>`): its two forcing terms follow the
+        converter's.
 
     Returns
     -------
@@ -116,7 +120,7 @@ def constants(gearbox, layout, in_obs, engine=None, converter=None):
     n_extra = layout.nu - layout.nc - 2
     if engine is None and not isinstance(char, TorqueCharacteristic):
         return None
-    if n_extra != (2 if converter is not None else 0):
+    if n_extra != (2 if converter is not None else 0) + (2 if tyre is not None else 0):
         return None
     fr, nc = gearbox.friction, layout.nc
     segments = char.segments if isinstance(char, TorqueCharacteristic) else ()
@@ -132,8 +136,13 @@ def constants(gearbox, layout, in_obs, engine=None, converter=None):
         data, pump, turbine = converter
         converter_at = head_size + len(body) + len(sections)
         sections += [pump, turbine] + _table(data.coefficient) + _table(data.torque_ratio)
+    tyre_at = 0
+    if tyre is not None:
+        tyre_at = head_size + len(body) + len(sections)
+        sections += list(tyre)
     head = [layout.m, nc, layout.nk, layout.nu, in_obs, fr.a, fr.b, fr.decay,
-            fr.slip_threshold, below, above, len(segments), engine_at, converter_at]
+            fr.slip_threshold, below, above, len(segments), engine_at, converter_at,
+            gearbox.n_compliances, tyre_at]
     assert len(head) == CON_HEAD
     return np.array(head + body + sections, dtype=float)
 
@@ -175,7 +184,7 @@ def _check_extension(ext):
     ours = {"DIRECTION_DEADBAND": DIRECTION_DEADBAND, "CAPACITY_MARGIN": CAPACITY_MARGIN,
             "SAME_INSTANT": SAME_INSTANT, "CONVERTER_SPEED_FLOOR": CONVERTER_SPEED_FLOOR,
             "HEAD": CON_HEAD, "CAND_SHIFT": _CAND_SHIFT, "BRK_SHIFT": _BRK_SHIFT,
-            "NOUT": len(OUTPUT_FIELDS), "STATE_DRAG": 1}
+            "NOUT": len(OUTPUT_FIELDS), "STATE_DRAG": 1, "TYRE": 1}
     if built != ours:
         raise ImportError(f"pgbox_sim.model._step_kernel was built with {built}, the Python "
                           f"path has {ours}: rebuild it (make setup)")

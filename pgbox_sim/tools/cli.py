@@ -153,9 +153,9 @@ def _bench(args):
 def _info(args):
     import json
 
-    from ..model.gearbox_file import load_gearbox
+    from ..model.powertrain import load_powertrain
     from .gearbox_info import format_info, info
-    gearbox = load_gearbox(args.gearbox)
+    gearbox = load_powertrain(args.gearbox).gearbox   # a powertrain's: its parts' members too
     if args.json:
         print(json.dumps(info(gearbox), indent=1))
     else:

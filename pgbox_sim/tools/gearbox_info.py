@@ -6,6 +6,7 @@ static torque of every element and planetary-set member per unit input torque in
 slip speed of every element per unit input speed in each gear (which elements over-speed where).
 """
 from ..model import gear_analysis as ga
+from ..model.driveline import first_mode
 
 KIND_MARK = {ga.SINGLE_SWAP: "S", ga.DOUBLE_SWAP: "D", ga.FREEWHEEL_SHIFT: "F",
              ga.ENGAGE: "E", ga.RELEASE: "r", ga.NOT_POSSIBLE: "-"}
@@ -38,6 +39,8 @@ def info(gearbox):
         ratio = gearbox.ratio(g)
         gears.append(dict(gear=label(g), closed=[names[i] for i in sorted(gearbox.gears[g])],
                           ratio=ratio, step=steps.get(g)))
+        if gearbox.compliances and g != 0:   # a driveline: its first mode in the gear
+            gears[-1]["first_mode"] = first_mode(gearbox, g)
     shifts = []
     for (a, b), s in ga.shift_matrix(gearbox).items():
         shifts.append(dict(**{"from": label(a), "to": label(b)}, kind=s.kind,
@@ -68,7 +71,10 @@ def format_info(gearbox):
     for g in data["gears"]:
         ratio = "free" if g["ratio"] is None else f"{g['ratio']:.4f}"
         step = "" if g["step"] is None else f"{g['step']:.3f}"
-        out.append(f"{g['gear']:<5} {' '.join(g['closed']) or '-':<14} {ratio:>8} {step:>6}")
+        mode = g.get("first_mode")
+        shuffle = f"  first mode {mode[0]:.2f} Hz, damping {mode[1]:.3f}" if mode else ""
+        out.append(f"{g['gear']:<5} {' '.join(g['closed']) or '-':<14} {ratio:>8} {step:>6}"
+                   f"{shuffle}")
     out.append(f"spread {data['spread']:.3f}")
     keys = [g["gear"] for g in data["gears"]]
     cell = {(s["from"], s["to"]): s for s in data["shifts"]}
