@@ -42,6 +42,14 @@ float64[] clutch_fill         # piston fill 0..1 per clutch
 float64 atf_temperature       # the ATF sump
 float64[] clutch_temperature  # each element's plates
 
+# The driveline (docs/model.md section 10): NaN where the plant has no such part (the jerk and
+# the wheel speed need a vehicle, the shaft torque and the slip a driveline; without one the
+# wheels turn rigidly with the output, at its speed over the final drive).
+float64 vehicle_jerk          # [m/s^3] the body's
+float64 half_shaft_torque     # [N*m] at the wheels, every driven shaft together
+float64 wheel_speed           # [rad/s] of the driven wheels
+float64 tyre_slip             # longitudinal slip of the driven tyres (0.05: 5 %)
+
 # Faults injected into the plant and in force at this state (docs/faults.md), by label:
 # kind:target=value (pressure_stuck:E=0). Empty while the plant is healthy.
 string[] active_faults

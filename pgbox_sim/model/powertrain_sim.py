@@ -23,9 +23,12 @@ from .vehicle import BRAKE, BRAKE_PRESSURE
 
 #: The outputs :meth:`PowertrainSimulator.output_writer` adds to the gearbox's: float64 arrays
 #: per element [Pa, 0..1], then scalars [rad/s, rad/s, m/s, m/s^2], then the temperatures
-#: [degC] (the ATF's, each element's plates': NaN without a thermal section or a plate model).
+#: [degC] (the ATF's, each element's plates': NaN without a thermal section or a plate model),
+#: then the driveline's [m/s^3, N*m, rad/s, 1] (:data:`DRIVELINE_OUTPUTS`).
+DRIVELINE_OUTPUTS = ("vehicle_jerk", "half_shaft_torque", "wheel_speed", "tyre_slip")
 POWERTRAIN_OUTPUTS = ("setpoints", "fill", "engine_speed", "turbine_speed", "vehicle_speed",
-                      "acceleration", "atf_temperature", "clutch_temperatures")
+                      "acceleration", "atf_temperature", "clutch_temperatures",
+                      *DRIVELINE_OUTPUTS)
 _F64 = struct.Struct("<d")
 #: [K] a temperature moves this far from where its effects were last set before they are set
 #: anew (friction, fill, lag, drag change by some 0.1 % over it; a step moves it by mK)
@@ -295,6 +298,24 @@ class PowertrainSimulator:
             self._drag = drag
             sim.set_drag(th.index, drag)
 
+    # ---- the driveline ------------------------------------------------------------------
+    def driveline_outputs(self):
+        """(vehicle_jerk [m/s^3], half_shaft_torque [N*m] at the wheels, wheel_speed [rad/s],
+        tyre_slip): the jerk with a vehicle, the wheel speed with a vehicle (the output's over
+        the final drive where the car is rigid on it), torque and slip with a driveline; NaN
+        where the plant has no such part."""
+        pt, nan = self.powertrain, float("nan")
+        v = pt.vehicle
+        if v is None:
+            return nan, nan, nan, nan
+        w = self.sim.speeds
+        wheel = w[self._wheels_at] / v.final_drive
+        if pt.tyre is None:
+            return self.jerk, nan, wheel, nan
+        shafts = self.sim.compliance_torques[0]
+        tread = self.sim.compliance_states[-1]
+        return self.jerk, shafts * v.final_drive, wheel, pt.tyre.slip(tread)
+
     @property
     def atf_temperature(self):
         """[degC] of the ATF sump, NaN without a thermal section."""
@@ -380,7 +401,8 @@ class PowertrainSimulator:
             and ``setpoints, fill, engine_speed`` (NaN without an engine), ``turbine_speed``,
             ``vehicle_speed, acceleration`` (NaN without a vehicle), ``atf_temperature,
             clutch_temperatures`` [degC] (NaN without a thermal section, or per element
-            without a plate model).
+            without a plate model), and :data:`DRIVELINE_OUTPUTS` as
+            :meth:`driveline_outputs` gives them.
         """
         (speeds, slips, torques, caps, pressures, locked, shaft, t_in, t_load,
          gear) = self.sim.outputs()
@@ -396,7 +418,8 @@ class PowertrainSimulator:
                 "vehicle_speed": v.speed(speeds[self._body_at]) if v else nan,
                 "acceleration": self.acceleration if v else nan,
                 "atf_temperature": self.atf_temperature,
-                "clutch_temperatures": self.clutch_temperatures}
+                "clutch_temperatures": self.clutch_temperatures,
+                **dict(zip(DRIVELINE_OUTPUTS, self.driveline_outputs()))}
 
     def output_writer(self, offsets, copies=(), no_gear=-128):
         """:meth:`GearboxSimulator.output_writer
@@ -458,6 +481,10 @@ class PowertrainSimulator:
         plates_at = offsets.get("clutch_temperatures")
         plates_at = [plates_at + 8 * i for i in thermal.index] \
             if thermal is not None and plates_at is not None else []
+        # the driveline's (constant NaN without a vehicle: not written)
+        feel_at = [offsets.get(name) for name in DRIVELINE_OUTPUTS] if vehicle is not None \
+            else []
+        feel_at = feel_at if any(at is not None for at in feel_at) else []
 
         def write(buf, t=0.0):
             write_box(buf, t)
@@ -476,6 +503,10 @@ class PowertrainSimulator:
                 _F64.pack_into(buf, atf_at, thermal.atf_temperature)
             for at, temperature in zip(plates_at, thermal.plate_temperatures if plates_at else ()):
                 _F64.pack_into(buf, at, temperature)
+            if feel_at:
+                for at, value in zip(feel_at, self.driveline_outputs()):
+                    if at is not None:
+                        _F64.pack_into(buf, at, value)
         return write
 
     @property

@@ -141,7 +141,8 @@ def run_powertrain(scenario, progress=None):
         return (sim.row()
                 + [ps.engine_speed, ps.turbine_speed, ps.vehicle_speed, ps.acceleration,
                    t_pump, t_turbine, ps.pedal, ps.brake, ps.grade,
-                   ps.engine.reduction_request if ps.engine is not None else 0.0]
+                   ps.engine.reduction_request if ps.engine is not None else 0.0,
+                   *ps.driveline_outputs()]
                 + [ps.setpoints[i] for i in actuated] + [pressures[i] for i in actuated]
                 + [ps.fill[i] for i in actuated]
                 + ([] if plates is None else [ps.atf_temperature] + [

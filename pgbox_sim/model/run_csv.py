@@ -22,12 +22,15 @@ def run_columns(nw, cl):
 #: Columns a run of a powertrain with parts adds after those of its gearbox.
 POWERTRAIN_COLUMNS = ("engine_speed", "turbine_speed", "vehicle_speed", "vehicle_acceleration",
                       "pump_torque", "turbine_torque", "pedal", "brake", "grade",
-                      "torque_reduction")
+                      "torque_reduction", "vehicle_jerk", "half_shaft_torque", "wheel_speed",
+                      "tyre_slip")
 
 
 def powertrain_columns(powertrain):
     """The extra columns of a powertrain run: engine and turbine speed [rad/s], vehicle speed
-    [m/s] and acceleration [m/s^2], converter torques [N*m], the inputs, and per element with
+    [m/s] and acceleration [m/s^2], converter torques [N*m], the inputs, the driveline's
+    vehicle jerk [m/s^3], half-shaft torque [N*m], wheel speed [rad/s] and tyre slip (NaN
+    where the plant has no such part: PowertrainSimulator.driveline_outputs), and per element with
     hydraulics its setpoint and actual pressure [Pa] and fill fraction (empty without parts);
     with a thermal section the ATF's temperature and each plate's [degC]."""
     if not powertrain.has_parts:

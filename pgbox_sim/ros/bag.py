@@ -16,6 +16,8 @@ GEAR_NONE = -128   # GearboxState.GEAR_NONE
 #: Columns of a bag's stream beyond the run CSV's and the per-clutch pressures, command, fill.
 STATE_EXTRAS = ("engine_speed", "turbine_speed", "vehicle_speed", "vehicle_acceleration",
                 "engine_torque", "gear")
+#: The driveline's columns (GearboxState's fields of the same names), after the temperatures.
+FEEL = ("vehicle_jerk", "half_shaft_torque", "wheel_speed", "tyre_slip")
 
 
 def quality_from_msg(msg):
@@ -92,7 +94,9 @@ def read_run(path, namespace=None):
                                              msg.engine_torque,
                                              np.nan if msg.gear == GEAR_NONE else msg.gear,
                                              getattr(msg, "atf_temperature", np.nan)],
-                                            plates]))
+                                            plates,
+                                            # (none in a bag recorded before the driveline)
+                                            [getattr(msg, name, np.nan) for name in FEEL]]))
                 # (a bag recorded before states named their faults has none)
                 labels = list(getattr(msg, "active_faults", ()))
                 if labels != (faults[-1][1] if faults else []):
@@ -109,7 +113,8 @@ def read_run(path, namespace=None):
     data = np.array(rows)
     cols = (run_columns(n_w, names) + [f"pressure_{c}" for c in names]
             + [f"pressure_command_{c}" for c in names] + [f"fill_{c}" for c in names]
-            + list(STATE_EXTRAS) + ["atf_temperature"] + [f"temperature_{c}" for c in names])
+            + list(STATE_EXTRAS) + ["atf_temperature"] + [f"temperature_{c}" for c in names]
+            + list(FEEL))
     stream = {c: data[:, k] for k, c in enumerate(cols)}
     return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic,
                 gearbox=box, faults=faults)

@@ -13,7 +13,8 @@ VARIABLE = ("header.stamp.sec", "header.stamp.nanosec", "speed", "clutch_slip",
             "clutch_torque", "clutch_capacity", "clutch_pressure", "clutch_locked",
             "shaft_torque", "input_torque", "load_torque", "gear", "engine_speed",
             "turbine_speed", "vehicle_speed", "vehicle_acceleration", "engine_torque",
-            "clutch_pressure_command", "clutch_fill", "atf_temperature", "clutch_temperature")
+            "clutch_pressure_command", "clutch_fill", "atf_temperature", "clutch_temperature",
+            "vehicle_jerk", "half_shaft_torque", "wheel_speed", "tyre_slip")
 # the float arrays with one entry per clutch
 PER_CLUTCH = ("clutch_slip", "clutch_torque", "clutch_capacity", "clutch_pressure",
               "clutch_pressure_command", "clutch_fill", "clutch_temperature")
@@ -26,7 +27,9 @@ WRITTEN = {"speed": "speeds", "clutch_slip": "slips", "clutch_torque": "torques"
            "engine_speed": "engine_speed", "turbine_speed": "turbine_speed",
            "vehicle_speed": "vehicle_speed", "vehicle_acceleration": "acceleration",
            "clutch_pressure_command": "setpoints", "clutch_fill": "fill",
-           "atf_temperature": "atf_temperature", "clutch_temperature": "clutch_temperatures"}
+           "atf_temperature": "atf_temperature", "clutch_temperature": "clutch_temperatures",
+           "vehicle_jerk": "vehicle_jerk", "half_shaft_torque": "half_shaft_torque",
+           "wheel_speed": "wheel_speed", "tyre_slip": "tyre_slip"}
 # message fields that repeat another one: engine_torque is the input torque
 REPEATS = {"engine_torque": "input_torque"}
 #: The most the fault labels of a state take [B]; more faults at once are summed up in the

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 
+from ..model.powertrain_sim import DRIVELINE_OUTPUTS
+
 #: What the ``gear`` byte holds when the locked set matches no gear (a shift's slipping phase).
 NO_GEAR = -128
 
@@ -26,8 +28,9 @@ def _row_dtype(nw, nc):
                      ("input_torque", "<f8"), ("load_torque", "<f8"), ("engine_speed", "<f8"),
                      ("turbine_speed", "<f8"), ("vehicle_speed", "<f8"),
                      ("acceleration", "<f8"), ("atf_temperature", "<f8"),
-                     ("clutch_temperatures", "<f8", (nc,)), ("locked", "u1", (nc,)),
-                     ("gear", "i1")])
+                     ("clutch_temperatures", "<f8", (nc,)), ("vehicle_jerk", "<f8"),
+                     ("half_shaft_torque", "<f8"), ("wheel_speed", "<f8"), ("tyre_slip", "<f8"),
+                     ("locked", "u1", (nc,)), ("gear", "i1")])
 
 
 class NonFiniteState(ValueError):
@@ -47,7 +50,7 @@ class CaseRecord:
         self.gearbox = gb
         self.rows = np.zeros(n_states, dtype=_row_dtype(len(gb.inertia_names), gb.n_clutches))
         for name in ("engine_speed", "vehicle_speed", "acceleration", "atf_temperature",
-                     "clutch_temperatures"):
+                     "clutch_temperatures", *DRIVELINE_OUTPUTS):
             self.rows[name] = math.nan   # what a powertrain without that part never writes
         size = self.rows.dtype.itemsize
         offsets = {name: self.rows.dtype.fields[name][1] for name in self.rows.dtype.names
@@ -88,7 +91,9 @@ class CaseRecord:
         (NaN in no gear), ``engine_speed, turbine_speed, vehicle_speed,
         vehicle_acceleration``, ``pressure_<element>`` (actual),
         ``pressure_command_<element>`` (the setpoints), ``atf_temperature`` and
-        ``temperature_<element>`` [degC] (NaN without a thermal section)."""
+        ``temperature_<element>`` [degC] (NaN without a thermal section), and the
+        driveline's ``vehicle_jerk, half_shaft_torque, wheel_speed, tyre_slip`` (NaN without
+        one)."""
         self._check(self.n - self.n % CHECK_EVERY)
         rows, gb = self.rows[:self.n], self.gearbox
         out = {"t": rows["t"]}
@@ -114,4 +119,6 @@ class CaseRecord:
         out["atf_temperature"] = rows["atf_temperature"]
         for j, c in enumerate(gb.clutch_names):
             out[f"temperature_{c}"] = rows["clutch_temperatures"][:, j]
+        for name in DRIVELINE_OUTPUTS:
+            out[name] = rows[name]
         return out

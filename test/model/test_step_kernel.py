@@ -30,7 +30,10 @@ def python_path(monkeypatch):
 def relative_error(a, b):
     """Largest difference of `a` from `b`, each column over its own scale (its largest
     magnitude, at least 1): a torque of 0.5 N*m right after a lock is compared on the scale of
-    the run's torques, not on its own."""
+    the run's torques, not on its own. A column NaN in both (a part the plant does not have)
+    agrees; NaN in one only does not."""
+    both = np.isnan(a) & np.isnan(b)
+    a, b = np.where(both, 0.0, a), np.where(both, 0.0, b)
     scale = np.maximum(1.0, np.max(np.abs(b), axis=0))
     return float(np.max(np.abs(a - b) / scale))
 

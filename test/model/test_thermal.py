@@ -190,7 +190,7 @@ def test_without_temperatures_or_with_neutral_ones_the_run_is_the_same():
     a, b = launch(neutral), launch(bare)
     assert "atf_temperature" not in b and "atf_temperature" in a
     for name, column in b.items():
-        assert np.array_equal(column, a[name]), name
+        assert np.array_equal(column, a[name], equal_nan=True), name
 
 
 def test_bad_thermal_sections_name_the_field():

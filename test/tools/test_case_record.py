@@ -9,7 +9,7 @@ import pytest
 from pgbox_sim.control.shift_control import ShiftController
 from pgbox_sim.control.shift_plan import ShiftParams
 from pgbox_sim.model.powertrain import load_powertrain
-from pgbox_sim.model.powertrain_sim import PowertrainSimulator
+from pgbox_sim.model.powertrain_sim import DRIVELINE_OUTPUTS, PowertrainSimulator
 from pgbox_sim.model.run_csv import csv_columns
 from pgbox_sim.tools.case_record import CHECK_EVERY, CaseRecord, NonFiniteState
 from pgbox_sim.tools.suite_offline import example_params
@@ -21,7 +21,8 @@ def _expected(sim):
     return sim.sim.row() + [math.nan if out["gear"] is None else out["gear"],
                             out["engine_speed"], out["turbine_speed"], out["vehicle_speed"],
                             out["acceleration"], *out["pressures"], *out["setpoints"],
-                            out["atf_temperature"], *out["clutch_temperatures"]]
+                            out["atf_temperature"], *out["clutch_temperatures"],
+                            *(out[name] for name in DRIVELINE_OUTPUTS)]
 
 
 def _names(gb):
@@ -29,10 +30,12 @@ def _names(gb):
                                "vehicle_acceleration"]
             + [f"pressure_{c}" for c in gb.clutch_names]
             + [f"pressure_command_{c}" for c in gb.clutch_names]
-            + ["atf_temperature"] + [f"temperature_{c}" for c in gb.clutch_names])
+            + ["atf_temperature"] + [f"temperature_{c}" for c in gb.clutch_names]
+            + list(DRIVELINE_OUTPUTS))
 
 
-@pytest.mark.parametrize("plant, gear", [("zf_8hp70_car", 1), ("six_speed", 3)])
+@pytest.mark.parametrize("plant, gear", [("zf_8hp70_car", 1), ("six_speed", 3),
+                                         ("zf_8hp70_car_driveline", 1)])
 def test_each_column_is_the_models_own_output_at_each_tick_through_a_shift(plant, gear):
     pt = load_powertrain(plant)
     gb = pt.gearbox
