@@ -17,3 +17,15 @@ float64 output_torque_dev_peak    # peak |deviation| of the output torque [N*m]
 float64 output_torque_dev_rms     # RMS deviation of the output torque [N*m]
 float64 output_jerk_peak          # peak |d^2 w_out/dt^2| [rad/s^3]
 float64 input_speed_flare         # input speed above the higher synchronous speed [rad/s]
+
+# Shift feel from the body's acceleration (docs/metrics.md); NaN where the plant has no vehicle
+# (the torque hole: also for shifts other than power-on upshifts, the shuffle where no ringing
+# was found in the second after the lock).
+float64 accel_peak_to_peak        # max - min of the acceleration over the window [m/s^2]
+float64 jerk_vehicle_peak         # peak |d a/dt| over the window [m/s^3]
+float64 torque_hole               # depth of the acceleration dip of a power-on upshift [m/s^2]
+float64 torque_hole_duration      # its duration at half depth [s]
+float64 vdv                       # vibration dose value, ISO 2631-1 W_d, over the window [m/s^1.75]
+float64 shuffle_amplitude         # largest swing of the acceleration about its trend after the lock [m/s^2]
+float64 shuffle_frequency         # its frequency [Hz]
+float64 shuffle_decay             # its damping ratio (from successive swings)

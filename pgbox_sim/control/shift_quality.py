@@ -19,17 +19,44 @@ For each shift (from a request at time t_r to the gear B):
 
 The window runs from t_r to ``settle`` seconds after the shift ended (0.2 s by default), or to
 the next request, or to the end of the data, whichever comes first.
+
+Shift feel, from the body's acceleration a = ``vehicle_acceleration`` [m/s^2] (NaN where the
+stream has none; docs/metrics.md gives the formulas):
+
+* ``accel_peak_to_peak`` [m/s^2]: max a - min a over the window;
+* ``jerk_vehicle_peak`` [m/s^3]: the largest |da/dt| over the window;
+* ``torque_hole`` [m/s^2] and ``torque_hole_duration`` [s], power-on upshifts only: how far a
+  dips below the lower of its levels before the request and at the window's end, and for how
+  long it stays below half that depth (0 where it does not dip; NaN for other shifts);
+* ``vdv`` [m/s^1.75]: the vibration dose value (int a_w^4 dt)^(1/4) over the window, a_w the
+  acceleration weighted by ISO 2631-1's W_d (fore-and-aft, seated);
+* ``shuffle_amplitude`` [m/s^2], ``shuffle_frequency`` [Hz], ``shuffle_decay`` (damping ratio)
+  of the ringing of a about its trend in the :data:`SHUFFLE_S` after the lock.
 """
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import signal
 
 from ..model.gearbox import shift_label
 from ..model.run_csv import clutch_names
 
 SETTLE_S = 0.2   # [s] window after the end of a shift: the shaft's ringing belongs to it
 MEAN_S = 0.05    # [s] averaging span of the output torque before and after
+SHUFFLE_S = 1.0  # [s] after the lock in which the driveline's ringing is measured
+#: The per-shift metrics by name (the sweeps' limits, the test bench's expectations).
+FEEL_METRICS = ("accel_peak_to_peak", "jerk_vehicle_peak", "torque_hole", "torque_hole_duration",
+                "vdv", "shuffle_amplitude", "shuffle_frequency", "shuffle_decay")
+METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare",
+           *FEEL_METRICS)
+#: Metrics that apply to some shifts only: NaN elsewhere (the torque hole of a downshift, the
+#: ringing's frequency and decay where no ringing was found), which a limit leaves out
+WHERE_APPLICABLE = ("torque_hole", "torque_hole_duration", "shuffle_frequency", "shuffle_decay")
+#: ISO 2631-1 W_d (horizontal, seated): band limits f1, f2 [Hz], the acceleration-velocity
+#: transition f3, f4 [Hz] and its Q4
+WD_BAND = (0.4, 100.0)
+WD_TRANSITION = (2.0, 2.0, 0.63)
 
 
 @dataclass
@@ -45,6 +72,14 @@ class ShiftQuality:
     torque_dev_rms: float = float("nan")   # [N*m]
     jerk_peak: float = float("nan")        # [rad/s^3]
     flare: float = float("nan")            # [rad/s]
+    accel_peak_to_peak: float = float("nan")    # [m/s^2]
+    jerk_vehicle_peak: float = float("nan")     # [m/s^3]
+    torque_hole: float = float("nan")           # [m/s^2] depth
+    torque_hole_duration: float = float("nan")  # [s]
+    vdv: float = float("nan")                   # [m/s^1.75]
+    shuffle_amplitude: float = float("nan")     # [m/s^2]
+    shuffle_frequency: float = float("nan")     # [Hz]
+    shuffle_decay: float = float("nan")         # damping ratio of the ringing
 
     @property
     def completed(self):
@@ -70,11 +105,87 @@ def gear_series(stream, gearbox):
 
 
 def output_torque(stream, gearbox):
-    """T_out = J_out * d(w_out)/dt + T_load [N*m] at each sample."""
+    """T_out = J_out * d(w_out)/dt + T_load [N*m] at each sample; behind a driveline the load
+    on the output is its shafts' torque (``half_shaft_torque`` over the final drive)."""
     t = np.asarray(stream["t"], float)
     w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
     j_out = gearbox.inertia[gearbox.output_index]
-    return j_out * np.gradient(w_out, t) + np.asarray(stream["load_torque"], float)
+    if gearbox.compliances and "half_shaft_torque" in stream:
+        load = np.asarray(stream["half_shaft_torque"], float) / gearbox.compliances[0].torque_factor
+    else:
+        load = np.asarray(stream["load_torque"], float)
+    return j_out * np.gradient(w_out, t) + load
+
+
+def wd_weighting(fs):
+    """ISO 2631-1's W_d weighting as a digital filter at sampling rate `fs` [Hz]: the band
+    limits (second-order Butterworth high pass at f1, low pass at f2) and the transition
+    (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2), by the bilinear transform.
+
+    Returns
+    -------
+    ndarray
+        Second-order sections (scipy.signal.sosfilt).
+    """
+    w1, w2 = (2.0 * np.pi * f for f in WD_BAND)
+    f3, f4, q4 = WD_TRANSITION
+    w3, w4 = 2.0 * np.pi * f3, 2.0 * np.pi * f4
+    if w2 >= np.pi * fs:   # the low pass above Nyquist: leave it out
+        w2 = None
+    zeros = [0.0, 0.0, -w3]
+    poles = list(np.roots([1.0, np.sqrt(2.0) * w1, w1 * w1]))
+    poles += list(np.roots([1.0, w4 / q4, w4 * w4]))
+    gain = w4 * w4 / w3
+    if w2 is not None:
+        poles += list(np.roots([1.0, np.sqrt(2.0) * w2, w2 * w2]))
+        gain *= w2 * w2
+    z, p, k = signal.bilinear_zpk(zeros, poles, gain, fs)
+    return signal.zpk2sos(z, p, k)
+
+
+def _feel(q, t, a, i_before, i0, i1, lock_i, i_hard, upshift_on):
+    """The shift-feel metrics of `q` from the body's acceleration `a` [m/s^2] at times `t`:
+    the window i0:i1, its averaging span from i_before, the lock at lock_i (None: never),
+    the data ending at i_hard; `upshift_on`: a power-on upshift (the torque hole's)."""
+    win = slice(i0, i1)
+    aw, tw = a[win], t[win]
+    if aw.size < 3 or not np.isfinite(aw).all():
+        return
+    q.accel_peak_to_peak = float(aw.max() - aw.min())
+    q.jerk_vehicle_peak = float(np.max(np.abs(np.gradient(a[i_before:i1], t[i_before:i1])
+                                              [i0 - i_before:])))
+    if upshift_on:
+        level0 = float(np.mean(a[i_before:i0 + 1]))
+        level1 = float(np.mean(aw[tw >= tw[-1] - MEAN_S]))
+        depth = max(0.0, min(level0, level1) - float(aw.min()))
+        q.torque_hole = depth
+        below = aw < min(level0, level1) - 0.5 * depth
+        q.torque_hole_duration = float(np.sum(np.diff(tw)[below[:-1]])) if depth > 0 else 0.0
+    seg_t, seg_a = t[i_before:i1], a[i_before:i1]
+    dt = float(np.median(np.diff(seg_t)))
+    sos = wd_weighting(1.0 / dt)
+    weighted, _ = signal.sosfilt(sos, seg_a, zi=signal.sosfilt_zi(sos) * seg_a[0])
+    q.vdv = float(np.sum(weighted[i0 - i_before:] ** 4) * dt) ** 0.25
+    if lock_i is not None:
+        end = min(float(t[lock_i]) + SHUFFLE_S, float(t[i_hard - 1]))
+        j1 = int(np.searchsorted(t, end + 1e-12))
+        _shuffle(q, t[lock_i:j1], a[lock_i:j1])
+
+
+def _shuffle(q, t, a):
+    """Amplitude, frequency and damping ratio of the ringing of `a` about its linear trend."""
+    if t.size < 20:
+        return
+    osc = a - np.polyval(np.polyfit(t - t[0], a, 1), t - t[0])
+    q.shuffle_amplitude = float(np.max(np.abs(osc)))
+    cross = np.flatnonzero(np.signbit(osc[1:]) != np.signbit(osc[:-1]))
+    if cross.size < 3:
+        return
+    q.shuffle_frequency = float(1.0 / (2.0 * np.mean(np.diff(t[cross]))))
+    peaks = np.array([np.max(np.abs(osc[c0 + 1:c1 + 1])) for c0, c1 in zip(cross, cross[1:])])
+    if peaks.size >= 2 and (peaks > 0).all():
+        delta = float(np.mean(np.log(peaks[:-1] / peaks[1:])))   # per half period
+        q.shuffle_decay = delta / float(np.hypot(np.pi, delta))
 
 
 def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=None,
@@ -132,10 +243,16 @@ def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=
     jerk = np.gradient(np.gradient(w_out, t), t)
     q.jerk_peak = float(np.max(np.abs(jerk[win])))
     w_in = np.asarray(stream[f"omega_{gearbox.input_index + 1}"], float)[win]
-    syncs = [r * w_out[win] for r in (_ratio(gearbox, from_gear), _ratio(gearbox, to_gear))
-             if r is not None]
+    ratios = (_ratio(gearbox, from_gear), _ratio(gearbox, to_gear))
+    syncs = [r * w_out[win] for r in ratios if r is not None]
     if syncs:
         q.flare = float(max(0.0, np.max(w_in - np.maximum.reduce(syncs))))
+    if "vehicle_acceleration" in stream:
+        upshift_on = (None not in ratios and min(from_gear, to_gear) >= 1
+                      and abs(ratios[1]) < abs(ratios[0]) and level0 > 0.0)
+        i_before = int(np.flatnonzero(before)[0]) if before.any() else i0
+        _feel(q, t, np.asarray(stream["vehicle_acceleration"], float), min(i_before, i0), i0,
+              i1, lock_i, i_hard, upshift_on)
     return q
 
 
@@ -193,20 +310,40 @@ def shift_reports(stream, gearbox, requests=None, settle=SETTLE_S):
     return out
 
 
+#: The shift-feel columns of :func:`format_table`: (metric, heading, unit, format)
+FEEL_COLUMNS = (("accel_peak_to_peak", "a_pp", "[m/s2]", "6.2f"),
+                ("jerk_vehicle_peak", "jerk_v", "[m/s3]", "7.1f"),
+                ("torque_hole", "hole", "[m/s2]", "6.2f"),
+                ("vdv", "vdv", "[m/s^1.75]", "10.3f"),
+                ("shuffle_amplitude", "shuffle", "[m/s2]", "7.3f"),
+                ("shuffle_frequency", "f_sh", "[Hz]", "5.2f"),
+                ("shuffle_decay", "zeta", "", "5.3f"))
+
+
 def format_table(reports, clutches):
-    """The shift-quality table as text lines."""
+    """The shift-quality table as text lines; the shift-feel columns where any shift has
+    them (a plant with a vehicle)."""
+    feel = any(np.isfinite(q.accel_peak_to_peak) for q in reports)
     head = (f"{'shift':>6} {'t_req':>7} {'time':>6} " +
             " ".join(f"{'E_' + c:>7}" for c in clutches) +
             f" {'Tdev_pk':>8} {'Tdev_rms':>8} {'jerk_pk':>9} {'flare':>6}")
     units = (f"{'':>6} {'[s]':>7} {'[s]':>6} " + " ".join(f"{'[J]':>7}" for _ in clutches) +
              f" {'[N*m]':>8} {'[N*m]':>8} {'[rad/s3]':>9} {'[r/s]':>6}")
+    if feel:
+        widths = [max(int(fmt.split(".")[0]), len(unit)) for _, _, unit, fmt in FEEL_COLUMNS]
+        head += "".join(f" {name:>{w}}" for (_, name, _, _), w in zip(FEEL_COLUMNS, widths))
+        units += "".join(f" {unit:>{w}}" for (_, _, unit, _), w in zip(FEEL_COLUMNS, widths))
     lines = [head, units]
     for q in reports:
         took = f"{q.shift_time:6.3f}" if q.completed else f"{'FAIL':>6}"
-        lines.append(f"{q.label:>6} {q.request_time:7.3f} {took} " +
-                     " ".join(f"{q.clutch_energy.get(c, float('nan')):7.0f}" for c in clutches) +
-                     f" {q.torque_dev_peak:8.0f} {q.torque_dev_rms:8.0f} {q.jerk_peak:9.0f}"
-                     f" {q.flare:6.1f}")
+        line = (f"{q.label:>6} {q.request_time:7.3f} {took} " +
+                " ".join(f"{q.clutch_energy.get(c, float('nan')):7.0f}" for c in clutches) +
+                f" {q.torque_dev_peak:8.0f} {q.torque_dev_rms:8.0f} {q.jerk_peak:9.0f}"
+                f" {q.flare:6.1f}")
+        if feel:
+            line += "".join(f" {getattr(q, metric):>{w}.{fmt.split('.')[1]}}"
+                            for (metric, _, _, fmt), w in zip(FEEL_COLUMNS, widths))
+        lines.append(line)
     return lines
 
 
@@ -227,7 +364,9 @@ class LiveShiftMeter:
         self.gearbox, self.max_window, self.settle = gearbox, max_window, settle
         self._cols = (["t"] + [f"omega_{i + 1}" for i in range(len(gearbox.inertia_names))] +
                       [f"{k}_{c}" for k in ("slip", "torque", "locked")
-                       for c in gearbox.clutch_names] + ["load_torque"])
+                       for c in gearbox.clutch_names] + ["load_torque", "vehicle_acceleration",
+                                                         "half_shaft_torque"])
+        self._feel = False   # whether the stream has the body's acceleration
         self._rows = deque()
         self._request = None   # (t, from, to)
         self._ended_at = None  # [s] time the target gear was first seen
@@ -238,10 +377,15 @@ class LiveShiftMeter:
         self._request, self._ended_at = (t, from_gear, to_gear), None
         return done
 
-    def add(self, t, speeds, slips, torques, locked, load_torque, gear):
-        """One state sample; returns a :class:`ShiftQuality` when a shift's window ends."""
+    def add(self, t, speeds, slips, torques, locked, load_torque, gear,
+            acceleration=float("nan"), half_shaft_torque=float("nan")):
+        """One state sample (with the body's `acceleration` [m/s^2] and the driveline's
+        `half_shaft_torque` [N*m] where the plant has them); returns a :class:`ShiftQuality`
+        when a shift's window ends (with an acceleration: :data:`SHUFFLE_S` after the lock,
+        for the shuffle)."""
         self._rows.append([t, *speeds, *slips, *torques, *(float(v) for v in locked),
-                           load_torque])
+                           load_torque, acceleration, half_shaft_torque])
+        self._feel = acceleration == acceleration
         keep_from = (self._request[0] if self._request else t) - MEAN_S - 1e-9
         while self._rows and self._rows[0][0] < keep_from:
             self._rows.popleft()
@@ -249,7 +393,8 @@ class LiveShiftMeter:
             return None
         if self._ended_at is None and gear == self._request[2]:
             self._ended_at = t
-        if (self._ended_at is not None and t >= self._ended_at + self.settle) or \
+        wait = max(self.settle, SHUFFLE_S) if self._feel else self.settle
+        if (self._ended_at is not None and t >= self._ended_at + wait) or \
                 t - self._request[0] >= self.max_window:
             return self._report()
         return None
@@ -259,6 +404,10 @@ class LiveShiftMeter:
         self._request = None
         data = np.array(self._rows, float)
         stream = {c: data[:, k] for k, c in enumerate(self._cols)}
+        if not self._feel:
+            del stream["vehicle_acceleration"]
+        if not np.isfinite(stream["half_shaft_torque"]).all():
+            del stream["half_shaft_torque"]
         return shift_quality(stream, self.gearbox, t_r, a, b, window_end=window_end,
                              settle=self.settle)
 

@@ -145,7 +145,7 @@ def driveline_augment(driveline, vehicle, data, inertias, augment):
     augment["compliances"] = [
         {"name": SHAFTS, "from": data["output"], "to": WHEELS,
          "stiffness": driveline.shaft_stiffness / i ** 2,
-         "damping": driveline.shaft_damping / i ** 2},
+         "damping": driveline.shaft_damping / i ** 2, "torque_factor": i},
         {"name": TYRES, "from": WHEELS, "to": BODY, "stiffness": tyre.stiffness,
          "damping": tyre.damping}]
     augment["load"] = BODY

@@ -147,6 +147,9 @@ class Compliance:
     row: np.ndarray      # (n,): w_from - w_to = row q
     stiffness: float     # [N*m/rad]
     damping: float       # [N*m*s/rad]
+    # the torque reported over the model's (its members reflected through a ratio: the final
+    # drive i, a half-shaft torque given at the wheels)
+    torque_factor: float = 1.0
 
 
 @dataclass(frozen=True)

@@ -176,7 +176,8 @@ def _augmentation(augment, index, clutch_names, S):
         row.setflags(write=False)
         compliances.append(Compliance(name=spec["name"], members=(spec["from"], spec["to"]),
                                       row=row, stiffness=float(spec["stiffness"]),
-                                      damping=float(spec["damping"])))
+                                      damping=float(spec["damping"]),
+                                      torque_factor=float(spec.get("torque_factor", 1.0))))
     names = [c.name for c in compliances]
     rates = tuple(names.index(r) + 1 if r is not None else -1
                   for r in augment.get("extra_rates", [None] * len(rows)))

@@ -93,6 +93,7 @@ class PowertrainSimulator:
         self.acceleration = 0.0   # [m/s^2] of the vehicle
         self.jerk = 0.0           # [m/s^3] of the vehicle
         self._body_at, self._wheels_at = pt.body_index, pt.wheels_index
+        self._shaft_factor = gb.compliances[0].torque_factor if gb.compliances else 1.0
         self._parts = pt.has_parts
         nc = gb.n_clutches
         self._fault_capacity = [1.0] * nc     # x friction of each element by faults
@@ -314,7 +315,7 @@ class PowertrainSimulator:
             return self.jerk, nan, wheel, nan
         shafts = self.sim.compliance_torques[0]
         tread = self.sim.compliance_states[-1]
-        return self.jerk, shafts * v.final_drive, wheel, pt.tyre.slip(tread)
+        return self.jerk, shafts * self._shaft_factor, wheel, pt.tyre.slip(tread)
 
     @property
     def atf_temperature(self):

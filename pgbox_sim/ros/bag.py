@@ -23,13 +23,16 @@ FEEL = ("vehicle_jerk", "half_shaft_torque", "wheel_speed", "tyre_slip")
 def quality_from_msg(msg):
     """A :class:`~pgbox_sim.control.shift_quality.ShiftQuality` from a pgbox_msgs/ShiftQuality message
     (of rclpy or of rosbags)."""
-    from ..control.shift_quality import ShiftQuality
+    from ..control.shift_quality import FEEL_METRICS, ShiftQuality
+    # (a bag recorded before the shift-feel metrics has none: NaN)
     return ShiftQuality(None if msg.from_gear == GEAR_NONE else int(msg.from_gear),
                         int(msg.to_gear), float(msg.request_time),
                         float(msg.shift_time) if msg.completed else float("nan"),
                         dict(zip(msg.clutch_name, (float(e) for e in msg.clutch_energy))),
                         float(msg.output_torque_dev_peak), float(msg.output_torque_dev_rms),
-                        float(msg.output_jerk_peak), float(msg.input_speed_flare))
+                        float(msg.output_jerk_peak), float(msg.input_speed_flare),
+                        **{name: float(getattr(msg, name, float("nan")))
+                           for name in FEEL_METRICS})
 
 
 def read_run(path, namespace=None):

@@ -27,7 +27,7 @@ from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, GearRequ
 from ..control.diagnosis import DIAGNOSIS_PREFIX, DiagnosisParams
 from ..control.shift_control import ShiftController, ShiftEvent
 from ..control.shift_plan import ShiftParams
-from ..control.shift_quality import LiveShiftMeter
+from ..control.shift_quality import FEEL_METRICS, LiveShiftMeter
 from ..control.shift_schedule import load_schedule, schedule_path
 from ..control.temperature import (TABLE_FIELDS, TEMPERATURE_PREFIX, TemperatureParams,
                                    temperature_params)
@@ -265,7 +265,8 @@ class ShiftControllerNode(Node):
         gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)
         w = msg.speed
         report = self.meter.add(t, w, msg.clutch_slip, msg.clutch_torque, msg.clutch_locked,
-                                msg.load_torque, gear)
+                                msg.load_torque, gear, msg.vehicle_acceleration,
+                                msg.half_shaft_torque)
         p = self.ctl.on_state(t, gear, w[self.gearbox.input_index],
                               w[self.gearbox.output_index], msg.clutch_slip, msg.clutch_locked,
                               vehicle_speed=msg.vehicle_speed, pedal=self._pedal,
@@ -362,7 +363,8 @@ class ShiftControllerNode(Node):
                                           for c in self._names],
                            output_torque_dev_peak=q.torque_dev_peak,
                            output_torque_dev_rms=q.torque_dev_rms,
-                           output_jerk_peak=q.jerk_peak, input_speed_flare=q.flare)
+                           output_jerk_peak=q.jerk_peak, input_speed_flare=q.flare,
+                           **{name: float(getattr(q, name)) for name in FEEL_METRICS})
         msg.from_gear = GearboxState.GEAR_NONE if q.from_gear is None else int(q.from_gear)
         msg.to_gear = int(q.to_gear)
         set_stamp(msg.header, t)

@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 from ..control.demo_script import _script_from_dict
+from ..control.shift_quality import METRICS
 from ..model.config_files import config_path
 from ..model.faults import fault_from_dict
 from ..model.powertrain import load_powertrain
@@ -24,8 +25,7 @@ NAMED_CONDITIONS = ("shift_failed", "shift_refused", "tie_up", "flare", "command
 #: The levels a ``diagnostic`` expectation takes (diagnostic_msgs/DiagnosticStatus's).
 DIAGNOSTIC_LEVELS = ("OK", "WARN", "ERROR", "STALE")
 #: Per-shift metrics ``shifts`` expectations limit (the sweep's names, plus energy_<element>).
-SHIFT_METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare",
-                 "energy_total")
+SHIFT_METRICS = (*METRICS, "energy_total")
 SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks",
               "offline", "start_timeout")
 CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect", "replay")

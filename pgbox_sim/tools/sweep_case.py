@@ -22,7 +22,8 @@ from dataclasses import fields
 import numpy as np
 
 from ..control.shift_plan import ShiftParams
-from ..control.shift_quality import shift_reports
+from ..control.shift_quality import METRICS as SHIFT_METRICS
+from ..control.shift_quality import WHERE_APPLICABLE, shift_reports
 from ..model.faults import fault_from_dict
 from ..model.modes import ModeTable
 from ..model.powertrain import powertrain_from_dict
@@ -30,7 +31,7 @@ from ..model.powertrain_sim import PowertrainSimulator
 from ..model.run_csv import csv_columns
 from ..model.validate import ConfigError
 
-RESULT_METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare")
+RESULT_METRICS = SHIFT_METRICS   # every ShiftQuality metric, a column each
 
 
 class CaseError(RuntimeError):
@@ -109,7 +110,14 @@ def run_closed_loop_case(spec):
     every = int(case["every"])
     n = int(round(float(case["duration"]) / sim.dt))
     pending = sorted(script)
-    requests, rows = [], [sim.sim.row()]
+    feel = pt.vehicle is not None   # the body's acceleration, for the shift-feel metrics
+
+    def state_row():
+        row = sim.sim.row()
+        if feel:
+            row += [sim.acceleration, sim.driveline_outputs()[1]]
+        return row
+    requests, rows = [], [state_row()]
     pressures = setpoints
     for k in range(n):
         if k % every == 0:
@@ -127,12 +135,13 @@ def run_closed_loop_case(spec):
             if plant and hasattr(ctl, "torque_reduction"):
                 sim.set_inputs(torque_reduction=ctl.torque_reduction)
         sim.step(pressures, None, load)
-        row = sim.sim.row()
-        if not all(map(math.isfinite, row)):
+        row = state_row()
+        if not all(map(math.isfinite, row[:len(row) - feel])):   # (no driveline: NaN torque)
             raise CaseError(f"non-finite state at t = {sim.t:.4f} s")
         rows.append(row)
     data = np.array(rows)
-    stream = {c: data[:, j] for j, c in enumerate(csv_columns(gb))}
+    names = csv_columns(gb) + (["vehicle_acceleration", "half_shaft_torque"] if feel else [])
+    stream = {c: data[:, j] for j, c in enumerate(names)}
     return stream, requests, gb
 
 
@@ -162,6 +171,8 @@ def score(report, limits, clutches):
     failing = [] if report.completed else ["completed"]
     for metric, limit in limits.items():
         value = row.get(metric, math.nan)
+        if value != value and metric in WHERE_APPLICABLE:   # does not apply to this shift
+            continue
         if not math.isfinite(value) or ("max" in limit and value > limit["max"]) or \
                 ("min" in limit and value < limit["min"]):
             failing.append(metric)

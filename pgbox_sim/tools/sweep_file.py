@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.shift_quality import METRICS as SHIFT_METRICS
 from ..model.faults import FIELDS as FAULT_FIELDS
 from ..model.gearbox_file import gearbox_path
 from ..model.powertrain import POWERTRAIN_SECTIONS
@@ -53,8 +54,7 @@ CASE_FIELDS = {"kind": None, "shift": None, "requests": None, "request_time": 0.
                "controller": DEFAULT_CONTROLLER, "params": None, "scenario": None,
                "fault": None}
 #: Metrics a limit can name (per shift): ShiftQuality's, and each clutch's energy.
-METRICS = ("shift_time", "torque_dev_peak", "torque_dev_rms", "jerk_peak", "flare",
-           "energy_total")
+METRICS = (*SHIFT_METRICS, "energy_total")
 
 
 @dataclass

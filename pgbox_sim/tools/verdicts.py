@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.shift_quality import output_torque
+from ..control.shift_quality import WHERE_APPLICABLE, output_torque
 
 FLARE_LIMIT_RAD_S = 10.0    # [rad/s] input above the higher synchronous speed: a flare
 TIE_UP_FRACTION = 0.5       # output torque below the new gear's level by this part of it
@@ -285,11 +285,17 @@ def _shifts(exp, record, spec, gearbox):
         if name == "shifts":
             continue
         values = np.array([_metric(s, name) for s in chosen])
-        bad = _outside(values, limits)
+        applies = np.isfinite(values) if name in WHERE_APPLICABLE else np.ones(len(values), bool)
+        if not applies.any():
+            return Verdict(exp, False, f"{name} applies to none of the {len(chosen)} shifts of "
+                                       f"{spec['shifts']!r} (docs/metrics.md)",
+                           limit=f"{name} {_limit_text(limits)}")
+        bad = _outside(values, limits) & applies
         if bad.any():
             k = int(np.argmax(bad))
             s = chosen[k]
-            worst = float(values.max() if "max" in limits else values.min())
+            seen = values[applies]
+            worst = float(np.nanmax(seen) if "max" in limits else np.nanmin(seen))
             t = np.asarray(record["t"])
             idx = int(np.searchsorted(t, s.request_time).clip(0, len(t) - 1))
             gear, phase = _at(record, idx)

@@ -160,4 +160,4 @@ def test_a_closed_loop_sweep_case_scores_the_same(monkeypatch):
     for a, b in zip(compiled, plain):
         for name, value in b.items():
             if isinstance(value, float) and name != "seconds":
-                assert a[name] == pytest.approx(value, rel=1e-7, abs=1e-9), name
+                assert a[name] == pytest.approx(value, rel=1e-7, abs=1e-9, nan_ok=True), name
