@@ -37,7 +37,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
+from scipy import optimize, signal
 
 from ..model.gearbox import shift_label
 from ..model.run_csv import clutch_names
@@ -173,87 +173,44 @@ def _feel(q, t, a, i_before, i0, i1, lock_i, i_hard, upshift_on):
 
 
 def _shuffle(q, t, a):
-    """Amplitude, frequency and damping ratio of the ringing of `a` about its linear trend."""
+    """Amplitude, frequency and damping ratio of the ringing of `a` about its trend: a damped
+    cosine on a straight line, c0 + c1 t + A exp(-s t) cos(w t + phi), fitted by least squares
+    from the guesses its zero crossings and swings give (the guesses themselves where the fit
+    does not converge)."""
     if t.size < 20:
         return
-    osc = a - np.polyval(np.polyfit(t - t[0], a, 1), t - t[0])
+    tau = t - t[0]
+    line = np.polyval(np.polyfit(tau, a, 1), tau)
+    osc = a - line
     q.shuffle_amplitude = float(np.max(np.abs(osc)))
     cross = np.flatnonzero(np.signbit(osc[1:]) != np.signbit(osc[:-1]))
     if cross.size < 3:
         return
-    q.shuffle_frequency = float(1.0 / (2.0 * np.mean(np.diff(t[cross]))))
+    half = float(np.mean(np.diff(tau[cross])))
     peaks = np.array([np.max(np.abs(osc[c0 + 1:c1 + 1])) for c0, c1 in zip(cross, cross[1:])])
-    if peaks.size >= 2 and (peaks > 0).all():
-        delta = float(np.mean(np.log(peaks[:-1] / peaks[1:])))   # per half period
-        q.shuffle_decay = delta / float(np.hypot(np.pi, delta))
+    if not (peaks > 0).all():
+        return
+    mids = tau[(cross[:-1] + cross[1:]) // 2]
+    decay = max(0.0, -float(np.polyfit(mids, np.log(peaks), 1)[0])) if peaks.size > 1 else 0.0
+    omega = np.pi / half
+    phase = np.pi / 2 - omega * float(tau[cross[0]])
+    if osc[cross[0]] > 0.0:   # falling through zero at the first crossing
+        phase += np.pi
 
-
-def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=None,
-                  settle=SETTLE_S):
-    """Metrics of the shift requested at `request_time` [s]; see the module docstring.
-
-    Parameters
-    ----------
-    stream : mapping of str to array
-    gearbox : Gearbox
-    request_time : float
-        [s]
-    from_gear, to_gear : int
-        Gear ids (from_gear may be None if unknown).
-    window_end : float, optional
-        [s] hard end of the window (the next request).
-    settle : float
-        [s] window after the shift ended.
-
-    Returns
-    -------
-    ShiftQuality
-    """
-    t = np.asarray(stream["t"], float)
-    gears = gear_series(stream, gearbox)
-    hard_end = t[-1] if window_end is None else min(window_end, t[-1])
-    i0 = int(np.searchsorted(t, request_time - 1e-12))
-    i_hard = int(np.searchsorted(t, hard_end + 1e-12))
-    lock_i = next((i for i in range(i0, i_hard) if gears[i] == to_gear), None)
-    q = ShiftQuality(from_gear, to_gear, float(request_time), float("nan"))
-    if lock_i is not None:
-        q.shift_time = float(t[lock_i] - request_time)
-        end = min(t[lock_i] + settle, hard_end)
-    else:
-        end = hard_end
-    i1 = int(np.searchsorted(t, end + 1e-12))
-    if i1 - i0 < 3:
-        return q
-    win = slice(i0, i1)
-    tw = t[win]
-    for c in clutch_names(stream):
-        power = np.abs(np.asarray(stream[f"torque_{c}"], float)[win] *
-                       np.asarray(stream[f"slip_{c}"], float)[win])  # [W]
-        q.clutch_energy[c] = float(np.trapezoid(power, tw))
-    t_out = output_torque(stream, gearbox)
-    before = (t >= request_time - MEAN_S) & (t <= request_time)
-    after = (t >= end - MEAN_S) & (t <= end)
-    level0 = t_out[before].mean() if before.any() else t_out[i0]
-    level1 = t_out[after].mean()
-    ref = level0 + (level1 - level0) * (tw - tw[0]) / (tw[-1] - tw[0])
-    dev = t_out[win] - ref
-    q.torque_dev_peak = float(np.max(np.abs(dev)))
-    q.torque_dev_rms = float(np.sqrt(np.mean(dev ** 2)))
-    w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
-    jerk = np.gradient(np.gradient(w_out, t), t)
-    q.jerk_peak = float(np.max(np.abs(jerk[win])))
-    w_in = np.asarray(stream[f"omega_{gearbox.input_index + 1}"], float)[win]
-    ratios = (_ratio(gearbox, from_gear), _ratio(gearbox, to_gear))
-    syncs = [r * w_out[win] for r in ratios if r is not None]
-    if syncs:
-        q.flare = float(max(0.0, np.max(w_in - np.maximum.reduce(syncs))))
-    if "vehicle_acceleration" in stream:
-        upshift_on = (None not in ratios and min(from_gear, to_gear) >= 1
-                      and abs(ratios[1]) < abs(ratios[0]) and level0 > 0.0)
-        i_before = int(np.flatnonzero(before)[0]) if before.any() else i0
-        _feel(q, t, np.asarray(stream["vehicle_acceleration"], float), min(i_before, i0), i0,
-              i1, lock_i, i_hard, upshift_on)
-    return q
+    def model(x, c0, c1, amp, s, w, phi):
+        return c0 + c1 * x + amp * np.exp(-s * x) * np.cos(w * x + phi)
+    guess = [line[0], (line[-1] - line[0]) / max(tau[-1], 1e-9), peaks[0] * np.exp(decay * mids[0]),
+             decay, omega, phase]
+    try:
+        fit, _ = optimize.curve_fit(model, tau, a, p0=guess, maxfev=2000)
+        c0, c1, amp, decay, omega, _ = fit
+        if not (omega > 0 and decay >= 0 and np.isfinite(fit).all()):
+            raise RuntimeError("no ringing")
+        q.shuffle_amplitude = float(np.max(np.abs(a - c0 - c1 * tau)))
+    except (RuntimeError, ValueError, optimize.OptimizeWarning):
+        decay, omega = guess[3], guess[4]
+    q.shuffle_frequency = float(omega / (2.0 * np.pi))
+    q.shuffle_decay = float(decay / np.hypot(decay, omega))
 
 
 def find_shifts(stream, gearbox):

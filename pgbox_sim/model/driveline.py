@@ -155,23 +155,34 @@ def driveline_augment(driveline, vehicle, data, inertias, augment):
     return tyre
 
 
-def first_mode(gearbox, gear):
+def first_mode(gearbox, gear, tyre=None, speed=0.0):
     """The driveline's first torsional mode (shuffle) in gear id `gear` with the lock-up
-    closed: the lowest oscillating eigenvalue of the constrained system's state matrix (the
-    tyres' relaxation left out: at low speed).
+    closed: the lowest oscillating eigenvalue of the constrained system's state matrix,
+    linearised about body speed `speed` [m/s] (with `tyre`, the :class:`Tyre`, its
+    relaxation |v| / sigma acts on the tread's state; without it, or at standstill, the tread
+    is a spring and a damper).
 
     Returns
     -------
     tuple of float or None
-        (damped frequency Im(lambda) / 2 pi [Hz], damping ratio -Re(lambda) / |lambda|), or None where the system has no oscillating mode
-        (a gear that leaves the output free) or no compliances.
+        (damped frequency Im(lambda) / 2 pi [Hz], damping ratio -Re(lambda) / |lambda|), or
+        None where the system has no oscillating mode or no compliances.
     """
     from .modes import ModeTable   # a table for one mode: built on first use
     if not gearbox.compliances or gear not in gearbox.gears:
         return None
     mask = sum(1 << i for i in set(gearbox.gears[gear]) | set(gearbox.lockup))
-    mode = ModeTable(gearbox, 1e-3, eager=False).mode(mask)
-    eig = np.linalg.eigvals(mode.A)
+    table = ModeTable(gearbox, 1e-3, eager=False)
+    mode = table.mode(mask)
+    A = mode.A
+    if tyre is not None and speed:
+        # d(forcing)/d(tread state) at the speed (the tyre's terms are the last two of u)
+        relax = tyre.relax_per_speed * abs(speed) / tyre.scale
+        du = np.zeros((table.nu, table.m))
+        du[-2, -1] = tyre.damping_over_stiffness * relax
+        du[-1, -1] = -relax
+        A = A + mode.Bu @ du
+    eig = np.linalg.eigvals(A)
     eig = eig[eig.imag > 1e-6 * np.abs(eig).max()]
     if not eig.size:
         return None
