@@ -24,11 +24,15 @@
     fast_fill_pressure: 0.0       # [Pa] fast-fill pulse of the on-coming elements (0: none) ...
     fast_fill_time: 0.0           # [s] ... for this long, then fill_pressure (above the kiss point)
     torque_reduction_fraction: 0.0  # of the engine torque, asked off in power-on upshifts' inertia phase
+    anti_shuffle_gain: 0.0          # [N*m/(rad/s)] anti-shuffle: reduction per output-speed swing above its trend (0: off)
+    anti_shuffle_time: 1.0          # [s] ... for this long after a power-on upshift's lock
+    anti_shuffle_filter: 0.1        # [s] ... the trend: a low pass of the output speed
     tcc_min_gear: 0.0             # lock-up clutch applied from this gear on (0: never)
     tcc_on_speed: 0.0             # [m/s] lock-up above this vehicle speed ...
     tcc_off_speed: 0.0            # [m/s] ... released below this one, and for every shift
     tcc_pressure: 1.0e+6           # [Pa] lock-up clutch held
     tcc_apply_time: 0.5           # [s] lock-up ramp from fill_pressure to tcc_pressure
+    tcc_hold_in_upshifts: 0.0       # 1: the lock-up stays closed through upshifts from a gear it is closed in
     shift_schedule: ""            # a shift schedule file (config/schedules/); "" = gear requests only
     # the diagnosis (pgbox_sim/control/diagnosis.py, docs/controller.md), fixed at start
     diagnosis_enabled: 1.0                 # 0: no diagnosis, no reactions

@@ -4,6 +4,7 @@
 :func:`run_closed_loop` runs it against the model directly (offline, faster than real time),
 for tests and for tuning the :class:`~pgbox_sim.control.shift_plan.ShiftParams`.
 """
+import math
 from dataclasses import dataclass, replace
 
 from ..model.vehicle import BRAKE
@@ -75,6 +76,9 @@ class ShiftController:
         self._tcc_open_since = None   # [s] since the lock-up clutch was commanded open
         # (t asked [s], engine torque then [N*m], reduction [N*m], lowest torque since [N*m])
         self._reduction = None
+        self._reducing = False    # the inertia phase's reduction is held
+        self._release = None      # [s] the anti-shuffle's damping acts until then
+        self._output_trend, self._trend_at = 0.0, None   # its low pass of the output speed
         self._locked = self._slips = None   # the newest state's locked list and slips
         # temperature (TemperatureParams; default: no tables, no protection): the ATF read,
         # the plates estimated (control/temperature.py)
@@ -120,6 +124,7 @@ class ShiftController:
         """
         self._last = (t, gear, input_speed, output_speed)
         self._locked, self._slips = locked, slips
+        self._follow_output(t, output_speed)
         if self.plates.temperatures and self.temperature.protects:
             self._protect(t, slips)
         if self.shift is None and self.diagnosis.enabled and self.gear not in (None, 0):
@@ -131,7 +136,7 @@ class ShiftController:
         if self.shift is None and gear is None and self.gear is None:
             self._recover(t, input_speed, output_speed, locked)
         if self.shift is None:
-            self.torque_reduction = 0.0
+            self._release_reduction(t)
             if gear is not None:
                 self.gear = gear
             else:   # after a failed shift: its target's elements at holding pressure close
@@ -142,14 +147,19 @@ class ShiftController:
             self._lockup(t, gear, vehicle_speed, self._commanded)
             return self._commanded
         p = self._commanded = self.shift.update(t, slips, locked)
-        self._lockup(t, None, vehicle_speed, p)   # released for the shift
+        # released for the shift, or held through a power-on upshift (tcc_hold_in_upshifts)
+        s = self.shift
+        held = (self.params.tcc_hold_in_upshifts > 0 and s.upshift and s.from_gear is not None
+                and self._tcc_since is not None
+                and self.gearbox.base_gear(s.from_gear) >= self.params.tcc_min_gear)
+        self._lockup(t, s.from_gear if held else None, vehicle_speed, p)
         self._reduce_torque(engine_torque)
         if self.shift.finished:
             s = self.shift
             # idle from here on (the event reports phase idle), then from the next state:
             # hold the gear the gearbox is in
             self.shift, self.gear = None, s.to_gear
-            self.torque_reduction = 0.0
+            self._release_reduction(t)
             took = s.end_time - s.t0
             if s.phase == "done":
                 locked_after = s.lock_time - s.t0
@@ -419,14 +429,49 @@ class ShiftController:
         s, prm = self.shift, self.params
         if prm.torque_reduction_fraction > 0 and s.upshift and s.phase == "inertia" and \
                 engine_torque is not None and engine_torque > 0:
-            if self.torque_reduction == 0.0:   # from the torque at the phase's start, held
+            if not self._reducing:   # from the torque at the phase's start, held
+                self._reducing = True
                 self.torque_reduction = prm.torque_reduction_fraction * engine_torque
                 self._reduction = (self._last[0], engine_torque, self.torque_reduction,
                                    engine_torque)
+                if prm.anti_shuffle_gain > 0.0:   # damping from the lock on
+                    self._release = math.inf
             self._check_reduction(engine_torque)
         else:
-            self.torque_reduction = 0.0
-            self._reduction = None
+            if self._release == math.inf:   # the inertia phase has just ended: the lock
+                self._release = self._last[0] + prm.anti_shuffle_time
+            self._release_reduction(self._last[0])
+            self._reduction, self._reducing = None, False
+
+    def _release_reduction(self, t):
+        """No reduction for the shift: none, or the anti-shuffle's damping where it acts
+        (``anti_shuffle_gain`` > 0, within ``anti_shuffle_time`` of a power-on upshift's
+        lock): the output speed's swing above its trend x the gain, one-sided (the engine can
+        only be asked for less)."""
+        if self._release is not None and t <= self._release and self._direct():
+            swing = self._last[3] - self._output_trend
+            self.torque_reduction = max(0.0, self.params.anti_shuffle_gain * swing)
+        else:
+            self.torque_reduction, self._release = 0.0, None
+
+    def _direct(self):
+        """Whether the engine's torque reaches the box directly: no converter, or its
+        lock-up clutch locked (through an open converter a torque request arrives a quarter
+        period late and does not damp)."""
+        return self._tcc is None or bool(self._locked and self._locked[self._tcc])
+
+    def _follow_output(self, t, output_speed):
+        """The output speed's trend (the anti-shuffle's low pass), exact for a held input."""
+        prm = self.params
+        if prm.anti_shuffle_gain <= 0.0:
+            return
+        last = self._trend_at
+        if last is None:
+            self._output_trend = output_speed
+        elif t > last:
+            a = math.exp(-(t - last) / max(prm.anti_shuffle_filter, 1e-6))
+            self._output_trend = output_speed + a * (self._output_trend - output_speed)
+        self._trend_at = t
 
     def _check_reduction(self, engine_torque):
         """TORQUE_REDUCTION: the reduction asked not seen in the engine's torque."""

@@ -59,11 +59,20 @@ class ShiftParams:
                                           # above the kiss point) for the rest of fill_time
     torque_reduction_fraction: float = 0.0  # of the engine torque, asked off in the inertia
                                           # phase of power-on upshifts (0: none)
+    # anti-shuffle (active damping of the driveline's first mode through the torque request):
+    # for anti_shuffle_time [s] after the lock of a power-on upshift, a reduction of
+    # anti_shuffle_gain [N*m per rad/s] x the output speed's swing above its trend (a first-
+    # order low pass of anti_shuffle_filter [s]); 0 gain: off
+    anti_shuffle_gain: float = 0.0
+    anti_shuffle_time: float = 1.0
+    anti_shuffle_filter: float = 0.1
     tcc_min_gear: float = 0.0             # lock-up from this gear on (0: never)
     tcc_on_speed: float = 0.0             # [m/s] lock-up above this vehicle speed ...
     tcc_off_speed: float = 0.0            # [m/s] ... released below this one, and for shifts
     tcc_pressure: float = 1.0e6           # [Pa] lock-up clutch held
     tcc_apply_time: float = 0.5           # [s] lock-up ramp from fill_pressure to tcc_pressure
+    tcc_hold_in_upshifts: float = 0.0     # 1: the lock-up stays closed through upshifts from a
+                                          # gear it is closed in (0: released for every shift)
 
     def __post_init__(self):
         for f in fields(self):

@@ -204,13 +204,82 @@ def _shuffle(q, t, a):
     try:
         fit, _ = optimize.curve_fit(model, tau, a, p0=guess, maxfev=2000)
         c0, c1, amp, decay, omega, _ = fit
-        if not (omega > 0 and decay >= 0 and np.isfinite(fit).all()):
+        if not (np.isfinite(fit).all() and 0.25 * guess[4] < omega < 4.0 * guess[4]
+                and 0.0 <= decay < omega):   # not the ringing the crossings show
             raise RuntimeError("no ringing")
         q.shuffle_amplitude = float(np.max(np.abs(a - c0 - c1 * tau)))
     except (RuntimeError, ValueError, optimize.OptimizeWarning):
         decay, omega = guess[3], guess[4]
     q.shuffle_frequency = float(omega / (2.0 * np.pi))
     q.shuffle_decay = float(decay / np.hypot(decay, omega))
+
+
+def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=None,
+                  settle=SETTLE_S):
+    """Metrics of the shift requested at `request_time` [s]; see the module docstring.
+
+    Parameters
+    ----------
+    stream : mapping of str to array
+    gearbox : Gearbox
+    request_time : float
+        [s]
+    from_gear, to_gear : int
+        Gear ids (from_gear may be None if unknown).
+    window_end : float, optional
+        [s] hard end of the window (the next request).
+    settle : float
+        [s] window after the shift ended.
+
+    Returns
+    -------
+    ShiftQuality
+    """
+    t = np.asarray(stream["t"], float)
+    gears = gear_series(stream, gearbox)
+    hard_end = t[-1] if window_end is None else min(window_end, t[-1])
+    i0 = int(np.searchsorted(t, request_time - 1e-12))
+    i_hard = int(np.searchsorted(t, hard_end + 1e-12))
+    lock_i = next((i for i in range(i0, i_hard) if gears[i] == to_gear), None)
+    q = ShiftQuality(from_gear, to_gear, float(request_time), float("nan"))
+    if lock_i is not None:
+        q.shift_time = float(t[lock_i] - request_time)
+        end = min(t[lock_i] + settle, hard_end)
+    else:
+        end = hard_end
+    i1 = int(np.searchsorted(t, end + 1e-12))
+    if i1 - i0 < 3:
+        return q
+    win = slice(i0, i1)
+    tw = t[win]
+    for c in clutch_names(stream):
+        power = np.abs(np.asarray(stream[f"torque_{c}"], float)[win] *
+                       np.asarray(stream[f"slip_{c}"], float)[win])  # [W]
+        q.clutch_energy[c] = float(np.trapezoid(power, tw))
+    t_out = output_torque(stream, gearbox)
+    before = (t >= request_time - MEAN_S) & (t <= request_time)
+    after = (t >= end - MEAN_S) & (t <= end)
+    level0 = t_out[before].mean() if before.any() else t_out[i0]
+    level1 = t_out[after].mean()
+    ref = level0 + (level1 - level0) * (tw - tw[0]) / (tw[-1] - tw[0])
+    dev = t_out[win] - ref
+    q.torque_dev_peak = float(np.max(np.abs(dev)))
+    q.torque_dev_rms = float(np.sqrt(np.mean(dev ** 2)))
+    w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
+    jerk = np.gradient(np.gradient(w_out, t), t)
+    q.jerk_peak = float(np.max(np.abs(jerk[win])))
+    w_in = np.asarray(stream[f"omega_{gearbox.input_index + 1}"], float)[win]
+    ratios = (_ratio(gearbox, from_gear), _ratio(gearbox, to_gear))
+    syncs = [r * w_out[win] for r in ratios if r is not None]
+    if syncs:
+        q.flare = float(max(0.0, np.max(w_in - np.maximum.reduce(syncs))))
+    if "vehicle_acceleration" in stream:
+        upshift_on = (None not in ratios and min(from_gear, to_gear) >= 1
+                      and abs(ratios[1]) < abs(ratios[0]) and level0 > 0.0)
+        i_before = int(np.flatnonzero(before)[0]) if before.any() else i0
+        _feel(q, t, np.asarray(stream["vehicle_acceleration"], float), min(i_before, i0), i0,
+              i1, lock_i, i_hard, upshift_on)
+    return q
 
 
 def find_shifts(stream, gearbox):

@@ -5,7 +5,9 @@
 Per box, in one run: the model's start-up (read the file, derive the topology, build the
 per-mode matrices), the model step on the box's shift scenario (median and p99 [us], and the
 median against the paper's six-speed on its 3->4 upshift, measured in the same run), and the
-node's start as a process: from launch to its first published state.
+node's start as a process: from launch to its first published state. Then the car's step
+with its driveline against without (zf_8hp70_car_driveline against zf_8hp70_car, the plant
+held in 2nd at part load, alternately in rounds: a ratio per round).
 """
 import argparse
 import os
@@ -18,8 +20,13 @@ import numpy as np
 from ..model.config_files import config_path
 from ..model.gearbox_file import bundled_gearboxes, load_gearbox
 from ..model.modes import ModeTable
+from ..model.powertrain import load_powertrain
 from ..model.scenario import load_scenario
 from .bench import REPEATS, step_costs
+from .bench_thermal import step_cost
+
+#: The car without and with its driveline (issue: the step with it <= 1.3x)
+DRIVELINE_PLANTS = ("zf_8hp70_car", "zf_8hp70_car_driveline")
 
 PAPER_SCENARIO = ("six_speed", "upshift_3_4")
 
@@ -95,7 +102,21 @@ def main(argv=None):
               f"{path.stem:<26} {median:7.2f}us {np.percentile(costs, 99):5.1f}us "
               f"{median / base:7.2f}x {node:>10}")
     print(f"paper's six-speed 3->4 step median in this run: {base:.2f} us")
+    driveline_ratio()
     return 0
+
+
+def driveline_ratio(rounds=REPEATS, steps=5000):
+    """The car's step with its driveline over without, per round and the median; printed."""
+    rigid, soft = (load_powertrain(name) for name in DRIVELINE_PLANTS)
+    ratios = []
+    for k in range(rounds):
+        a, b = step_cost(rigid, steps), step_cost(soft, steps)
+        ratios.append(b / a)
+        print(f"car step, round {k + 1}: {a:.1f} us rigid, {b:.1f} us with the driveline: "
+              f"{b / a:.2f}x")
+    print(f"car step with the driveline / without: median {float(np.median(ratios)):.2f}x")
+    return float(np.median(ratios))
 
 
 if __name__ == "__main__":

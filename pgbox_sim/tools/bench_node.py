@@ -6,7 +6,8 @@
     python -m pgbox_sim.tools.bench_node --soak 600
 
 The node runs in its own process; this process subscribes to the state stream (period seen by
-the subscriber, steps missing from the stamps), commands a tiny F6 pressure every 50 ms with a
+the subscriber, steps missing from the stamps), commands a tiny pressure to an open element
+(``--element``, the paper box's F6 by default; D on the 8HP70 car) every 50 ms with a
 unique value (command-to-state latency: from the command's stamp to the first state carrying
 it), reads the node's diagnostics (achieved rate, in-node publish lateness, overruns) and its
 CPU and memory from /proc.
@@ -54,7 +55,8 @@ def _stop(proc, name):
 
 
 def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seconds=None,
-            priority=None, spin_wait_us=0, soak=False, params=(), cpu_latency_us=None):
+            priority=None, spin_wait_us=0, soak=False, params=(), cpu_latency_us=None,
+            element="F6"):
     """One run: the machine floor, then the node for `seconds` with this process subscribed.
 
     Parameters
@@ -118,7 +120,7 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
     node = rclpy.create_node("bench_client", namespace="/bench")
     arrivals, stamps, latency, diags = [], [], [], []
     received, latency_rx = [], []   # the same at the subscriber's DDS receive, before Python
-    pending = {}
+    pending, probe = {}, []   # probe: the element's index in the states
     shifts = {"done": 0, "failed": 0, "refused": 0}
     want = {"gear": 4, "at": None}
 
@@ -127,7 +129,10 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
         arrivals.append(time.perf_counter())
         received.append(info["received_timestamp"] * 1e-9)  # [s] DDS receive, system clock
         stamps.append(stamp_s(msg.header))
-        p6 = msg.clutch_pressure[5]
+        if not probe:
+            probe.append(list(msg.clutch_name).index(element))
+        # the setpoint the state carries (the pressure itself where there are no hydraulics)
+        p6 = msg.clutch_pressure_command[probe[0]]
         if p6 in pending:
             sent = pending.pop(p6)
             latency.append(now - sent)
@@ -173,8 +178,8 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
                 rss_warm = rss_mib(node_proc.pid)
         elif now >= next_cmd:
             k += 1
-            value = float(k)  # [Pa]: negligible friction on the open brake F6
-            msg = ClutchPressures(name=["F6"], pressure=[value])
+            value = float(k)  # [Pa]: negligible friction on the open element
+            msg = ClutchPressures(name=[element], pressure=[value])
             set_stamp(msg.header, time.time())
             pending[value] = stamp_s(msg.header)
             pub.publish(msg)
@@ -306,10 +311,13 @@ def main(argv=None):
                     help="duration of the machine-floor loop (default: a quarter of --seconds)")
     ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
                     help="another parameter of the node (repeatable)")
+    ap.add_argument("--element", default="F6",
+                    help="the open element the latency probe commands (default F6, the paper "
+                         "box's; D for the 8HP70 car in 1st)")
     args = ap.parse_args(argv)
     common = dict(priority=args.realtime_priority, spin_wait_us=args.spin_wait_us,
                   floor_seconds=args.floor_seconds, params=args.param,
-                  cpu_latency_us=args.cpu_dma_latency_us)
+                  cpu_latency_us=args.cpu_dma_latency_us, element=args.element)
     if args.soak is not None:
         r = measure(args.executor, args.soak, args.rate_hz, soak=True,
                     **{**common, "floor_seconds": args.floor_seconds or 10.0})

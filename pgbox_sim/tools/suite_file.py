@@ -27,7 +27,7 @@ DIAGNOSTIC_LEVELS = ("OK", "WARN", "ERROR", "STALE")
 #: Per-shift metrics ``shifts`` expectations limit (the sweep's names, plus energy_<element>).
 SHIFT_METRICS = (*METRICS, "energy_total")
 SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks",
-              "offline", "start_timeout")
+              "offline", "start_timeout", "controller_params")
 CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect", "replay")
 
 
@@ -78,6 +78,7 @@ class Suite:
     controller_override: object = None   # what replaced the file's controller (None: none)
     offline: bool = False         # the example controller in the bench's process, no ROS
     start_timeout: float = 60.0   # [s] wall: gearbox_sim and a ROS controller up and matched
+    controller_params: dict = field(default_factory=dict)   # the example's, over its set
 
 
 def load_suite(path, controller=None):
@@ -315,6 +316,7 @@ def suite_from_dict(data, base_dir=None):
     offline = data.get("offline", False)
     if not isinstance(offline, bool):
         raise ConfigError(f"offline: {offline!r}: expected true or false")
+    extra = _controller_params(data.get("controller_params", {}), kind, value)
     cases = data.get("cases")
     if not isinstance(cases, list) or not cases:
         raise ConfigError("cases: a suite needs a list of cases")
@@ -324,4 +326,27 @@ def suite_from_dict(data, base_dir=None):
         names.add(parsed[-1].name)
     return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
                  controller=(kind, value), mode=mode, cases=parsed,
-                 lockstep_delay_ticks=delay, offline=offline, start_timeout=start_timeout)
+                 lockstep_delay_ticks=delay, offline=offline, start_timeout=start_timeout,
+                 controller_params=extra)
+
+
+def _controller_params(extra, kind, value):
+    """A suite's ``controller_params``: parameters of the example controller over its set's
+    (each a number the set has: a calibration's variant without a set of its own)."""
+    if not isinstance(extra, dict):
+        raise ConfigError(f"controller_params: {extra!r}: expected a mapping of the example "
+                          f"controller's parameters")
+    if extra and kind != "example":
+        raise ConfigError(f"controller_params: given for a {kind} controller; they are the "
+                          f"example controller's (set yours in its command or class)")
+    if not extra:
+        return {}
+    from .suite_offline import example_values
+    known = example_values(value)
+    for name, v in extra.items():
+        if name not in known:
+            raise ConfigError(f"controller_params.{name}: not a parameter of the example "
+                              f"controller (config/params/shift_controller.yaml lists them)")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v:
+            raise ConfigError(f"controller_params.{name}: {v!r}: expected a number")
+    return {k: float(v) for k, v in extra.items()}

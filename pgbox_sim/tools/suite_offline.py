@@ -38,9 +38,10 @@ class CaseRunError(RuntimeError):
     """A case that could not run (an error, not a failure)."""
 
 
-def example_values(name):
+def example_values(name, overrides=None):
     """The example controller's parameters of set `name` (``config/params/NAME/
-    shift_controller.yaml`` over the defaults), as the node would have them."""
+    shift_controller.yaml`` over the defaults, a suite's ``controller_params`` over both), as
+    the node would have them."""
     def values(path):
         data = yaml.safe_load(path.read_text()) or {}
         return next(iter(data.values()), {}).get("ros__parameters", {})
@@ -49,31 +50,31 @@ def example_values(name):
     if not path.is_file():
         raise ConfigError(f"controller.example: {name!r}: no config/params/{name}/"
                           f"shift_controller.yaml")
-    return {**base, **values(path)}
+    return {**base, **values(path), **(overrides or {})}
 
 
-def example_params(name):
+def example_params(name, overrides=None):
     """(ShiftParams, schedule or None) of the example controller's parameter set `name`."""
-    merged = example_values(name)
+    merged = example_values(name, overrides)
     spec = merged.pop("shift_schedule", "")
     fields = set(ShiftParams.__dataclass_fields__)
     params = ShiftParams(**{k: float(v) for k, v in merged.items() if k in fields})
     return params, (load_schedule(schedule_path(spec)) if spec else None)
 
 
-def example_diagnosis(name):
+def example_diagnosis(name, overrides=None):
     """The DiagnosisParams of the example controller's parameter set `name` (its
     ``diagnosis_*`` parameters over the defaults)."""
-    merged = example_values(name)
+    merged = example_values(name, overrides)
     return DiagnosisParams(**{f: float(merged[DIAGNOSIS_PREFIX + f])
                               for f in DiagnosisParams.__dataclass_fields__
                               if DIAGNOSIS_PREFIX + f in merged})
 
 
-def example_temperature(name):
+def example_temperature(name, overrides=None):
     """The TemperatureParams of the example controller's parameter set `name` (its
     ``temperature_*`` parameters over the defaults)."""
-    return temperature_params(example_values(name))
+    return temperature_params(example_values(name, overrides))
 
 
 def make_controller(suite, on_event):
@@ -82,10 +83,11 @@ def make_controller(suite, on_event):
     gb = suite.powertrain.gearbox
     if kind == "example":
         from ..control.shift_control import ShiftController
-        params, schedule = example_params(value)
+        extra = suite.controller_params
+        params, schedule = example_params(value, extra)
         return ShiftController(gb, params, on_event=on_event, schedule=schedule,
-                               diagnosis=example_diagnosis(value),
-                               temperature=example_temperature(value))
+                               diagnosis=example_diagnosis(value, extra),
+                               temperature=example_temperature(value, extra))
     if kind == "python":
         from .sweep_case import CaseError, make_controller as sweep_controller
         try:

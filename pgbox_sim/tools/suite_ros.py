@@ -130,7 +130,9 @@ def _controller_command(suite, ns):
                 "-r", f"__ns:={ns}",
                 "--params-file", str(config_path("params", "shift_controller.yaml")),
                 "--params-file", str(config_path("params", value, "shift_controller.yaml")),
-                "-p", "reply_every_state:=true"]
+                "-p", "reply_every_state:=true",
+                *(a for k, v in suite.controller_params.items()
+                  for a in ("-p", f"{k}:={_ros_value(v)}"))]
     if kind == "command":
         return list(value) + ["--ros-args", "-r", f"__ns:={ns}"]
     return None   # external: already running
