@@ -30,5 +30,8 @@ driveline:
     # [m] relaxation length, about half the contact patch's circumference share (0.3 to 0.6
     # m for passenger-car tyres): the tread's longitudinal stiffness C_x / sigma is 750 kN/m
     relaxation_length: 0.4
-    damping: 2000.0            # [N*s/m] of the four treads' deflection: carcass hysteresis
+    # [N*s/m] of the four treads' deflection: carcass hysteresis and the suspension's fore-and-
+    # aft give; the body rocking on its tyres at standstill (3.2 Hz: 1800 kg on 750 kN/m)
+    # damped at 0.2 of critical (2 x 0.2 x sqrt(750e3 x 1800) = 14.7 kN*s/m)
+    damping: 15000.0
   driven_load: 1.0             # all-wheel drive: the whole weight on driven wheels

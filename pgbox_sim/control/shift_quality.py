@@ -45,6 +45,7 @@ from ..model.run_csv import clutch_names
 SETTLE_S = 0.2   # [s] window after the end of a shift: the shaft's ringing belongs to it
 MEAN_S = 0.05    # [s] averaging span of the output torque before and after
 SHUFFLE_S = 1.0  # [s] after the lock in which the driveline's ringing is measured
+FEEL_LEAD_S = 2.0   # [s] before the request the W_d weighting starts (at rest), to settle
 #: The per-shift metrics by name (the sweeps' limits, the test bench's expectations).
 FEEL_METRICS = ("accel_peak_to_peak", "jerk_vehicle_peak", "torque_hole", "torque_hole_duration",
                 "vdv", "shuffle_amplitude", "shuffle_frequency", "shuffle_decay")
@@ -161,11 +162,13 @@ def _feel(q, t, a, i_before, i0, i1, lock_i, i_hard, upshift_on):
         q.torque_hole = depth
         below = aw < min(level0, level1) - 0.5 * depth
         q.torque_hole_duration = float(np.sum(np.diff(tw)[below[:-1]])) if depth > 0 else 0.0
-    seg_t, seg_a = t[i_before:i1], a[i_before:i1]
+    # W_d from rest FEEL_LEAD_S before the request (or the stream's start): settled by then
+    i_lead = int(np.searchsorted(t, t[i0] - FEEL_LEAD_S - 1e-12))
+    seg_t, seg_a = t[i_lead:i1], a[i_lead:i1]
     dt = float(np.median(np.diff(seg_t)))
     sos = wd_weighting(1.0 / dt)
     weighted, _ = signal.sosfilt(sos, seg_a, zi=signal.sosfilt_zi(sos) * seg_a[0])
-    q.vdv = float(np.sum(weighted[i0 - i_before:] ** 4) * dt) ** 0.25
+    q.vdv = float(np.sum(weighted[i0 - i_lead:] ** 4) * dt) ** 0.25
     if lock_i is not None:
         end = min(float(t[lock_i]) + SHUFFLE_S, float(t[i_hard - 1]))
         j1 = int(np.searchsorted(t, end + 1e-12))
@@ -412,7 +415,7 @@ class LiveShiftMeter:
         self._rows.append([t, *speeds, *slips, *torques, *(float(v) for v in locked),
                            load_torque, acceleration, half_shaft_torque])
         self._feel = acceleration == acceleration
-        keep_from = (self._request[0] if self._request else t) - MEAN_S - 1e-9
+        keep_from = (self._request[0] if self._request else t) - FEEL_LEAD_S - 1e-9
         while self._rows and self._rows[0][0] < keep_from:
             self._rows.popleft()
         if self._request is None:

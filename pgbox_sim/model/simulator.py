@@ -263,7 +263,12 @@ class GearboxSimulator:
         slips = gb.G @ q
         mask = sum(1 << i for i in closed)
         self.locks.reset(mask, slips)
-        preload = self._static_preload(q, closed)
+        # the compliances' preload with every element that holds at the start (the gear's, and
+        # any other at zero slip with pressure: the service brake of a car standing)
+        eps = gb.friction.slip_threshold
+        holding = sorted(set(closed) | {i for i in range(self._nc) if p[i] > 0.0
+                                        and abs(float(gb.G[i] @ q)) < eps})
+        preload = self._static_preload(q, holding if gb.compliances else closed)
         if shaft_torque is not None:
             preload[0] = float(shaft_torque)
         self._x = np.concatenate([q, preload]).tolist()

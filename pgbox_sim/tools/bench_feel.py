@@ -28,8 +28,9 @@ CALIBRATIONS = (("the rigid car's calibration", "zf_8hp70_car", {}),
 SHOWN = ("shift_time", "accel_peak_to_peak", "jerk_vehicle_peak", "vdv", "shuffle_amplitude")
 
 
-def demo_drive(params, extra):
-    """The demo's drive as a case record, the controller's set `params` with `extra` over it."""
+def demo_drive(params, extra, duration=45.0):
+    """The demo's drive as a case record (its first `duration` [s]), the controller's set
+    `params` with `extra` over it."""
     demo = yaml.safe_load(demo_path("zf_8hp70_car").read_text())
     node = demo["gearbox_sim"]
     initial = {k[len("initial_"):]: v for k, v in node.items() if k.startswith("initial_")}
@@ -39,7 +40,7 @@ def demo_drive(params, extra):
         "controller_params": extra,
         "node": {k: v for k, v in node.items()
                  if not k.startswith("initial_") and k != "gearbox_config"},
-        "cases": [{"name": "demo_drive", "initial": initial, "duration": 45.0,
+        "cases": [{"name": "demo_drive", "initial": initial, "duration": duration,
                    "steps": steps, "expect": [{"never": "shift_failed"}]}]})
     return run_case(suite, suite.cases[0]), suite.powertrain.gearbox
 

@@ -1,4 +1,6 @@
-"""Plots of a run: speeds, slips, clutch torques, pressures and lock states on one time axis."""
+"""Plots of a run: speeds, slips, clutch torques, pressures and lock states on one time axis;
+for a car its speed, the body's acceleration and jerk (and, behind a driveline, the half-shaft
+torque and the tyres' slip)."""
 import numpy as np
 
 from ..model.gearbox import shift_label
@@ -41,7 +43,11 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=(), gearbox=N
     speeds = [c for c in columns if c.startswith("omega_")]
     car = "vehicle_speed" in columns and np.isfinite(columns["vehicle_speed"]).any()
     hot = "atf_temperature" in columns and np.isfinite(columns["atf_temperature"]).any()
-    panels = (5 if pressures else 4) + (2 if car else 0) + (1 if hot else 0)
+    feel = car and "vehicle_acceleration" in columns and \
+        np.isfinite(columns["vehicle_acceleration"]).any()
+    driveline = "half_shaft_torque" in columns and np.isfinite(columns["half_shaft_torque"]).any()
+    panels = ((5 if pressures else 4) + (2 if car else 0) + (1 if hot else 0) + (1 if feel else 0)
+              + (1 if driveline else 0))
     fig, axes = plt.subplots(panels, 1, sharex=True, figsize=(11, 2.3 * panels + 1),
                              constrained_layout=True)
     ax = iter(axes)
@@ -60,6 +66,27 @@ def plot_run(columns, out_path, title=None, pressures=None, shifts=(), gearbox=N
         if "slip_TCC" in columns:
             a.plot(t, columns["slip_TCC"], lw=1, label="TCC slip")
         a.set_ylabel("speed [rad/s]")
+        a.legend(**LEGEND)
+    if feel:   # the shift as felt: the body's acceleration, its jerk on a second axis
+        a = next(ax)
+        acc = np.asarray(columns["vehicle_acceleration"], float)
+        a.plot(t, acc, "k", lw=1, label="acceleration")
+        a.set_ylabel("acceleration [m/s²]")
+        jerk = columns.get("vehicle_jerk")
+        if jerk is None or not np.isfinite(jerk).any():
+            jerk = np.gradient(acc, t)
+        j = a.twinx()
+        j.plot(t, jerk, color="tab:orange", lw=0.6, label="jerk")
+        j.set_ylabel("jerk [m/s³]", color="tab:orange")
+        a.legend(**LEGEND)
+    if driveline:   # the half-shafts' torque and the tyres' slip
+        a = next(ax)
+        a.plot(t, columns["half_shaft_torque"], "k", lw=1, label="half-shafts")
+        a.set_ylabel("torque at the wheels [N*m]")
+        if "tyre_slip" in columns:
+            s = a.twinx()
+            s.plot(t, 100.0 * np.asarray(columns["tyre_slip"]), color="tab:green", lw=0.8)
+            s.set_ylabel("tyre slip [%]", color="tab:green")
         a.legend(**LEGEND)
     a = next(ax)
     names = (list(gearbox.inertia_names) if gearbox is not None

@@ -76,6 +76,14 @@ def box_suite(*expect, controller="python", duration=0.5):
     (lambda d: d["cases"][0]["steps"].append({"fault": "stuck"}), ["cases[0].steps[2].fault"]),
     (lambda d: d["cases"][0]["steps"].append({"clear_faults": "yes"}),
      ["cases[0].steps[2].clear_faults", "yes"]),
+    (lambda d: d.update(controller_params={"anti_shufle_gain": 5.0}),
+     ["controller_params.anti_shufle_gain", "not a parameter"]),
+    (lambda d: d.update(controller_params={"anti_shuffle_gain": "high"}),
+     ["controller_params.anti_shuffle_gain", "high"]),
+    (lambda d: d.update(controller={"python": "a:B"}, controller_params={"fill_time": 0.1}),
+     ["controller_params", "python"]),
+    (lambda d: d["cases"][0]["expect"].append({"shifts": "all", "shuffle_amplitude": {"max": "x"}}),
+     ["cases[0].expect[1].shuffle_amplitude"]),
 ])
 def test_bad_suites_name_the_field_and_the_value(edit, words):
     data = yaml.safe_load(yaml.safe_dump(car_suite()))
