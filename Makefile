@@ -84,6 +84,7 @@ bench: setup
 	$(PY) -m pgbox_sim.tools.bench_offline
 	$(PY) -m pgbox_sim.tools.bench_boxes
 	$(PY) -m pgbox_sim.tools.bench_thermal
+	$(PY) -m pgbox_sim.tools.bench_feel
 	$(PY) -m pgbox_sim.tools.bench_tick
 	$(PY) -m pgbox_sim.tools.bench_sweep
 	$(PY) -m pgbox_sim.tools.bench_node --compare-executors --seconds $${BENCH_NODE_SECONDS:-20}

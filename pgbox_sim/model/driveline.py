@@ -155,9 +155,10 @@ def driveline_augment(driveline, vehicle, data, inertias, augment):
     return tyre
 
 
-def first_mode(gearbox, gear, tyre=None, speed=0.0):
+def first_mode(gearbox, gear, tyre=None, speed=0.0, lockup=True):
     """The driveline's first torsional mode (shuffle) in gear id `gear` with the lock-up
-    closed: the lowest oscillating eigenvalue of the constrained system's state matrix,
+    closed (`lockup` False: open, the engine left out behind the converter, whose torques are
+    no spring): the lowest oscillating eigenvalue of the constrained system's state matrix,
     linearised about body speed `speed` [m/s] (with `tyre`, the :class:`Tyre`, its
     relaxation |v| / sigma acts on the tread's state; without it, or at standstill, the tread
     is a spring and a damper).
@@ -171,7 +172,7 @@ def first_mode(gearbox, gear, tyre=None, speed=0.0):
     from .modes import ModeTable   # a table for one mode: built on first use
     if not gearbox.compliances or gear not in gearbox.gears:
         return None
-    mask = sum(1 << i for i in set(gearbox.gears[gear]) | set(gearbox.lockup))
+    mask = sum(1 << i for i in set(gearbox.gears[gear]) | set(gearbox.lockup if lockup else ()))
     table = ModeTable(gearbox, 1e-3, eager=False)
     mode = table.mode(mask)
     A = mode.A

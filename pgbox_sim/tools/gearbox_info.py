@@ -41,6 +41,8 @@ def info(gearbox):
                           ratio=ratio, step=steps.get(g)))
         if gearbox.compliances and g != 0:   # a driveline: its first mode in the gear
             gears[-1]["first_mode"] = first_mode(gearbox, g)
+            if gearbox.lockup:   # and with the converter's lock-up clutch open
+                gears[-1]["first_mode_open"] = first_mode(gearbox, g, lockup=False)
     shifts = []
     for (a, b), s in ga.shift_matrix(gearbox).items():
         shifts.append(dict(**{"from": label(a), "to": label(b)}, kind=s.kind,
@@ -71,8 +73,10 @@ def format_info(gearbox):
     for g in data["gears"]:
         ratio = "free" if g["ratio"] is None else f"{g['ratio']:.4f}"
         step = "" if g["step"] is None else f"{g['step']:.3f}"
-        mode = g.get("first_mode")
+        mode, open_ = g.get("first_mode"), g.get("first_mode_open")
         shuffle = f"  first mode {mode[0]:.2f} Hz, damping {mode[1]:.3f}" if mode else ""
+        if mode and open_:
+            shuffle += f" (lock-up open: {open_[0]:.2f} Hz, {open_[1]:.3f})"
         out.append(f"{g['gear']:<5} {' '.join(g['closed']) or '-':<14} {ratio:>8} {step:>6}"
                    f"{shuffle}")
     out.append(f"spread {data['spread']:.3f}")

@@ -20,7 +20,7 @@ from pgbox_sim.model.scenario import load_scenario
 from pgbox_sim.model.validate import ConfigError
 
 DT = 1e-3
-EVERY = 50   # test/data/before_driveline.py keeps every 50th state
+EVERY = 50   # test/data/regression/before_driveline.py keeps every 50th state
 CAR = yaml.safe_load((CONFIG / "powertrains" / "zf_8hp70_car.yaml").read_text())
 DRIVELINE = yaml.safe_load(
     (CONFIG / "powertrains" / "zf_8hp70_car_driveline.yaml").read_text())["driveline"]
@@ -240,9 +240,9 @@ def test_a_coast_down_differs_from_the_rigid_cars_by_the_tyres_loss_alone():
 def test_without_a_driveline_nothing_changes():
     """A plant without a driveline runs as it did before there was one: the car, the paper's
     box with its shaft and a bare box, every column the runs had then, to 1e-12 of its scale
-    (test/data/before_driveline.py wrote them with the code before the driveline: they are
-    the same to the last bit here)."""
-    before = np.load(DATA / "before_driveline.npz")
+    (test/data/regression/before_driveline.py wrote them with the code before the driveline:
+    they are the same to the last bit here)."""
+    before = np.load(DATA / "regression" / "before_driveline.npz")
     runs = {}
     for key in before.files:
         rel, column = key.split("|")

@@ -3,7 +3,8 @@ commit before the driveline (be7258f) gives them, for test/model/test_driveline.
 
     git worktree add /tmp/before be7258f && cd /tmp/before
     python setup.py build_ext --inplace
-    python /path/to/repo/test/data/before_driveline.py /path/to/repo/test/data/before_driveline.npz
+    python /path/to/repo/test/data/regression/before_driveline.py \
+        /path/to/repo/test/data/regression/before_driveline.npz
 """
 import sys
 
