@@ -37,7 +37,6 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, signal
 
 from ..model.gearbox import shift_label
 from ..model.run_csv import clutch_names
@@ -120,28 +119,47 @@ def output_torque(stream, gearbox):
 
 def wd_weighting(fs):
     """ISO 2631-1's W_d weighting as a digital filter at sampling rate `fs` [Hz]: the band
-    limits (second-order Butterworth high pass at f1, low pass at f2) and the transition
-    (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2), by the bilinear transform.
+    limits (second-order Butterworth high pass at f1, low pass at f2, left out where f2 is
+    above the Nyquist frequency) and the transition (1 + s/w3) / (1 + s/(Q4 w4) + s^2/w4^2),
+    each section by the bilinear transform s = 2 fs (z - 1)/(z + 1).
 
     Returns
     -------
-    ndarray
-        Second-order sections (scipy.signal.sosfilt).
+    ndarray, shape (k, 6)
+        Second-order sections ``[b0, b1, b2, 1, a1, a2]`` (scipy.signal's sos layout).
     """
     w1, w2 = (2.0 * np.pi * f for f in WD_BAND)
     f3, f4, q4 = WD_TRANSITION
     w3, w4 = 2.0 * np.pi * f3, 2.0 * np.pi * f4
-    if w2 >= np.pi * fs:   # the low pass above Nyquist: leave it out
-        w2 = None
-    zeros = [0.0, 0.0, -w3]
-    poles = list(np.roots([1.0, np.sqrt(2.0) * w1, w1 * w1]))
-    poles += list(np.roots([1.0, w4 / q4, w4 * w4]))
-    gain = w4 * w4 / w3
-    if w2 is not None:
-        poles += list(np.roots([1.0, np.sqrt(2.0) * w2, w2 * w2]))
-        gain *= w2 * w2
-    z, p, k = signal.bilinear_zpk(zeros, poles, gain, fs)
-    return signal.zpk2sos(z, p, k)
+    # analog sections (numerator, denominator), coefficients of s^2, s, 1
+    sections = [((1.0, 0.0, 0.0), (1.0, np.sqrt(2.0) * w1, w1 * w1)),
+                ((0.0, 1.0 / w3, 1.0), (1.0 / (w4 * w4), 1.0 / (q4 * w4), 1.0))]
+    if w2 < np.pi * fs:
+        sections.append(((0.0, 0.0, w2 * w2), (1.0, np.sqrt(2.0) * w2, w2 * w2)))
+    k = 2.0 * fs
+    sos = []
+    for num, den in sections:
+        b, a = ([c2 * k * k + c1 * k + c0, 2.0 * (c0 - c2 * k * k), c2 * k * k - c1 * k + c0]
+                for c2, c1, c0 in (num, den))
+        sos.append([*(v / a[0] for v in b), 1.0, a[1] / a[0], a[2] / a[0]])
+    return np.array(sos)
+
+
+def weighted(sos, x):
+    """`x` through the sections `sos`, each started at rest on x[0] (the steady state of a
+    constant input: what a weighting that ran before would hold)."""
+    y = np.asarray(x, float).tolist()
+    for b0, b1, b2, _, a1, a2 in sos.tolist():
+        gain = (b0 + b1 + b2) / (1.0 + a1 + a2)
+        u0 = y[0]
+        z2 = (b2 - a2 * gain) * u0               # transposed direct form II, steady
+        z1 = (b1 - a1 * gain) * u0 + z2
+        for n, u in enumerate(y):
+            v = b0 * u + z1
+            z1 = b1 * u - a1 * v + z2
+            z2 = b2 * u - a2 * v
+            y[n] = v
+    return np.array(y)
 
 
 def _feel(q, t, a, i_before, i0, i1, lock_i, i_hard, upshift_on):
@@ -166,9 +184,8 @@ def _feel(q, t, a, i_before, i0, i1, lock_i, i_hard, upshift_on):
     i_lead = int(np.searchsorted(t, t[i0] - FEEL_LEAD_S - 1e-12))
     seg_t, seg_a = t[i_lead:i1], a[i_lead:i1]
     dt = float(np.median(np.diff(seg_t)))
-    sos = wd_weighting(1.0 / dt)
-    weighted, _ = signal.sosfilt(sos, seg_a, zi=signal.sosfilt_zi(sos) * seg_a[0])
-    q.vdv = float(np.sum(weighted[i0 - i_lead:] ** 4) * dt) ** 0.25
+    a_w = weighted(wd_weighting(1.0 / dt), seg_a)
+    q.vdv = float(np.sum(a_w[i0 - i_lead:] ** 4) * dt) ** 0.25
     if lock_i is not None:
         end = min(float(t[lock_i]) + SHUFFLE_S, float(t[i_hard - 1]))
         j1 = int(np.searchsorted(t, end + 1e-12))
@@ -200,21 +217,53 @@ def _shuffle(q, t, a):
     if osc[cross[0]] > 0.0:   # falling through zero at the first crossing
         phase += np.pi
 
-    def model(x, c0, c1, amp, s, w, phi):
-        return c0 + c1 * x + amp * np.exp(-s * x) * np.cos(w * x + phi)
-    guess = [line[0], (line[-1] - line[0]) / max(tau[-1], 1e-9), peaks[0] * np.exp(decay * mids[0]),
-             decay, omega, phase]
-    try:
-        fit, _ = optimize.curve_fit(model, tau, a, p0=guess, maxfev=2000)
-        c0, c1, amp, decay, omega, _ = fit
-        if not (np.isfinite(fit).all() and 0.25 * guess[4] < omega < 4.0 * guess[4]
-                and 0.0 <= decay < omega):   # not the ringing the crossings show
-            raise RuntimeError("no ringing")
+    guess = np.array([line[0], (line[-1] - line[0]) / max(tau[-1], 1e-9),
+                      peaks[0] * np.exp(decay * mids[0]), decay, omega, phase])
+    fit = _fit_ringing(tau, a, guess)
+    if fit is not None and 0.25 * omega < fit[4] < 4.0 * omega and 0.0 <= fit[3] < fit[4]:
+        c0, c1, _, decay, omega, _ = fit
         q.shuffle_amplitude = float(np.max(np.abs(a - c0 - c1 * tau)))
-    except (RuntimeError, ValueError, optimize.OptimizeWarning):
-        decay, omega = guess[3], guess[4]
     q.shuffle_frequency = float(omega / (2.0 * np.pi))
     q.shuffle_decay = float(decay / np.hypot(decay, omega))
+
+
+def _fit_ringing(x, y, p, iterations=60):
+    """Levenberg-Marquardt for c0 + c1 x + A exp(-s x) cos(w x + phi) from `p`; the fitted
+    parameters, or None where it does not converge (numpy alone: scipy's optimizer would
+    cost the live meter's process most of a second to import)."""
+    def residual(p):
+        e = np.exp(-p[3] * x)
+        return p[0] + p[1] * x + p[2] * e * np.cos(p[4] * x + p[5]) - y
+    with np.errstate(over="ignore", invalid="ignore"):   # a trial step may overflow: refused
+        return _levenberg_marquardt(x, p, residual, iterations)
+
+
+def _levenberg_marquardt(x, p, residual, iterations):
+    r = residual(p)
+    cost, lam = float(r @ r), 1e-3
+    for _ in range(iterations):
+        e, arg = np.exp(-p[3] * x), p[4] * x + p[5]
+        c, sn = e * np.cos(arg), e * np.sin(arg)
+        J = np.column_stack([np.ones_like(x), x, c, -x * p[2] * c, -x * p[2] * sn, -p[2] * sn])
+        JtJ, g = J.T @ J, J.T @ r
+        while True:
+            try:
+                step = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ) + 1e-12), -g)
+            except np.linalg.LinAlgError:
+                return None
+            trial = p + step
+            r_trial = residual(trial)
+            new = float(r_trial @ r_trial)
+            if np.isfinite(new) and new <= cost:
+                break
+            lam *= 4.0
+            if lam > 1e12:
+                return p if np.isfinite(p).all() else None
+        done = cost - new <= 1e-12 * max(cost, 1e-300)
+        p, r, cost, lam = trial, r_trial, new, max(lam / 3.0, 1e-12)
+        if done:
+            break
+    return p if np.isfinite(p).all() else None
 
 
 def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=None,

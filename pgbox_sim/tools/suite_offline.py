@@ -166,6 +166,7 @@ def run_case(suite, case):
     load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))
     in_cmd = None
     i_in, i_out = gb.input_index, gb.output_index
+    i_body = pt.body_index   # the body's speed, as the node's states carry it
     vehicle = pt.vehicle
     plant = pt.has_parts and pt.vehicle is not None and pt.engine is not None
     replies = collections.deque([None] * (suite.lockstep_delay_ticks - 1))
@@ -196,7 +197,7 @@ def run_case(suite, case):
             t, w, gear = sim.t, sim.speeds, sim.gear   # each read once a tick
             if deliveries.pending:
                 deliveries.due(t)
-            v = vehicle.speed(w[i_out]) if vehicle is not None else None
+            v = vehicle.speed(w[i_body]) if vehicle is not None else None
             actions = tick_script(runner, step_times, t, w[i_in], w[i_out], v, gear)
             for kind, value in actions:
                 if kind == "request":
