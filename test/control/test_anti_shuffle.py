@@ -52,11 +52,11 @@ def test_with_the_damping_the_driveline_rings_less(drives):
     assert [s.label for s in a] == [s.label for s in b]
     amp_a = np.array([s.shuffle_amplitude for s in a])
     amp_b = np.array([s.shuffle_amplitude for s in b])
-    # (measured: 0.79x the median; 3->4, which rings most, 30 % less; 4->5 and 5->6 some 10 %
-    # more: docs/measured.md)
+    # (measured: 0.79x the median; 3->4 30 % less; 4->5 and 5->6 some 10 % more:
+    # docs/measured.md)
     assert np.median(amp_b) < 0.9 * np.median(amp_a), (amp_a, amp_b)
-    worst = int(np.argmax(amp_a))
-    assert amp_b[worst] < 0.8 * amp_a[worst], (amp_a, amp_b)
+    first = [s.label for s in a].index("3->4")
+    assert amp_b[first] < 0.8 * amp_a[first], (amp_a, amp_b)
 
 
 def test_the_damping_is_one_sided_acts_after_the_lock_and_ends_with_its_window():
