@@ -273,3 +273,29 @@ def test_bad_driveline_sections_name_the_field(edit, words):
         powertrain_from_dict(data, base_dir=CONFIG / "powertrains")
     for word in words:
         assert word in str(err.value), str(err.value)
+
+
+def test_a_powertrain_builds_on_another_and_a_loop_of_them_is_named(tmp_path):
+    """zf_8hp70_car_driveline is zf_8hp70_car and a driveline section: every section of the
+    car's file, its own added; two files that name each other are refused by name."""
+    car, soft = load_powertrain("zf_8hp70_car"), load_powertrain("zf_8hp70_car_driveline")
+    assert soft.vehicle == car.vehicle and soft.engine.inertia == car.engine.inertia
+    assert sorted(soft.actuators) == sorted(car.actuators) and soft.sensors == car.sensors
+    assert soft.thermal.plates == car.thermal.plates
+    assert soft.gearbox.clutch_names == car.gearbox.clutch_names
+    assert set(soft.gearbox.inertia_names) == set(car.gearbox.inertia_names) | {WHEELS, BODY}
+    assert car.driveline is None and soft.driveline is not None
+    (tmp_path / "a.yaml").write_text("gearbox: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("gearbox: a.yaml\n")
+    with pytest.raises(ConfigError) as err:
+        load_powertrain(tmp_path / "a.yaml")
+    assert "names itself" in str(err.value) and "a.yaml" in str(err.value)
+
+
+def test_a_stand_in_car_must_be_part_of_the_members_inertia():
+    data = copy.deepcopy(BOX)
+    out = next(m for m in data["inertias"] if m["name"] == "output")
+    out["stand_in"] = out["inertia"] + 1.0
+    with pytest.raises(ConfigError) as err:
+        powertrain_from_dict(data)
+    assert "stand_in" in str(err.value) and "below" in str(err.value)
