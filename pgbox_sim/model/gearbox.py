@@ -210,6 +210,12 @@ class Gearbox:
         return 1 + len(self.compliances)
 
     @property
+    def held_compliances(self):
+        """Indices into :attr:`compliance_rows` of the compliances there are (the shaft's, 0,
+        only with a shaft): what a rigid start and the gear ratios hold at zero deflection."""
+        return tuple(([0] if self.shaft_names else []) + list(range(1, self.n_compliances)))
+
+    @property
     def compliance_rows(self):
         """(k, n): row j gives the deflection rate of compliance j (0: the shaft) from q."""
         return np.vstack([self.shaft_row, *(c.row for c in self.compliances)])
@@ -336,9 +342,7 @@ class Gearbox:
         """Null-space basis (n, d) of the speeds with clutches `locked` closed and a rigid shaft
         (and a converter's lock-up clutch closed: ratios are those of the gearbox)."""
         rows = [self.G[i] for i in sorted(set(locked) | set(self.lockup))]
-        if self.shaft_names:
-            rows.append(self.shaft_row)
-        rows += [c.row for c in self.compliances]
+        rows += list(self.compliance_rows[list(self.held_compliances)])
         if not rows:
             return np.eye(self.n_speeds)
         return null_space(np.vstack(rows))

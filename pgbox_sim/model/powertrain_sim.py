@@ -65,12 +65,7 @@ class PowertrainSimulator:
             forcing["tyre"] = tyre.kernel_section(
                 pt.wheels_index, body, gb.n_speeds + tread,
                 2 + gb.n_clutches + (2 if conv is not None else 0))
-        if len(parts) == 1:
-            only = parts[0]
-
-            def external(w, states):
-                return list(only(w, states))
-        elif parts:
+        if parts:
             def external(w, states):
                 return [v for part in parts for v in part(w, states)]
         else:
@@ -89,7 +84,7 @@ class PowertrainSimulator:
         self.sensors = {}
         self.faults = PlantFaults(self)   # healthy until a fault is injected
         self.sensors_read = False   # whether a sensor took a reading in the last step
-        self._w_out_prev = 0.0    # [rad/s] of the body's member (the output without driveline)
+        self._v_prev = 0.0        # [m/s] the vehicle's speed at the step's start
         self.acceleration = 0.0   # [m/s^2] of the vehicle
         self.jerk = 0.0           # [m/s^3] of the vehicle
         self._body_at, self._wheels_at = pt.body_index, pt.wheels_index
@@ -145,7 +140,7 @@ class PowertrainSimulator:
                        input_torque=input_torque, load_torque=load_torque,
                        also_locked=also, member_speeds=members)
         w = self.sim.speeds
-        self._w_out_prev = w[self._body_at]
+        self._v_prev = pt.vehicle.speed(w[self._body_at]) if pt.vehicle is not None else 0.0
         self.acceleration = self.jerk = 0.0
         self._accelerated = False   # no acceleration before the first step: no jerk there
         self._sensed = self._sensor_speeds(w)   # the sensed members' speeds now
@@ -209,12 +204,11 @@ class PowertrainSimulator:
         sim.step(clamp, input_torque, load_torque)
         w1 = sim.speeds
         if pt.vehicle is not None:
-            v, body = pt.vehicle, self._body_at
-            acceleration = (v.speed(w1[body]) - v.speed(self._w_out_prev)) / self.dt
+            speed = pt.vehicle.speed(w1[self._body_at])
+            acceleration = (speed - self._v_prev) / self.dt
             self.jerk = (acceleration - self.acceleration) / self.dt if self._accelerated else 0.0
             self._accelerated = True
-            self.acceleration = acceleration
-            self._w_out_prev = w1[body]
+            self.acceleration, self._v_prev = acceleration, speed
         if self.sensors:
             before, now = self._sensed, self._sensor_speeds(w1)
             read = False

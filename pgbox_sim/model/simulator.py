@@ -268,7 +268,7 @@ class GearboxSimulator:
         eps = gb.friction.slip_threshold
         holding = sorted(set(closed) | {i for i in range(self._nc) if p[i] > 0.0
                                         and abs(float(gb.G[i] @ q)) < eps})
-        preload = self._static_preload(q, holding if gb.compliances else closed)
+        preload = self._static_preload(q, holding)
         if shaft_torque is not None:
             preload[0] = float(shaft_torque)
         self._x = np.concatenate([q, preload]).tolist()
@@ -286,12 +286,9 @@ class GearboxSimulator:
         gb = self.gearbox
         rows = [gb.G[i] for i in closed] + [gb.S[j] for j in member_speeds]
         rhs = [0.0] * len(closed) + [float(v) for v in member_speeds.values()]
-        if gb.shaft_names:
-            rows.append(gb.shaft_row)
-            rhs.append(0.0)
-        for compliance in gb.compliances:   # a driveline's: rigid at the start
-            rows.append(compliance.row)
-            rhs.append(0.0)
+        held = gb.held_compliances   # the shaft and a driveline's: rigid at the start
+        rows += list(gb.compliance_rows[list(held)])
+        rhs += [0.0] * len(held)
         rows.append(gb.input_row)
         rhs.append(float(input_speed))
         if output_speed is not None:
@@ -319,7 +316,7 @@ class GearboxSimulator:
         gear's locks and every compliance's w_from = w_to (zero where there is none)."""
         gb = self.gearbox
         k = self._k
-        rigid = ([0] if gb.shaft_names else []) + list(range(1, k))
+        rigid = list(gb.held_compliances)
         preload = np.zeros(k)
         if not rigid:
             return preload
