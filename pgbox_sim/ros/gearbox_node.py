@@ -491,6 +491,34 @@ class GearboxSimNode(Node):
         gate.release()
         return True
 
+    def _await_inputs(self, topics, counts):
+        """Take commands until each topic of `topics` has had its count of `counts` taken
+        (up to lockstep_input_timeout of wall time); None when they have, else ``(kind, message)``:
+        ``step`` for a malformed request, ``lockstep_inputs`` for inputs that did not come."""
+        topics, counts = list(topics), [int(c) for c in counts]
+        if len(topics) != len(counts):
+            return "step", (f"awaited_topics: {len(topics)} names for {len(counts)} "
+                            f"awaited_counts; give one count per topic")
+        unknown = [t for t in topics if t not in self._tallies]
+        if unknown:
+            return "step", (f"awaited_topics: {unknown[0]!r} is not a command topic of "
+                            f"gearbox_sim (one of {', '.join(self._tallies)})")
+        short = lambda: [(t, self._tallies[t].taken, c) for t, c in zip(topics, counts)  # noqa: E731
+                         if self._tallies[t].taken < c]
+        timeout = self.get_parameter("lockstep_input_timeout").value
+        deadline = time.monotonic() + timeout
+        self._intake.take()
+        while short():
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                topic, taken, count = short()[0]
+                return "lockstep_inputs", (f"awaited_counts: {count} messages on {topic} "
+                                           f"awaited, {taken} taken within {timeout:g} s "
+                                           f"(lockstep_input_timeout)")
+            self._intake.wait(min(left, REPLY_WAIT_S))
+            self._intake.take()
+        return None
+
     def _on_step(self, request, response):
         if request.ticks < 1:
             response.success, response.message = False, f"ticks: {request.ticks} must be >= 1"
@@ -500,6 +528,13 @@ class GearboxSimNode(Node):
             response.message = (f"not started: state has {self.state_pub.get_subscription_count()}"
                                 f" of the {self._held} matched subscriptions that "
                                 f"start_after_subscribers asks for; call again")
+        elif (missing := self._await_inputs(request.awaited_topics,
+                                            request.awaited_counts)) is not None:
+            response.success, response.message = False, missing[1]
+            if missing[0] == "step":   # a malformed request
+                self._reject("step", missing[1])
+            else:
+                self._warn("lockstep_inputs", missing[1])
         else:
             response.success, response.message = True, ""
             for _ in range(request.ticks):

@@ -39,6 +39,9 @@ PARAMETERS = (
               "stamped with that state's stamp) and applies it then: the same run on any "
               "machine (pgbox_sim.ros.lockstep_replies); 0: commands apply as they arrive",
               0.0, 3600.0),
+    Parameter("lockstep_input_timeout", 10.0, "lockstep: the longest wait [s of wall time] "
+              "of a ~/step call for the inputs it names (awaited_topics) before its first "
+              "tick; the call then answers success false naming them", 0.001, 3600.0),
     Parameter("lockstep_delay_ticks", 1, "lockstep with lockstep_reply_timeout: the reply to "
               "state k is applied at tick k + this (a rig's fixed latency)", 1, 1000),
     Parameter("initial_gear", 3, "gear id at start/reset: 1..n, 0 neutral, -1 reverse (-2 R2 ..), "
@@ -97,7 +100,7 @@ PARAMETERS = (
 
 #: Fixed at start: a change needs a restart of the node.
 FIXED = ("gearbox_config", "rate_hz", "substeps", "clock_mode", "executor",
-         "lockstep_reply_timeout", "lockstep_delay_ticks",
+         "lockstep_reply_timeout", "lockstep_input_timeout", "lockstep_delay_ticks",
          "publish_serialized", "gc_every_ticks", "cpu_dma_latency_us", "loop_trace", "publish_thread")
 #: Read on every tick: the node keeps their values in a cache updated on accepted changes.
 LIVE = ("stale_command_policy", "command_timeout", "input_torque_mode")

@@ -8,11 +8,14 @@ takes. The bench advances it :data:`BENCH_STEP_TICKS` ticks per ``~/step`` call 
 the script's steps between the calls (the steps' times are multiples of that); what it sends
 (pedal, brake, grade, torques) it publishes before the next call, and a gear request waits
 for the controller's answer (``shift_status``; ANSWER_TIMEOUT_S from a controller that sends
-none). Its messages reach gearbox_sim and the controller before the next state does: they
-leave before the ``~/step`` call that makes it (one hop and a tick ahead). Fast DDS's
-``wait_for_all_acked`` would make sure, but waits for the writer's next heartbeat (2.8 s a
-call, measured), and a lost sample on loopback is what it would guard against. Realtime runs
-the node on its own clock and the bench follows the states as they come.
+none). The ``~/step`` call names how many messages the bench has sent on each of
+gearbox_sim's topics (``awaited_topics``), and gearbox_sim takes them before its first tick:
+the plant has them in force from there for certain, even a sample the middleware resends a
+heartbeat later. The controller gets the driver's inputs on its own subscription, one hop
+and a tick before the next state (a lost and resent sample would reach it late; Fast DDS's
+``wait_for_all_acked`` would make sure, but waits for the writer's next heartbeat, 2.8 s a
+call, measured). Realtime runs the node on its own clock and the bench follows the states as
+they come.
 
 The controller is the example node (``example: PARAMS``: ``shift_controller`` with
 ``config/params/PARAMS/``), a command the bench starts under the case's namespace
@@ -190,6 +193,7 @@ class _Bench:
                           for key, topic in SENT_TOPICS.items()}
         self.last_raw, self.states, self.events = None, 0, []
         self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
+        self.sent = {}   # topic -> messages published on it (a ~/step call awaits them)
 
     def subscribe_state(self):
         """Subscribe to the state (gearbox_sim's clock waits for this and the controller's)."""
@@ -248,7 +252,9 @@ class _Bench:
     def step(self, ticks, timeout, dead=None):
         """Advance `ticks` in lockstep; the response (None if the call timed out, or at once
         when `dead()`, polled every 0.1 s, says a process it waits on has ended)."""
-        future = self.step_client.call_async(self.Step.Request(ticks=ticks))
+        awaited = {t: n for t, n in self.sent.items() if t != "gear_request"}  # the node's
+        future = self.step_client.call_async(self.Step.Request(
+            ticks=ticks, awaited_topics=list(awaited), awaited_counts=list(awaited.values())))
         end = time.monotonic() + timeout
         polled = time.monotonic()
         while not future.done() and time.monotonic() < end:
@@ -277,6 +283,7 @@ class _Bench:
         stamp (after it: a replay applies it from there)."""
         from rclpy.serialization import serialize_message
         self.pubs[key].publish(msg)
+        self.sent[SENT_TOPICS[key]] = self.sent.get(SENT_TOPICS[key], 0) + 1
         stamp = self._stamp_ns(self.last_raw) + 1 if self.last_raw is not None else 0
         self.writer.write(self.conn_sent[key], stamp, serialize_message(msg))
 

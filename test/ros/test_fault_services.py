@@ -9,7 +9,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from pgbox_msgs.msg import SpeedSensors  # noqa: E402
-from pgbox_msgs.srv import ClearFaults, InjectFault, Step  # noqa: E402
+from pgbox_msgs.srv import ClearFaults, InjectFault  # noqa: E402
 from pgbox_sim.ros.qos import STATE_QOS  # noqa: E402
 from test_node import node_factory  # noqa: E402,F401  (the fixture)
 
@@ -29,7 +29,7 @@ def _call(ctl, client, request):
 def _step(ctl, ticks):
     end = time.monotonic() + 20.0   # refused until the node's writer has matched us
     while True:
-        res = _call(ctl, ctl.step, Step.Request(ticks=ticks))
+        res = _call(ctl, ctl.step, ctl.step_request(ticks))   # what we sent taken first
         if res.success or not res.message.startswith("not started") or time.monotonic() > end:
             break
         ctl.spin(0.05)

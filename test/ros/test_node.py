@@ -45,6 +45,7 @@ class Controller:
         self.step = self.node.create_client(Step, "gearbox_sim/step")
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
+        self.sent = {}   # command topic -> messages published on it
 
     def spin(self, seconds):
         end = time.monotonic() + seconds
@@ -65,7 +66,18 @@ class Controller:
     def command(self, names, values):
         msg = ClutchPressures(name=list(names), pressure=[float(v) for v in values])
         msg.header.stamp = self.node.get_clock().now().to_msg()
-        self.pressures.publish(msg)
+        self.send(self.pressures, msg)
+
+    def send(self, publisher, msg):
+        """Publish `msg` and count it: a lockstep step (:meth:`step_request`) awaits it."""
+        publisher.publish(msg)
+        topic = publisher.topic_name.rsplit("/", 1)[-1]
+        self.sent[topic] = self.sent.get(topic, 0) + 1
+
+    def step_request(self, ticks):
+        """A ~/step request that has the node take everything this client sent first."""
+        return Step.Request(ticks=ticks, awaited_topics=list(self.sent),
+                            awaited_counts=list(self.sent.values()))
 
     def close(self):
         self.node.destroy_node()
@@ -203,7 +215,7 @@ def lockstep_drive(ctl, changes, ticks, proc=None):
     k = 0
     for tick, values in sorted(changes.items()) + [(ticks, None)]:
         if tick > k:
-            fut = ctl.step.call_async(Step.Request(ticks=tick - k))
+            fut = ctl.step.call_async(ctl.step_request(tick - k))
             ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
             if fut.result() is None:
                 code = proc.poll() if proc is not None else None
@@ -214,8 +226,7 @@ def lockstep_drive(ctl, changes, ticks, proc=None):
             assert fut.result().success
             k = tick
         if values is not None:
-            ctl.command(CLUTCHES, values)
-            ctl.spin(0.05)  # delivered before the next step request
+            ctl.command(CLUTCHES, values)   # taken before the next step's first tick
     ctl.wait_for(lambda: len(ctl.states) >= ticks, timeout=10.0)
     return ctl.states
 
@@ -362,6 +373,51 @@ def test_lockstep_step_refused_until_enough_subscribers_match(node_factory):
     assert ctl.wait_for(lambda: len(second) == 5 and len(ctl.states) == 5)
 
 
+def test_lockstep_step_awaits_the_inputs_it_names(node_factory):
+    """A ~/step call that names inputs runs its first tick only once the node has taken them:
+    a command published 0.3 s after the call (as a sample resent by the middleware arrives
+    late) is in force from the call's first state; a malformed or unmet request is refused,
+    naming the field, and the node steps on after it."""
+    import threading
+    proc, ctl = node_factory("/ls_await", "clock_mode:=lockstep", "lockstep_input_timeout:=1.0")
+    assert ctl.step.wait_for_service(timeout_sec=10.0)
+
+    def call(request):
+        fut = ctl.step.call_async(request)
+        ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
+        return fut.result()
+    assert call(Step.Request(ticks=2)).success
+    late = [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 4.0e4]
+    request = Step.Request(ticks=3, awaited_topics=["clutch_pressures"], awaited_counts=[1])
+    timer = threading.Timer(0.3, ctl.command, (CLUTCHES, late))
+    timer.start()
+    res = call(request)
+    timer.join()
+    assert res.success, res.message
+    assert ctl.wait_for(lambda: len(ctl.states) >= 5)
+    assert list(ctl.states[2].clutch_pressure) == late       # the call's first state
+    assert list(ctl.states[1].clutch_pressure)[5] == 0.0     # the state before it
+    for bad, words in (
+            (Step.Request(ticks=1, awaited_topics=["gear_request"], awaited_counts=[1]),
+             ["awaited_topics", "'gear_request'", "driver_input"]),
+            (Step.Request(ticks=1, awaited_topics=["driver_input"], awaited_counts=[]),
+             ["awaited_topics", "1 names for 0"]),
+            (Step.Request(ticks=1, awaited_topics=["clutch_pressures"], awaited_counts=[2]),
+             ["awaited_counts", "2 messages on clutch_pressures", "1 taken",
+              "lockstep_input_timeout"])):
+        res = call(bad)
+        assert not res.success and all(w in res.message for w in words), res.message
+        assert res.sim_time == pytest.approx(5e-3)    # no tick ran
+    assert call(ctl.step_request(1)).success and proc.poll() is None
+    assert ctl.wait_for(lambda: any(_loop_values(d).get("rejected_step") == "2"
+                                    for d in ctl.diags), timeout=10.0)
+
+
+def _loop_values(diag):
+    return {kv.key: kv.value for st in diag.status if st.name == "gearbox_sim: loop"
+            for kv in st.values}
+
+
 def test_tick_benchmark_reports_every_part_and_a_tick_that_keeps_nothing():
     """bench_tick times each part, and tracemalloc finds what 1000 ticks leave allocated: a
     list growing by one float a tick would hold 32 kB; the tick's own state (the model's last
@@ -422,10 +478,9 @@ def test_lockstep_8hp70_through_one_to_eight_equals_the_offline_closed_loop(node
         t, gear, w, slips, locked = view
         p, _ = answer_state(controller, pending, t, gear, w[i_in], w[i_out], slips, locked)
         if p is not None:
-            ctl.command(names, p)
+            ctl.command(names, p)   # the step awaits it: in force from its first tick
             commanded.append((k, list(p)))
-            ctl.spin(0.005)   # delivered before the step request
-        fut = ctl.step.call_async(Step.Request(ticks=every))
+        fut = ctl.step.call_async(ctl.step_request(every))
         ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
         assert fut.result().success
     assert ctl.wait_for(lambda: len(ctl.states) >= ticks, timeout=10.0)
@@ -507,7 +562,7 @@ def test_the_node_drives_a_car_powertrain(node_factory):
         for _ in range(n // 100):
             end = time.monotonic() + 20.0   # refused until the node's writer has matched us
             while True:
-                fut = ctl.step.call_async(Step.Request(ticks=100))
+                fut = ctl.step.call_async(ctl.step_request(100))
                 ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
                 res = fut.result()
                 if res.success or not res.message.startswith("not started") \
@@ -524,10 +579,10 @@ def test_the_node_drives_a_car_powertrain(node_factory):
     assert s.engine_speed == pytest.approx(78.5, abs=3.0) and abs(s.turbine_speed) < 1e-9
     assert list(s.clutch_fill)[:3] == [1.0, 1.0, 1.0] and s.clutch_fill[4] == 0.0
     for bad in (DriverInput(pedal=1.5, brake=0.0), DriverInput(pedal=math.nan, brake=0.0)):
-        driver.publish(bad)
-    grade.publish(RoadGrade(grade=3.0))
+        ctl.send(driver, bad)
+    ctl.send(grade, RoadGrade(grade=3.0))
     ctl.command(["BRAKE"], [0.0])
-    driver.publish(DriverInput(pedal=0.3, brake=0.0))
+    ctl.send(driver, DriverInput(pedal=0.3, brake=0.0))
     ctl.spin(0.2)
     step(3000)
     assert ctl.wait_for(lambda: len(ctl.states) >= 3500)
