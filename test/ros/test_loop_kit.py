@@ -21,6 +21,8 @@ from pgbox_msgs.msg import (ClutchPressures, GearboxState, GearRequest, ShiftQua
 from pgbox_msgs.srv import Step  # noqa: E402
 from pgbox_sim.control.demo_script import ScriptRunner, demo_path, load_demo  # noqa: E402
 from pgbox_sim.model.gearbox_file import load_gearbox  # noqa: E402
+from pgbox_sim.ros.polled import (hand_back, polled_subscription, take_queued,  # noqa: E402
+                                  wait_for_messages)
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -42,9 +44,12 @@ class Driver:
         self.node = rclpy.create_node("test_driver", namespace=ns, context=self.ctx)
         self.states, self.commands, self.statuses, self.reports = [], [], [], []
         n = self.node
-        n.create_subscription(GearboxState, "state", self.states.append, STATE_QOS)
-        n.create_subscription(ClutchPressures, "clutch_pressures", self.commands.append,
-                              COMMAND_QOS)
+        # the 1 kHz streams taken in batches: an executor woken for each state and command
+        # cost about 0.45 ms a message (pgbox_sim.ros.polled), and the test was the loop's
+        # slowest part
+        self._streams = [(polled_subscription(n, GearboxState, "state", STATE_QOS), self.states),
+                         (polled_subscription(n, ClutchPressures, "clutch_pressures",
+                                              COMMAND_QOS), self.commands)]
         self.status_sub = n.create_subscription(ShiftStatus, "shift_status",
                                                 self.statuses.append, EVENT_QOS)
         n.create_subscription(ShiftQuality, "shift_quality", self.reports.append, EVENT_QOS)
@@ -56,32 +61,52 @@ class Driver:
         self.params_client = n.create_client(SetParameters, "shift_controller/set_parameters")
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(n)
+        self.sent = {}   # gearbox_sim's command topic -> messages we published on it
+
+    def take(self):
+        """Take the states and commands that have come."""
+        for sub, into in self._streams:
+            into.extend(msg for msg, _ in take_queued(sub, 100000))
 
     def wait_for(self, predicate, timeout=10.0):
         end = time.monotonic() + timeout
+        subs = [sub for sub, _ in self._streams]
         while time.monotonic() < end:
+            self.take()
             if predicate():
                 return True
-            self.executor.spin_once(timeout_sec=0.002)
+            self.executor.spin_once(timeout_sec=0.0)   # statuses, reports, services
+            wait_for_messages(subs, self.ctx, 0.002)
+        self.take()
         return predicate()
 
     def call(self, client, request, timeout=20.0):
         assert client.wait_for_service(timeout_sec=20.0), f"no service {client.srv_name}"
         fut = client.call_async(request)
-        self.executor.spin_until_future_complete(fut, timeout_sec=timeout)
+        end = time.monotonic() + timeout
+        while not fut.done() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
         assert fut.done(), f"{client.srv_name} did not answer"
         return fut.result()
 
     def step(self, ticks):
         end = time.monotonic() + 20.0
         while True:   # "not started": gearbox_sim holds its clock for its subscribers
-            res = self.call(self.step_client, Step.Request(ticks=ticks))
+            res = self.call(self.step_client, Step.Request(   # what we sent taken first
+                ticks=ticks, awaited_topics=list(self.sent),
+                awaited_counts=list(self.sent.values())))
             if res.success or not res.message.startswith("not started") or \
                     time.monotonic() > end:
                 break
             self.wait_for(lambda: False, 0.05)
         assert res.success, res.message
         return res.sim_time
+
+    def send(self, publisher, msg):
+        """Publish a command to gearbox_sim, counted: the next step awaits it."""
+        publisher.publish(msg)
+        topic = publisher.topic_name.rsplit("/", 1)[-1]
+        self.sent[topic] = self.sent.get(topic, 0) + 1
 
     def request(self, gear):
         msg = GearRequest(gear=gear)
@@ -93,6 +118,7 @@ class Driver:
         return next(s for s in self.statuses[n:] if s.event in ("accepted", "refused"))
 
     def close(self):
+        hand_back(self.node, [sub for sub, _ in self._streams])
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
 
@@ -188,9 +214,7 @@ def drive_script(drv, script, t_end):
                 seen = len(drv.statuses)
             else:
                 pub = drv.load_pub if kind == "load" else drv.input_pub
-                pub.publish(TorqueCommand(torque=float(value)))
-                time.sleep(0.05)
-                drv.wait_for(lambda: False, 0.05)
+                drv.send(pub, TorqueCommand(torque=float(value)))   # in force from the next tick
     for _ in range(60):  # the last shift's quality window closes
         lockstep_tick(drv)
     return runner
@@ -334,8 +358,7 @@ def test_recorder_writes_every_state_in_order(procs, driver_factory, tmp_path):
     for k in range(10):
         cmd = ClutchPressures(name=["F1"], pressure=[0.05e6 * k])
         cmd.header.stamp = drv.node.get_clock().now().to_msg()
-        drv.pressure_pub.publish(cmd)
-        drv.wait_for(lambda: False, 0.02)
+        drv.send(drv.pressure_pub, cmd)
         drv.step(100)
         ticks += 100
     assert drv.wait_for(lambda: len(drv.states) >= ticks, 10.0)
