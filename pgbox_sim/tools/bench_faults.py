@@ -41,6 +41,7 @@ from pgbox_msgs.msg import GearboxState
 from pgbox_sim.ros.qos import STATE_QOS
 rclpy.init()
 ns, rounds = sys.argv[1], int(sys.argv[2])
+each = int(sys.argv[3]) if len(sys.argv) > 3 else 100   # states each reader waits for
 for r in range(rounds):
     nodes = [rclpy.create_node(f"sub_{k}", namespace=ns) for k in range(50)]
     got = [0] * 50
@@ -51,7 +52,7 @@ for r in range(rounds):
     for n in nodes:
         ex.add_node(n)
     end = time.monotonic() + 20.0
-    while time.monotonic() < end and min(got) < 100:
+    while time.monotonic() < end and min(got) < each:
         ex.spin_once(timeout_sec=0.01)
     for n in nodes:
         ex.remove_node(n)

@@ -283,6 +283,9 @@ def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is
     assert sent > 10000 and taken + dropped == sent, (sent, taken, dropped)
 
 
+EACH = "20"   # states each of the 50 readers waits for before it leaves (bench_faults: 100)
+
+
 def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history_each(
         processes, probe_factory, tmp_path):
     ns = "/fault_subs"
@@ -294,7 +297,7 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     _wait_running(probe)
     # the first rounds: the state writer's history (5000 deep, kept until every reliable
     # reader has it) and DDS's pools grow to their size once
-    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2"], env=ENV, stdout=subprocess.PIPE,
+    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2", EACH], env=ENV, stdout=subprocess.PIPE,
                             text=True)
     while subs.poll() is None:
         probe.spin(0.2)
@@ -303,7 +306,7 @@ def test_fifty_subscribers_joining_and_leaving_stall_nothing_and_keep_no_history
     probe.spin(1.0)
     rss0 = rss_mib(node.pid)
     start = time.monotonic()
-    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2"], env=ENV, stdout=subprocess.PIPE,
+    subs = subprocess.Popen([PY, "-c", SUBSCRIBERS, ns, "2", EACH], env=ENV, stdout=subprocess.PIPE,
                             text=True)
     while subs.poll() is None:
         probe.spin(0.2)
