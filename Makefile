@@ -62,8 +62,9 @@ $(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile pgbox_sim/mo
 	$(PY) -m pgbox_sim.model.step_kernel
 	touch $@
 
+# Two workers: the ROS tests in one of them, in order (test/conftest.py), the rest beside.
 test: setup
-	$(PY) -m pytest -q test
+	$(PY) -m pytest -q -n 2 --dist loadgroup test
 
 # The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes:
 # a car with the 8HP70 (GEARBOX=zf_8hp70: the bare box's drive; demo-paper: the paper's box).

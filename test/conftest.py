@@ -1,8 +1,9 @@
 """Shared fixtures: paths, the bundled gearbox, scenario files written on the fly.
 
 DDS of the whole test session: this machine's loopback and one domain of its own (from the
-process id, so that two sessions at once do not hear each other), set before any test module
-imports rclpy; the processes the tests start inherit it.
+process id, so that two sessions at once do not hear each other; each xdist worker of a
+session its own), set before any test module imports rclpy; the processes the tests start
+inherit it.
 """
 import os
 import time
@@ -19,7 +20,32 @@ DATA = ROOT / "test" / "data"
 CONFIG = ROOT / "config"
 SHARED_REFERENCE = ROOT.parent / "shared" / "reference"
 REFERENCE_SCENARIOS = sorted(p.stem for p in DATA.glob("*.yaml"))
-os.environ.update(ROS_DOMAIN_ID=str(20 + os.getpid() % 80), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+# a block of 6 domains a session, 3 a worker: the bench's --jobs 2 takes the next two
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER")   # gw0, gw1: xdist's workers share a parent
+_SESSION = os.getppid() if _WORKER else os.getpid()
+_DOMAIN = 20 + (_SESSION % 13) * 6 + (3 * (int(_WORKER[2:]) % 2) if _WORKER else 0)
+os.environ.update(ROS_DOMAIN_ID=str(_DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+
+
+# Tests that start ROS processes or depend on the machine's timing: `make test` runs them in
+# one xdist worker, one after another as before (the demos look for their processes
+# machine-wide, the realtime ones want a core), and the offline tests on the other core, with
+# the colcon build (a cmake build; its node runs in that worker's own DDS domain).
+ROS_GROUP = ("ros/", "tools/test_suite_ros.py")
+COLCON_GROUP = ("test_colcon.py",)
+
+
+def pytest_collection_modifyitems(config, items):
+    tests = Path(__file__).resolve().parent
+    for item in items:
+        try:
+            rel = item.path.resolve().relative_to(tests).as_posix()
+        except ValueError:   # a suite file collected by the pgbox_sim plugin
+            continue
+        if rel.startswith(ROS_GROUP):
+            item.add_marker(pytest.mark.xdist_group("ros"))
+        elif rel.startswith(COLCON_GROUP):
+            item.add_marker(pytest.mark.xdist_group("colcon"))
 
 
 def spin_until(executor, predicate, timeout):

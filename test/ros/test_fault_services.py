@@ -81,9 +81,13 @@ def test_faults_injected_from_another_process_act_on_the_plant_and_clear(node_fa
     assert ctl.wait_for(lambda: readings and readings[-1].header.stamp.nanosec > 3e8)
     assert readings[-1].output_speed == 0.0 and readings[-1].engine_speed > 10.0
     # the diagnostics name them, and count what was refused and lost
-    assert ctl.wait_for(lambda: any(_values(d).get("faults_injected") == "3"
-                                    for d in ctl.diags), 10.0)
-    values = _values(ctl.diags[-1])
+    # (a report from after the step: one sent between the injections and it has the stuck
+    # pressure, due at 0.1 s, not active yet)
+    def after_the_step(d):
+        v = _values(d)
+        return v.get("faults_injected") == "3" and "pressure_stuck:B=0" in v.get("faults_active", "")
+    assert ctl.wait_for(lambda: any(after_the_step(d) for d in ctl.diags), 10.0)
+    values = _values(next(d for d in reversed(ctl.diags) if after_the_step(d)))
     assert values["rejected_inject_fault"] == "4" and values["rejected_clear_faults"] == "1"
     assert "pressure_stuck:B=0" in values["faults_active"]
     assert int(values["commands_lost_to_fault_clutch_pressures"]) >= 1
