@@ -235,34 +235,31 @@ def _fit_ringing(x, y, p, iterations=60):
         e = np.exp(-p[3] * x)
         return p[0] + p[1] * x + p[2] * e * np.cos(p[4] * x + p[5]) - y
     with np.errstate(over="ignore", invalid="ignore"):   # a trial step may overflow: refused
-        return _levenberg_marquardt(x, p, residual, iterations)
-
-
-def _levenberg_marquardt(x, p, residual, iterations):
-    r = residual(p)
-    cost, lam = float(r @ r), 1e-3
-    for _ in range(iterations):
-        e, arg = np.exp(-p[3] * x), p[4] * x + p[5]
-        c, sn = e * np.cos(arg), e * np.sin(arg)
-        J = np.column_stack([np.ones_like(x), x, c, -x * p[2] * c, -x * p[2] * sn, -p[2] * sn])
-        JtJ, g = J.T @ J, J.T @ r
-        while True:
-            try:
-                step = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ) + 1e-12), -g)
-            except np.linalg.LinAlgError:
-                return None
-            trial = p + step
-            r_trial = residual(trial)
-            new = float(r_trial @ r_trial)
-            if np.isfinite(new) and new <= cost:
+        r = residual(p)
+        cost, lam = float(r @ r), 1e-3
+        for _ in range(iterations):
+            e, arg = np.exp(-p[3] * x), p[4] * x + p[5]
+            c, sn = e * np.cos(arg), e * np.sin(arg)
+            J = np.column_stack([np.ones_like(x), x, c, -x * p[2] * c, -x * p[2] * sn,
+                                 -p[2] * sn])
+            JtJ, g = J.T @ J, J.T @ r
+            while True:
+                try:
+                    step = np.linalg.solve(JtJ + lam * np.diag(np.diag(JtJ) + 1e-12), -g)
+                except np.linalg.LinAlgError:
+                    return None
+                trial = p + step
+                r_trial = residual(trial)
+                new = float(r_trial @ r_trial)
+                if np.isfinite(new) and new <= cost:
+                    break
+                lam *= 4.0
+                if lam > 1e12:
+                    return p if np.isfinite(p).all() else None
+            done = cost - new <= 1e-12 * max(cost, 1e-300)
+            p, r, cost, lam = trial, r_trial, new, max(lam / 3.0, 1e-12)
+            if done:
                 break
-            lam *= 4.0
-            if lam > 1e12:
-                return p if np.isfinite(p).all() else None
-        done = cost - new <= 1e-12 * max(cost, 1e-300)
-        p, r, cost, lam = trial, r_trial, new, max(lam / 3.0, 1e-12)
-        if done:
-            break
     return p if np.isfinite(p).all() else None
 
 

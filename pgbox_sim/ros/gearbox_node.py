@@ -496,6 +496,8 @@ class GearboxSimNode(Node):
         (up to lockstep_input_timeout of wall time); None when they have, else ``(kind, message)``:
         ``step`` for a malformed request, ``lockstep_inputs`` for inputs that did not come."""
         topics, counts = list(topics), [int(c) for c in counts]
+        if not topics and not counts:   # none named: the first tick takes what has come
+            return None
         if len(topics) != len(counts):
             return "step", (f"awaited_topics: {len(topics)} names for {len(counts)} "
                             f"awaited_counts; give one count per topic")

@@ -55,26 +55,23 @@ def example_values(name, overrides=None):
 
 def example_params(name, overrides=None):
     """(ShiftParams, schedule or None) of the example controller's parameter set `name`."""
-    merged = example_values(name, overrides)
-    spec = merged.pop("shift_schedule", "")
+    return _shift_params(example_values(name, overrides))
+
+
+def _shift_params(values):
+    """(ShiftParams, schedule or None) of the example controller's parameter `values`."""
+    spec = values.get("shift_schedule", "")
     fields = set(ShiftParams.__dataclass_fields__)
-    params = ShiftParams(**{k: float(v) for k, v in merged.items() if k in fields})
+    params = ShiftParams(**{k: float(v) for k, v in values.items() if k in fields})
     return params, (load_schedule(schedule_path(spec)) if spec else None)
 
 
-def example_diagnosis(name, overrides=None):
-    """The DiagnosisParams of the example controller's parameter set `name` (its
+def _diagnosis_params(values):
+    """The DiagnosisParams of the example controller's parameter `values` (its
     ``diagnosis_*`` parameters over the defaults)."""
-    merged = example_values(name, overrides)
-    return DiagnosisParams(**{f: float(merged[DIAGNOSIS_PREFIX + f])
+    return DiagnosisParams(**{f: float(values[DIAGNOSIS_PREFIX + f])
                               for f in DiagnosisParams.__dataclass_fields__
-                              if DIAGNOSIS_PREFIX + f in merged})
-
-
-def example_temperature(name, overrides=None):
-    """The TemperatureParams of the example controller's parameter set `name` (its
-    ``temperature_*`` parameters over the defaults)."""
-    return temperature_params(example_values(name, overrides))
+                              if DIAGNOSIS_PREFIX + f in values})
 
 
 def make_controller(suite, on_event):
@@ -83,11 +80,11 @@ def make_controller(suite, on_event):
     gb = suite.powertrain.gearbox
     if kind == "example":
         from ..control.shift_control import ShiftController
-        extra = suite.controller_params
-        params, schedule = example_params(value, extra)
+        values = example_values(value, suite.controller_params)   # the set read once
+        params, schedule = _shift_params(values)
         return ShiftController(gb, params, on_event=on_event, schedule=schedule,
-                               diagnosis=example_diagnosis(value, extra),
-                               temperature=example_temperature(value, extra))
+                               diagnosis=_diagnosis_params(values),
+                               temperature=temperature_params(values))
     if kind == "python":
         from .sweep_case import CaseError, make_controller as sweep_controller
         try:

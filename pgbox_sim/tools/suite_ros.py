@@ -38,6 +38,7 @@ from pathlib import Path
 from ..control.demo_script import ScriptRunner
 from ..control.shift_quality import shift_reports
 from ..model.config_files import config_path
+from ..ros.lockstep_inputs import SentInputs
 from ..ros.stamps import seconds as stamp_s
 from .suite_offline import CaseRunError, tick_script
 
@@ -177,7 +178,7 @@ class _Bench:
         self.step_client = node.create_client(Step, "gearbox_sim/step")
         self.inject_client = node.create_client(InjectFault, "gearbox_sim/inject_fault")
         self.clear_client = node.create_client(ClearFaults, "gearbox_sim/clear_faults")
-        self.Step, self.InjectFault, self.ClearFaults = Step, InjectFault, ClearFaults
+        self.InjectFault, self.ClearFaults = InjectFault, ClearFaults
         store = typestore()
         self.writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
@@ -193,7 +194,7 @@ class _Bench:
                           for key, topic in SENT_TOPICS.items()}
         self.last_raw, self.states, self.events = None, 0, []
         self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
-        self.sent = {}   # topic -> messages published on it (a ~/step call awaits them)
+        self.sent = SentInputs()   # what it published (a ~/step call awaits it)
 
     def subscribe_state(self):
         """Subscribe to the state (gearbox_sim's clock waits for this and the controller's)."""
@@ -252,9 +253,7 @@ class _Bench:
     def step(self, ticks, timeout, dead=None):
         """Advance `ticks` in lockstep; the response (None if the call timed out, or at once
         when `dead()`, polled every 0.1 s, says a process it waits on has ended)."""
-        awaited = {t: n for t, n in self.sent.items() if t != "gear_request"}  # the node's
-        future = self.step_client.call_async(self.Step.Request(
-            ticks=ticks, awaited_topics=list(awaited), awaited_counts=list(awaited.values())))
+        future = self.step_client.call_async(self.sent.step_request(ticks))
         end = time.monotonic() + timeout
         polled = time.monotonic()
         while not future.done() and time.monotonic() < end:
@@ -282,8 +281,7 @@ class _Bench:
         """Publish on the bench's `key` topic, and write it to the bag at the newest state's
         stamp (after it: a replay applies it from there)."""
         from rclpy.serialization import serialize_message
-        self.pubs[key].publish(msg)
-        self.sent[SENT_TOPICS[key]] = self.sent.get(SENT_TOPICS[key], 0) + 1
+        self.sent.publish(self.pubs[key], msg, awaited=key != "request")   # the controller's
         stamp = self._stamp_ns(self.last_raw) + 1 if self.last_raw is not None else 0
         self.writer.write(self.conn_sent[key], stamp, serialize_message(msg))
 

@@ -23,6 +23,7 @@ from pgbox_sim.control.demo_script import ScriptRunner, demo_path, load_demo  # 
 from pgbox_sim.model.gearbox_file import load_gearbox  # noqa: E402
 from pgbox_sim.ros.polled import (hand_back, polled_subscription, take_queued,  # noqa: E402
                                   wait_for_messages)
+from pgbox_sim.ros.lockstep_inputs import SentInputs  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -61,7 +62,7 @@ class Driver:
         self.params_client = n.create_client(SetParameters, "shift_controller/set_parameters")
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(n)
-        self.sent = {}   # gearbox_sim's command topic -> messages we published on it
+        self.sent = SentInputs()   # what we published to gearbox_sim
 
     def take(self):
         """Take the states and commands that have come."""
@@ -92,9 +93,7 @@ class Driver:
     def step(self, ticks):
         end = time.monotonic() + 20.0
         while True:   # "not started": gearbox_sim holds its clock for its subscribers
-            res = self.call(self.step_client, Step.Request(   # what we sent taken first
-                ticks=ticks, awaited_topics=list(self.sent),
-                awaited_counts=list(self.sent.values())))
+            res = self.call(self.step_client, self.sent.step_request(ticks))   # sent, taken
             if res.success or not res.message.startswith("not started") or \
                     time.monotonic() > end:
                 break
@@ -104,9 +103,7 @@ class Driver:
 
     def send(self, publisher, msg):
         """Publish a command to gearbox_sim, counted: the next step awaits it."""
-        publisher.publish(msg)
-        topic = publisher.topic_name.rsplit("/", 1)[-1]
-        self.sent[topic] = self.sent.get(topic, 0) + 1
+        self.sent.publish(publisher, msg)
 
     def request(self, gear):
         msg = GearRequest(gear=gear)

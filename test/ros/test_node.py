@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from pgbox_msgs.msg import ClutchPressures, GearboxState, TorqueCommand  # noqa: E402
 from pgbox_msgs.srv import Step  # noqa: E402
 from pgbox_sim.ros import cpu_latency  # noqa: E402
+from pgbox_sim.ros.lockstep_inputs import SentInputs  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.model.run import run_scenario  # noqa: E402
 from pgbox_sim.model.scenario import scenario_from_dict  # noqa: E402
@@ -45,7 +46,7 @@ class Controller:
         self.step = self.node.create_client(Step, "gearbox_sim/step")
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
-        self.sent = {}   # command topic -> messages published on it
+        self.sent = SentInputs()   # what we published to the node
 
     def spin(self, seconds):
         end = time.monotonic() + seconds
@@ -69,15 +70,12 @@ class Controller:
         self.send(self.pressures, msg)
 
     def send(self, publisher, msg):
-        """Publish `msg` and count it: a lockstep step (:meth:`step_request`) awaits it."""
-        publisher.publish(msg)
-        topic = publisher.topic_name.rsplit("/", 1)[-1]
-        self.sent[topic] = self.sent.get(topic, 0) + 1
+        """Publish `msg`, counted: a lockstep step (:meth:`step_request`) awaits it."""
+        self.sent.publish(publisher, msg)
 
     def step_request(self, ticks):
         """A ~/step request that has the node take everything this client sent first."""
-        return Step.Request(ticks=ticks, awaited_topics=list(self.sent),
-                            awaited_counts=list(self.sent.values()))
+        return self.sent.step_request(ticks)
 
     def close(self):
         self.node.destroy_node()
