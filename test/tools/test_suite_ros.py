@@ -2,6 +2,8 @@
 controller that never starts or ends at once (errors, not failures), the example node in
 lockstep run twice (the same values to the last digit), and each case's rosbag2."""
 import os
+import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -94,6 +96,16 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     suite.offline = True
     offline = run_one(suite, suite.cases[0])
     assert [v.passed for v in offline.verdicts] == [True, True, True, False]
+    # the controller node's handler fed the bag's states (bench_controller_node)
+    bench = [sys.executable, "-m", "pgbox_sim.tools.bench_controller_node"]
+    proc = subprocess.run([*bench, str(tmp_path / "bag0"), "--states", "1000"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    per_state = re.search(r"handler: ([0-9.]+) us a state \(1000 states\)", proc.stdout)
+    assert per_state and float(per_state.group(1)) > 0.0, proc.stdout
+    proc = subprocess.run([*bench, str(tmp_path / "no_bag")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "no_bag" in proc.stderr
 
     # the drive in the bag replayed as a case: the same inputs at the same times
     replayed = suite_from_dict({"name": "replay", "plant": "zf_8hp70_car", "offline": True,

@@ -1,0 +1,103 @@
+"""What the example controller node computes per state, without the middleware: the states of a
+recorded case fed to the node's state handler in this process, one after another.
+
+    pgbox-sim test config/tests/zf_8hp70_car.yaml --case part_load_upshifts --out out/t
+    python -m pgbox_sim.tools.bench_controller_node out/t/bags/part_load_upshifts [--profile]
+
+Prints the handler's time per state [us] (its checks, the shift controller, the live meter,
+building and publishing the reply). With ``--profile`` also the functions that take it, by
+cProfile (which adds its own cost per call). Against the lockstep round trip of a tick
+(docs/measured.md), the rest is the wait on the other processes.
+"""
+import argparse
+import cProfile
+import io
+import pstats
+import sys
+import time
+from pathlib import Path
+
+from ..model.config_files import config_path
+
+
+def _parameters(params_set):
+    """The node's parameters of `params_set` over the defaults, as rclpy Parameters."""
+    import yaml
+    from rclpy.parameter import Parameter
+
+    def values(path):
+        data = yaml.safe_load(path.read_text()) or {}
+        return next(iter(data.values()), {}).get("ros__parameters", {})
+    merged = {**values(config_path("params", "shift_controller.yaml")),
+              **values(config_path("params", params_set, "shift_controller.yaml")),
+              "reply_every_state": True}
+    return [Parameter(k, value=v) for k, v in merged.items()]
+
+
+def states_of(bag, limit):
+    """The GearboxState messages of the bag's state topic (at most `limit`)."""
+    from pgbox_msgs.msg import GearboxState
+    from rclpy.serialization import deserialize_message
+    from rosbags.highlevel import AnyReader
+    out = []
+    with AnyReader([Path(bag)]) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith("/state")]
+        for _, _, raw in reader.messages(connections=conns):
+            out.append(deserialize_message(bytes(raw), GearboxState))
+            if len(out) >= limit:
+                break
+    return out
+
+
+def measure(bag, params_set="zf_8hp70_car", limit=20000, profile=False):
+    """(us per state, the profile's text or None) of the node's handler over the bag's
+    states."""
+    import rclpy
+    from ..ros.shift_controller_node import ShiftControllerNode
+    msgs = states_of(bag, limit)
+    if not msgs:
+        raise SystemExit(f"bench_controller_node: {bag}: no GearboxState messages")
+    context = rclpy.context.Context()
+    rclpy.init(args=[], context=context)
+    node = ShiftControllerNode(parameter_overrides=_parameters(params_set), context=context)
+    try:
+        prof = cProfile.Profile() if profile else None
+        t0 = time.perf_counter()
+        if prof:
+            prof.enable()
+        for m in msgs:
+            node._on_state(m)
+        if prof:
+            prof.disable()
+        per_state = (time.perf_counter() - t0) / len(msgs) * 1e6
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    text = None
+    if prof:
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats("cumulative").print_stats(15)
+        text = buf.getvalue()
+    return per_state, len(msgs), text
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="bench_controller_node", description=__doc__.split("\n")[0])
+    ap.add_argument("bag", help="a bag of a bench case (its directory)")
+    ap.add_argument("--params", default="zf_8hp70_car", help="the controller's parameter set")
+    ap.add_argument("--states", type=int, default=20000, help="states fed, at most")
+    ap.add_argument("--profile", action="store_true", help="also the functions, by cProfile")
+    args = ap.parse_args(argv)
+    if not Path(args.bag).exists():
+        print(f"bench_controller_node: bag {args.bag!r} does not exist", file=sys.stderr)
+        return 2
+    per_state, n, text = measure(args.bag, args.params, args.states, args.profile)
+    print(f"the example controller node's state handler: {per_state:.1f} us a state "
+          f"({n} states{', under cProfile' if args.profile else ''})")
+    if text:
+        print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
