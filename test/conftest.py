@@ -59,6 +59,16 @@ def spin_until(executor, predicate, timeout):
     return False
 
 
+@pytest.fixture
+def context():
+    """An rclpy context of the test's own, shut down after it."""
+    import rclpy
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
 @pytest.fixture(scope="session")
 def six_speed():
     return load_gearbox(CONFIG / "gearboxes" / "six_speed.yaml")

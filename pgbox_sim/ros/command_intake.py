@@ -67,12 +67,16 @@ class CommandIntake:
     def take(self):
         """Take what is queued on each polled topic (oldest first, at most `max_per_tick`
         each) and hand it to the handlers; returns the number of messages taken."""
-        now = time.monotonic()
-        if now - self._refreshed >= self.refresh_s:
-            self._polled = [e for e in self._subs if e[0].get_publisher_count() > 0]
-            self._refreshed = now
+        if self.refresh_s > 0.0:
+            now = time.monotonic()
+            if now - self._refreshed >= self.refresh_s:
+                self._polled = [e for e in self._subs if e[0].get_publisher_count() > 0]
+                self._refreshed = now
+            polled = self._polled
+        else:   # every topic: an empty take costs about what asking for its publishers does
+            polled = self._subs
         n = 0
-        for sub, handler, reader, malformed in self._polled:
+        for sub, handler, reader, malformed in polled:
             for data, info in take_queued(sub, self.max_per_tick):
                 n += 1
                 try:

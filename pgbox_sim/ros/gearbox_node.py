@@ -54,6 +54,7 @@ from .state_publisher import state_publisher
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
 REPLY_WAIT_S = 0.05    # [s] lockstep: the longest wait on the commands between checks
+COMPANION_WAIT_S = 0.0005   # [s] the same with companions (nodes polled in this thread)
 GIL_SWITCH_INTERVAL_S = 1e-4  # the loop thread gets the GIL back soon after it wakes
 
 
@@ -86,6 +87,11 @@ class GearboxSimNode(Node):
                           "driver_input": None, "road_grade": None, "torque_reduction": None}
         self._driver = {}   # powertrain inputs received, applied from the next tick
         self._replies = None   # lockstep: the controller's replies, applied a fixed delay on
+        # lockstep: nodes of this process (a controller composed with it,
+        # ros/lockstep_container.py) that take what has come to them in this thread, when
+        # a state has been published and while a tick waits: objects with ``poll()`` and
+        # ``taken`` (messages taken by topic, for the inputs a ~/step call awaits)
+        self.lockstep_companions = []
         self._stats = LoopStats()
         trace = self.get_parameter("loop_trace").value
         self._trace = LoopTrace(trace) if trace else None
@@ -432,6 +438,8 @@ class GearboxSimNode(Node):
             trace.record(stamp, t0, t_taken, t_stepped, time.perf_counter())
         if readings is not None:
             self.sensor_pub.publish(readings)
+        for c in self.lockstep_companions:   # the tick's messages handled before the next
+            c.poll()
         compute = time.perf_counter() - t0
         if self._diag_every is not None and self._ticks % self._diag_every == 0:
             self._publish_diagnostics()   # after the tick's work: not counted in it
@@ -480,12 +488,24 @@ class GearboxSimNode(Node):
         lockstep_reply_timeout of wall time), then put it in force; False if it did not come."""
         gate = self._replies
         deadline = time.monotonic() + self._reply_timeout
+        companions = self.lockstep_companions
         self._intake.take()
+        if gate.ready():   # a torque reduction is sent before its reply, and one pass takes
+            # torque_reduction after clutch_pressures: it has come with the reply
+            gate.release()
+            return True
         while not gate.ready():
+            if companions:   # nodes of this process: they answer in this thread
+                for c in companions:
+                    c.poll()
+                self._intake.take()
+                if gate.ready():
+                    break
             left = deadline - time.monotonic()
             if left <= 0.0:
                 return False
-            self._intake.wait(min(left, REPLY_WAIT_S))   # wakes as a command comes
+            # wakes as a command comes; a companion's input may still be on its way
+            self._intake.wait(min(left, COMPANION_WAIT_S if companions else REPLY_WAIT_S))
             self._intake.take()
         self._intake.take()   # what came with the reply (its torque reduction)
         gate.release()
@@ -505,8 +525,17 @@ class GearboxSimNode(Node):
         if unknown:
             return "step", (f"awaited_topics: {unknown[0]!r} is not a command topic of "
                             f"gearbox_sim (one of {', '.join(self._tallies)})")
-        short = lambda: [(t, self._tallies[t].taken, c) for t, c in zip(topics, counts)  # noqa: E731
-                         if self._tallies[t].taken < c]
+
+        def short():   # (topic, taken, count) of what has not all come, to this node or
+            for comp in self.lockstep_companions:   # to a companion subscribing it
+                comp.poll()
+            mine = [(t, self._tallies[t].taken, c) for t, c in zip(topics, counts)
+                    if self._tallies[t].taken < c]
+            theirs = [(f"{t} (a composed node's subscription)", comp.taken[t], c)
+                      for comp in self.lockstep_companions
+                      for t, c in zip(topics, counts)
+                      if t in comp.taken and comp.taken[t] < c]
+            return mine + theirs
         timeout = self.get_parameter("lockstep_input_timeout").value
         deadline = time.monotonic() + timeout
         self._intake.take()

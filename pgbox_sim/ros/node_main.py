@@ -26,10 +26,8 @@ def run_node(make_node, args=None):
     ends the process with status 2; a node that sets a ``failure`` text (its realtime loop
     failed) ends it with status 1; any other end is status 0.
     """
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = make_node()
+    def spin(nodes):
+        node, = nodes
         kind = getattr(node, "executor_kind", "single_threaded")
         executor = make_executor(kind)
         executor.add_node(node)
@@ -37,6 +35,19 @@ def run_node(make_node, args=None):
             node.run_inline(executor)
         else:
             executor.spin()
+    run_nodes(lambda keep: keep(make_node()), spin, args)
+
+
+def run_nodes(make_nodes, spin, args=None):
+    """Create nodes with ``make_nodes(keep)``, which passes each node it makes to ``keep``,
+    and run ``spin(nodes)`` (the nodes in the order made) until Ctrl-C / SIGTERM / shutdown;
+    then destroy them, the last made first (one made before another's ``SystemExit`` too).
+    Exit statuses as :func:`run_node`'s."""
+    rclpy.init(args=args)
+    nodes = []
+    try:
+        make_nodes(nodes.append)
+        spin(nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RuntimeError:
@@ -48,8 +59,8 @@ def run_node(make_node, args=None):
         print(exc, flush=True)
         raise SystemExit(2) from None
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
-    if getattr(node, "failure", None):
+    if any(getattr(node, "failure", None) for node in nodes):
         raise SystemExit(1)

@@ -38,6 +38,7 @@ from .node_main import run_node
 from .polled import hand_back, polled_subscription, take_queued, wait_for_messages
 from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
 from .stamps import seconds, set_stamp
+from .state_wire import CdrLayout, FixedLayoutReader, LayoutError
 
 SERVICE_EVERY_S = 0.02   # [s] polled: the executor's timer and services are served this often
 FAULT_STATUS = "shift_controller: fault code"   # the name of a fault code's diagnostic status
@@ -47,6 +48,40 @@ _UNITS = {"pressure": "Pa", "level": "Pa", "time": "s", "timeout": "s", "slip_ga
 
 def _unit(name):
     return next((u for k, u in _UNITS.items() if name.endswith(k) or k in name), "")
+
+
+class PressureMessages:
+    """The node's ``clutch_pressures`` replies, packed as CDR bytes (their names fixed, the
+    stamp and the pressures packed: ``ros/state_wire.py``) where they are what rclpy
+    serializes, else as messages."""
+
+    VARIABLE = ("header.stamp.sec", "header.stamp.nanosec", "pressure")
+
+    def __init__(self, names):
+        self.names = list(names)
+        probe = [1.5e6 + 0.25 * k for k in range(len(self.names))]
+        msg = self._object(12, 345, probe)
+        try:
+            layout = CdrLayout(msg, self.VARIABLE if self.names else self.VARIABLE[:2])
+        except LayoutError:
+            layout = None
+        self._layout = layout if layout is not None and layout.check(
+            msg, self._values(12, 345, probe)) else None
+
+    def _object(self, sec, nanosec, pressures):
+        msg = ClutchPressures(name=self.names, pressure=pressures)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        return msg
+
+    def _values(self, sec, nanosec, pressures):
+        return {"header.stamp.sec": sec, "header.stamp.nanosec": nanosec, "pressure": pressures}
+
+    def message(self, sec, nanosec, pressures):
+        """What to publish: the bytes of the message stamped `sec`, `nanosec` with
+        `pressures` [Pa] in the names' order (or the message)."""
+        if self._layout is None:
+            return self._object(sec, nanosec, pressures)
+        return self._layout.pack(self._values(sec, nanosec, pressures))
 
 
 class ShiftControllerNode(Node):
@@ -120,6 +155,10 @@ class ShiftControllerNode(Node):
         self._commanded = self.gearbox.commanded_elements
         self._commanded_names = [self._names[i] for i in self._commanded]
         self.rejected_states = 0
+        self._pressures = PressureMessages(self._commanded_names)
+        # messages taken on the driver's topics since the start (a lockstep container awaits
+        # what a ~/step call names on them before the call's first tick)
+        self.taken = {"gear_request": 0, "driver_input": 0}
         self._warned = {}   # field -> monotonic time of its last warning [s]
         self.pressure_pub = self.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
         self.status_pub = self.create_publisher(ShiftStatus, "shift_status", EVENT_QOS)
@@ -136,7 +175,11 @@ class ShiftControllerNode(Node):
         self.executor_kind = "inline" if kind == "polled" else "single_threaded"
         subscribe = (self.create_subscription if kind == "single_threaded" else
                      lambda t, name, cb, qos: polled_subscription(self, t, name, qos,
-                                                                  callback=cb))
+                                                                  callback=cb,
+                                                                  raw=t is GearboxState))
+        # polled: the states taken as bytes and read by one unpack (rclpy's conversion cost
+        # twice as much, docs/measured.md)
+        self._state_reader = FixedLayoutReader(GearboxState)
         # in the order a pass of the loop takes them: what the driver asked, then the state
         self._polled = [
             subscribe(GearRequest, "gear_request", self._on_request, COMMAND_QOS),
@@ -179,26 +222,36 @@ class ShiftControllerNode(Node):
         states; the executor's
         timer and services between (every SERVICE_EVERY_S). Taking each state this way costs
         a fraction of rclpy's executor waking for it (docs/measured.md)."""
-        requests, driver, states, sensors = self._polled
         context = self.context
         next_service = 0.0
         while context.ok():
             wait_for_messages(self._polled, context, SERVICE_EVERY_S)
-            while True:
-                for msg, _ in take_queued(requests, 1000):
-                    self._on_request(msg)
-                for msg, _ in take_queued(driver, 1000):
-                    self._on_driver_input(msg)
-                for msg, _ in take_queued(sensors, 1000):
-                    self._on_sensors(msg)
-                got = next(take_queued(states, 1), None)
-                if got is None:
-                    break
-                self._on_state(got[0])
+            self.poll_queued()
             now = time.monotonic()
             if now >= next_service:
                 next_service = now + SERVICE_EVERY_S
                 executor.spin_once(timeout_sec=0.0)
+
+    def poll_queued(self):
+        """Take what has come on the polled subscriptions and handle it: the requests, the
+        driver's inputs and the sensors' readings, then one state, and so on while there are
+        states (what :meth:`run_inline` does each time it wakes; a lockstep container calls
+        it for each tick, :mod:`~pgbox_sim.ros.lockstep_container`). Returns the number of
+        states handled."""
+        requests, driver, states, sensors = self._polled
+        n = 0
+        while True:
+            for msg, _ in take_queued(requests, 1000):
+                self._on_request(msg)
+            for msg, _ in take_queued(driver, 1000):
+                self._on_driver_input(msg)
+            for msg, _ in take_queued(sensors, 1000):
+                self._on_sensors(msg)
+            got = next(take_queued(states, 1), None)
+            if got is None:
+                return n
+            self._on_state(self._state_reader.read(got[0]))
+            n += 1
 
     def destroy_node(self):
         if self.executor_kind == "inline":
@@ -206,6 +259,7 @@ class ShiftControllerNode(Node):
         return super().destroy_node()
 
     def _on_request(self, msg):
+        self.taken["gear_request"] += 1
         self.ctl.request(int(msg.gear))
 
     def _on_event(self, ev):
@@ -229,6 +283,7 @@ class ShiftControllerNode(Node):
         self._publish_status(ev)
 
     def _on_driver_input(self, msg):
+        self.taken["driver_input"] += 1
         if math.isfinite(msg.pedal) and 0.0 <= msg.pedal <= 1.0:
             self._pedal = float(msg.pedal)
 
@@ -274,7 +329,8 @@ class ShiftControllerNode(Node):
         if self.ctl.torque_reduction != self._reduction_sent:
             self._reduction_sent = self.ctl.torque_reduction
             cmd = TorqueCommand(torque=float(self._reduction_sent))
-            cmd.header.stamp = msg.header.stamp
+            stamp = msg.header.stamp   # a message's, or the reader's attribute object
+            cmd.header.stamp.sec, cmd.header.stamp.nanosec = stamp.sec, stamp.nanosec
             self.reduction_pub.publish(cmd)
         if self.ctl.phase != self._phase:
             self._phase = self.ctl.phase
@@ -290,10 +346,9 @@ class ShiftControllerNode(Node):
         if idle and t - self._last_keepalive < self._keepalive_period:
             return
         self._last_keepalive = t
-        cmd = ClutchPressures(name=self._commanded_names,
-                              pressure=[float(p[i]) for i in self._commanded])
-        cmd.header.stamp = msg.header.stamp  # the state this command answers
-        self.pressure_pub.publish(cmd)
+        stamp = msg.header.stamp   # the state this command answers
+        self.pressure_pub.publish(self._pressures.message(
+            stamp.sec, stamp.nanosec, [float(p[i]) for i in self._commanded]))
 
     def _publish_fault(self, ev):
         """A fault code of the diagnosis: level ERROR (WARN: CLUTCH_HOT), the code, its reason and reaction in the

@@ -165,3 +165,88 @@ class CdrLayout:
             theirs[start:end] = ours[start:end]
         return theirs == ours
 
+
+
+class FixedLayoutReader:
+    """Messages of `msg_type` read from their CDR bytes by one ``struct`` unpack, for a stream
+    whose strings and sequence lengths stay those of its first message (gearbox_sim's states:
+    fixed by the gearbox file).
+
+    rclpy's conversion of a ``GearboxState`` to a Python message costs about 44 us on this
+    project's VM, more than the example controller's work on it; the unpack and the attribute
+    objects built from it a fraction of that (docs/measured.md). The first message (and any
+    whose strings or lengths differ from the layout's, or that is not plain little-endian
+    CDR) is converted by rclpy, and the layout is laid out anew from it.
+
+    The messages read are attribute objects with the message's field names (nested ones for
+    nested messages, lists for numeric sequences, tuples for string sequences), or rclpy
+    messages where converted; read their fields, do not write them.
+    """
+
+    def __init__(self, msg_type):
+        self.msg_type = msg_type
+        self._layout = None   # (struct, size, matches(values), build(values)), or None
+
+    def read(self, data):
+        """The message in `data` (the bytes of a raw take)."""
+        lay = self._layout
+        if lay is not None and len(data) == lay[1] and data[:4] == ENCAPSULATION:
+            values = lay[0].unpack_from(data, len(ENCAPSULATION))
+            if lay[2](values):
+                return lay[3](values)
+        from rclpy.serialization import deserialize_message
+        msg = deserialize_message(data, self.msg_type)
+        try:
+            self._layout = _reader_layout(msg)
+        except LayoutError:   # a field without a fixed layout: rclpy converts every message
+            self._layout = None
+        return msg
+
+
+def _numeric_paths(msg, prefix=""):
+    """Dotted paths of the numeric fields and non-empty numeric sequences of `msg`."""
+    out = []
+    for name, kind in type(msg).get_fields_and_field_types().items():
+        path, value = prefix + name, getattr(msg, name)
+        if kind in PRIMITIVES:
+            out.append(path)
+        elif kind.startswith("sequence<") and kind[len("sequence<"):-1] in PRIMITIVES:
+            if len(value):
+                out.append(path)
+        elif "/" in kind and "<" not in kind:
+            out.extend(_numeric_paths(value, path + "."))
+    return out
+
+
+def _reader_layout(prototype):
+    """``(struct, size, matches, build)`` of messages shaped like `prototype`: `matches(values)`
+    whether unpacked values hold the prototype's constants (strings, lengths), `build(values)`
+    the message's attribute object."""
+    from types import SimpleNamespace
+    layout = CdrLayout(prototype, _numeric_paths(prototype))
+    checks, where, i = [], {}, 0
+    env = {"_NS": SimpleNamespace}
+    for j, (kind, item, n) in enumerate(layout._plan):
+        if kind == "const":
+            env[f"_c{j}"] = item
+            checks.append(f"v[{i}:{i + n}] == _c{j}")
+        else:
+            where[item] = f"v[{i}]" if item in layout._scalars else f"list(v[{i}:{i + n}])"
+        i += n
+
+    def expression(msg, prefix):
+        parts = []
+        for name, kind in type(msg).get_fields_and_field_types().items():
+            path, value = prefix + name, getattr(msg, name)
+            if path in where:
+                parts.append(f"{name}={where[path]}")
+            elif "/" in kind and "<" not in kind:
+                parts.append(f"{name}={expression(value, path + '.')}")
+            else:   # a string, strings, an empty sequence: the prototype's (checked)
+                key = f"_k{len(env)}"
+                env[key] = tuple(value) if not isinstance(value, str) else value
+                parts.append(f"{name}={key}")
+        return f"_NS({', '.join(parts)})"
+    build = eval(f"lambda v: {expression(prototype, '')}", env)  # noqa: S307
+    matches = eval(f"lambda v: {' and '.join(checks) or 'True'}", env)  # noqa: S307
+    return layout.struct, layout.size, matches, build

@@ -18,14 +18,6 @@ from pgbox_sim.ros.realtime_loop import RealtimeLoop  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def test_the_loop_starts_only_when_the_node_is_complete(monkeypatch, context, tmp_path):
     """The worst case of the race: the first tick runs the moment the thread is started (on
     the old code the loop started before the diagnostics were set up, and a tick that came

@@ -154,3 +154,61 @@ def test_a_state_names_the_faults_in_force_as_they_change():
     sim.faults.clear()
     assert list(deserialize_message(messages.serialized(sim, 0.002),
                                     GearboxState).active_faults) == []
+
+
+def _same_message(ours, theirs):
+    """Every field of `ours` (an attribute object or a message) is `theirs`' (a message)."""
+    for field, kind in type(theirs).get_fields_and_field_types().items():
+        a, b = getattr(ours, field), getattr(theirs, field)
+        if "/" in kind and "<" not in kind:
+            _same_message(a, b)
+        else:
+            assert _same(a, b), (field, a, b)
+
+
+def test_the_fixed_layout_reader_reads_what_rclpy_does_and_lays_out_anew_on_a_change():
+    """A stream of states in a shift read by one unpack each (after the first), field for
+    field what rclpy reads; a state naming faults (other strings) read by rclpy and laid out
+    anew, and the healthy stream after it read fast again."""
+    from types import SimpleNamespace
+
+    from pgbox_sim.model.faults import fault_from_dict
+    from pgbox_sim.ros.state_wire import FixedLayoutReader
+    pt, sim = _sim_in_a_shift("zf_8hp70_car")
+    messages, reader = StateMessages(pt.gearbox), FixedLayoutReader(GearboxState)
+    kinds = []
+    for k in range(30):
+        data = messages.serialized(sim, sim.t + 0.000123 * k)
+        got = reader.read(data)
+        _same_message(got, deserialize_message(data, GearboxState))
+        kinds.append(type(got))
+        sim.step([2e6] * pt.gearbox.n_clutches, None, None)
+        if k == 10:
+            sim.faults.inject(fault_from_dict({"kind": "sensor_offset", "target": "output",
+                                               "value": 3.0}, pt))
+        if k == 20:
+            sim.faults.clear()
+    assert kinds[0] is GearboxState and kinds[11] is GearboxState and kinds[21] is GearboxState
+    fast = [k for k, kind in enumerate(kinds) if kind is SimpleNamespace]
+    assert fast == [k for k in range(30) if k not in (0, 11, 21)]
+    # bytes shorter than the layout go to rclpy, which refuses them
+    data = messages.serialized(sim, 1.0)
+    assert type(reader.read(data)) is SimpleNamespace
+    with pytest.raises(Exception, match="(?i)deserializ"):
+        reader.read(data[:40])
+
+
+def test_the_controllers_pressure_replies_are_rclpys_bytes():
+    """The example node's clutch_pressures, packed: deserialized by rclpy they are the
+    message with its element names, the answered state's stamp and the pressures."""
+    from pgbox_msgs.msg import ClutchPressures
+    from pgbox_sim.ros.shift_controller_node import PressureMessages
+    names = ["A", "B", "C", "D", "E"]
+    replies = PressureMessages(names)
+    data = replies.message(1234, 567890123, [0.0, 1.6e6, 2.5e5, -0.0, 3.125])
+    assert isinstance(data, bytes)
+    msg = deserialize_message(data, ClutchPressures)
+    assert list(msg.name) == names and list(msg.pressure) == [0.0, 1.6e6, 2.5e5, -0.0, 3.125]
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1234, 567890123)
+    empty = deserialize_message(PressureMessages([]).message(1, 2, []), ClutchPressures)
+    assert list(empty.name) == [] and list(empty.pressure) == []

@@ -1,0 +1,105 @@
+"""gearbox_sim and the example controller composed in one process, for lockstep.
+
+Usage::
+
+    python -m pgbox_sim.ros.lockstep_container [gearbox_sim's --ros-args ...] \\
+        --controller [shift_controller's --ros-args ...]
+
+Both are the same ROS 2 nodes as when they run as processes of their own (the same names,
+topics, services and parameters, each with its own arguments), and they talk through the
+middleware as before; what composing changes is the cost of a tick. A lockstep tick waits
+for the controller's reply to the state before; between two processes that is a round trip
+through the middleware, two wake-ups of a receiving thread and a Python thread each, about
+0.25 ms of wall time and 0.3 ms of CPU even for an empty message on this project's VM
+(``python -m pgbox_sim.tools.bench_lockstep``, docs/measured.md). In one process Fast DDS
+hands a sample from a writer to a reader of the same participant in the writer's call, so
+gearbox_sim, while a tick waits, lets the controller take the state and answer in its own
+thread (``GearboxSimNode.lockstep_companions``), and the reply is there when the call
+returns: no wake-up at all. A reply that has not come by then (another middleware's
+delivery) is waited for as between processes.
+
+Between ``~/step`` calls the controller takes what comes (gear requests, the driver's
+inputs) every :data:`IDLE_POLL_S`. The container runs lockstep only: in realtime the
+controller must keep up with the node's own clock, as a process of its own does.
+"""
+import sys
+
+from rclpy.executors import SingleThreadedExecutor
+
+from .gearbox_node import GIL_SWITCH_INTERVAL_S, GearboxSimNode
+from .node_main import run_nodes
+from .shift_controller_node import ShiftControllerNode
+
+IDLE_POLL_S = 0.001   # [s] between ~/step calls: how often the controller takes what came
+SPLIT = "--controller"  # the argument between the two nodes' arguments
+
+
+def split_arguments(argv):
+    """gearbox_sim's and shift_controller's arguments from the command line `argv` (without
+    the program): ``([...], [...])``; SystemExit naming what is wrong (gearbox_sim's must
+    give ``-p clock_mode:=lockstep``)."""
+    if argv.count(SPLIT) != 1:
+        raise SystemExit(f"lockstep_container: {SPLIT}: expected once, between gearbox_sim's "
+                         f"and shift_controller's arguments, found {argv.count(SPLIT)} times")
+    k = argv.index(SPLIT)
+    gearbox_args = argv[:k]
+    modes = [a.partition(":=")[2] for a in gearbox_args if a.startswith("clock_mode:=")]
+    if not modes or modes[-1] != "lockstep":
+        raise SystemExit(f"lockstep_container: clock_mode: {modes[-1] if modes else 'not given'}"
+                         f": the container runs lockstep only; give gearbox_sim "
+                         f"-p clock_mode:=lockstep (in realtime run the nodes as processes of "
+                         f"their own)")
+    return gearbox_args, argv[k + 1:]
+
+
+class Companion:
+    """The controller as gearbox_sim's lockstep companion: ``poll()`` takes and handles what
+    has come to it; ``taken`` counts its messages by topic."""
+
+    def __init__(self, controller):
+        self.poll = controller.poll_queued
+        self.taken = controller.taken
+
+
+def make_nodes(gearbox_args, controller_args):
+    """A ``make_nodes(keep)`` for :func:`~pgbox_sim.ros.node_main.run_nodes`: gearbox_sim,
+    then the controller, each with its own arguments only."""
+    def make(keep):
+        gearbox = GearboxSimNode(cli_args=gearbox_args, use_global_arguments=False)
+        keep(gearbox)
+        controller = ShiftControllerNode(cli_args=controller_args, use_global_arguments=False)
+        keep(controller)
+        if controller.executor_kind != "inline":
+            raise SystemExit("lockstep_container: the controller's executor: expected polled "
+                             "(the container takes its messages for it)")
+        gearbox.lockstep_companions.append(Companion(controller))
+    return make
+
+
+def spin(nodes):
+    """One thread for both: the executor serves the services (``~/step`` ticks there) and
+    the timers; between its wake-ups the controller takes what came."""
+    gearbox, controller = nodes
+    executor = SingleThreadedExecutor()
+    executor.add_node(gearbox)
+    executor.add_node(controller)
+    context = gearbox.context
+    while context.ok():
+        executor.spin_once(timeout_sec=IDLE_POLL_S)
+        controller.poll_queued()
+
+
+def main(argv=None):
+    """Entry point of the container."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    try:
+        gearbox_args, controller_args = split_arguments(argv)
+    except SystemExit as exc:
+        print(exc, flush=True)
+        raise SystemExit(2) from None
+    run_nodes(make_nodes(gearbox_args, controller_args), spin, args=[sys.argv[0]])
+
+
+if __name__ == "__main__":
+    main()
