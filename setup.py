@@ -8,9 +8,13 @@ PACKAGE = "pgbox_sim"
 
 
 def config_files():
-    """config/ and every folder below it (gearboxes, scenarios per box, params) to share/."""
-    folders = sorted({str(Path(p).parent) for p in glob("config/**/*.yaml", recursive=True)})
-    return [(f"share/{PACKAGE}/{folder}", glob(f"{folder}/*.yaml")) for folder in folders]
+    """config/ and every folder below it (gearboxes, scenarios per box, params, the bench's
+    DDS profile) to share/."""
+    files = glob("config/**/*.yaml", recursive=True) + glob("config/**/*.xml", recursive=True)
+    folders = sorted({str(Path(p).parent) for p in files})
+    return [(f"share/{PACKAGE}/{folder}", sorted(glob(f"{folder}/*.yaml") +
+                                                glob(f"{folder}/*.xml")))
+            for folder in folders]
 
 
 # The nominal model step in C (pgbox_sim/model/step_kernel.py). Optional: where it cannot be

@@ -2,6 +2,7 @@
 on the simulated time and speeds of the state stream, so that the same script runs in real time
 and in lockstep.
 """
+import math
 from dataclasses import dataclass, field
 
 from ..model.config_files import config_path
@@ -60,6 +61,14 @@ class Step:
         if self.clear_faults:
             return "clear_faults", True
         return "gear", self.gear
+
+    @property
+    def conditional(self):
+        """Whether the step waits on a speed or the gear as well as on its time."""
+        return any(v is not None for v in (
+            self.at_input_speed, self.until_input_below, self.at_output_speed,
+            self.until_output_below, self.at_vehicle_speed, self.until_vehicle_below,
+            self.until_gear))
 
     def ready(self, input_speed, output_speed, vehicle_speed=None, gear=None):
         """Whether the step's speed conditions hold (speeds [rad/s], vehicle [m/s]; None: not
@@ -227,6 +236,19 @@ class ScriptRunner:
             self.wait = "reply"
             break
         return actions
+
+    def quiet_until(self):
+        """The earliest time [s] at which :meth:`tick` can return an action, unless a status
+        event comes first: it returns none for any state before it. ``inf`` when the script
+        is done; the time of the last tick when the next action waits on a speed, the gear
+        or the controller's answer (it may come at the next state)."""
+        if self.finished:
+            return math.inf
+        if isinstance(self.wait, tuple):
+            return self.wait[1]
+        if self.wait is not None or self.step.conditional:
+            return self._t
+        return self._since + self.step.wait - 1e-9
 
     def _next(self, t):
         self.index += 1

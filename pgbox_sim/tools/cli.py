@@ -280,6 +280,9 @@ def build_parser():
                    help="run gearbox_sim on its own clock, as on a rig (default: lockstep)")
     t.add_argument("--offline", action="store_true",
                    help="run the example controller in this process, without ROS")
+    t.add_argument("--no-compose", action="store_true",
+                   help="lockstep: run the example controller node as a process of its own "
+                        "(default: composed with gearbox_sim in one process)")
     t.add_argument("--keep-bags", choices=("all", "failed", "none"), default="all",
                    help="which cases' rosbag2 to keep in DIR/bags (ROS runs)")
     t.set_defaults(func=_test)

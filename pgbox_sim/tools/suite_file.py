@@ -27,7 +27,7 @@ DIAGNOSTIC_LEVELS = ("OK", "WARN", "ERROR", "STALE")
 #: Per-shift metrics ``shifts`` expectations limit (the sweep's names, plus energy_<element>).
 SHIFT_METRICS = (*METRICS, "energy_total")
 SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks",
-              "offline", "start_timeout", "controller_params")
+              "offline", "start_timeout", "controller_params", "compose")
 CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect", "replay")
 
 
@@ -79,6 +79,7 @@ class Suite:
     offline: bool = False         # the example controller in the bench's process, no ROS
     start_timeout: float = 60.0   # [s] wall: gearbox_sim and a ROS controller up and matched
     controller_params: dict = field(default_factory=dict)   # the example's, over its set
+    compose: bool = True          # lockstep: the example node in gearbox_sim's process
 
 
 def load_suite(path, controller=None):
@@ -316,6 +317,9 @@ def suite_from_dict(data, base_dir=None):
     offline = data.get("offline", False)
     if not isinstance(offline, bool):
         raise ConfigError(f"offline: {offline!r}: expected true or false")
+    compose = data.get("compose", True)
+    if not isinstance(compose, bool):
+        raise ConfigError(f"compose: {compose!r}: expected true or false")
     extra = _controller_params(data.get("controller_params", {}), kind, value)
     cases = data.get("cases")
     if not isinstance(cases, list) or not cases:
@@ -327,7 +331,7 @@ def suite_from_dict(data, base_dir=None):
     return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
                  controller=(kind, value), mode=mode, cases=parsed,
                  lockstep_delay_ticks=delay, offline=offline, start_timeout=start_timeout,
-                 controller_params=extra)
+                 controller_params=extra, compose=compose)
 
 
 def _controller_params(extra, kind, value):

@@ -5,7 +5,9 @@ Lockstep (the default) is deterministic: gearbox_sim runs with ``clock_mode: loc
 ``lockstep_reply_timeout`` (:mod:`~pgbox_sim.ros.lockstep_replies`), so each tick applies the
 controller's reply to the state ``lockstep_delay_ticks`` back, however long the controller
 takes. The bench advances it :data:`BENCH_STEP_TICKS` ticks per ``~/step`` call and applies
-the script's steps between the calls (the steps' times are multiples of that); what it sends
+the script's steps between the calls (the steps' times are multiples of that; where the
+script waits on time alone a call spans up to :data:`QUIET_STEP_TICKS`, ending at the state
+a 10-tick call would have acted at); what it sends
 (pedal, brake, grade, torques) it publishes before the next call, and a gear request waits
 for the controller's answer (``shift_status``; ANSWER_TIMEOUT_S from a controller that sends
 none). The ``~/step`` call names how many messages the bench has sent on each of
@@ -18,7 +20,9 @@ call, measured). Realtime runs the node on its own clock and the bench follows t
 they come.
 
 The controller is the example node (``example: PARAMS``: ``shift_controller`` with
-``config/params/PARAMS/``), a command the bench starts under the case's namespace
+``config/params/PARAMS/``; in lockstep composed with gearbox_sim in one process unless the
+suite says ``compose: false``, :mod:`~pgbox_sim.ros.lockstep_container`), a command the
+bench starts under the case's namespace
 (``command: [...]``: the bench appends ``--ros-args -r __ns:=NS``), or a node already
 running (``external: NS``). In lockstep it must answer every state with its
 ``clutch_pressures``, stamped with that state's stamp.
@@ -43,12 +47,15 @@ from ..ros.stamps import seconds as stamp_s
 from .suite_offline import CaseRunError, tick_script
 
 BENCH_STEP_TICKS = 10       # ticks per ~/step call (the script's time resolution)
+QUIET_STEP_TICKS = 1000     # at most per call where the script waits on time alone (the
+                            # states it publishes meanwhile stay well within STATE_QOS's depth)
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
 #: the bench's publishers by what they send -> their topic (relative to the namespace)
 SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
                "load": "load_torque", "input_torque": "input_torque"}
 PHASE_WORD = re.compile(r"(\w+) phase$")
+FASTDDS_PROFILE_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"   # Fast DDS's default profiles file
 
 
 def _ros_value(value):
@@ -125,6 +132,21 @@ def _node_command(suite, case, ns, realtime):
     for k, v in values.items():
         args += ["-p", f"{k}:={_ros_value(v)}"]
     return args
+
+
+def composed(suite, realtime):
+    """Whether the case runs the example controller composed with gearbox_sim in one
+    process (:mod:`~pgbox_sim.ros.lockstep_container`): in lockstep, unless the suite says
+    ``compose: false`` (``--no-compose``)."""
+    return suite.controller[0] == "example" and suite.compose and not realtime
+
+
+def _container_command(suite, case, ns):
+    """The container's command line: gearbox_sim's arguments, then the controller's."""
+    node = _node_command(suite, case, ns, realtime=False)
+    ctl = _controller_command(suite, ns)
+    return [sys.executable, "-m", "pgbox_sim.ros.lockstep_container", *node[3:],
+            "--controller", *ctl[3:]]
 
 
 def _controller_command(suite, ns):
@@ -398,6 +420,10 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     log_dir = bag_dir.parent / f"{bag_dir.name}_logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     ns = namespace_of(suite, case)
+    # the bench's participants announce themselves every 0.25 s (config/dds/fastdds_bench.xml)
+    # unless the user has a Fast DDS profile of their own; set here too for the bench's own
+    # participant (read once per process, when its first participant is made)
+    os.environ.setdefault(FASTDDS_PROFILE_ENV, str(config_path("dds", "fastdds_bench.xml")))
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     procs = _Procs(log_dir, env)
@@ -409,10 +435,13 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     try:
         bench = _Bench(context, ns, bag_dir)
         bench.brake = float(case.initial.get("brake", suite.node.get("initial_brake", 0.0)))
-        ctl = _controller_command(suite, ns)
-        if ctl is not None:
-            procs.start("controller", ctl)
-        procs.start("gearbox_sim", _node_command(suite, case, ns, realtime))
+        if composed(suite, realtime):
+            procs.start("gearbox_sim_and_controller", _container_command(suite, case, ns))
+        else:
+            ctl = _controller_command(suite, ns)
+            if ctl is not None:
+                procs.start("controller", ctl)
+            procs.start("gearbox_sim", _node_command(suite, case, ns, realtime))
         _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout)
         record_steps = _drive(bench, procs, suite, case, realtime)
     finally:
@@ -433,6 +462,19 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     requests = run["requests"]
     record["shifts"] = shift_reports(record, gb, requests) if requests else []
     return record
+
+
+def _quiet_ticks(runner, t, period):
+    """Ticks for the next ~/step call from the state at `t` [s]: BENCH_STEP_TICKS, or a
+    multiple of it up to QUIET_STEP_TICKS that skips only states at which the script surely
+    acts on nothing (before its :meth:`~pgbox_sim.control.demo_script.ScriptRunner.quiet_until`),
+    so its steps are applied at the states of 10-tick calls."""
+    block = BENCH_STEP_TICKS * period
+    ahead = runner.quiet_until() - 1e-6 - t   # [s] a margin for the stamps' rounding
+    if not ahead > block:
+        return BENCH_STEP_TICKS
+    blocks = math.ceil(ahead / block) if math.isfinite(ahead) else math.inf
+    return int(min(blocks * BENCH_STEP_TICKS, QUIET_STEP_TICKS))
 
 
 def _drive(bench, procs, suite, case, realtime):
@@ -457,7 +499,7 @@ def _drive(bench, procs, suite, case, realtime):
                 continue
             done = bench.states
         else:
-            n = min(BENCH_STEP_TICKS, n_total - done)
+            n = min(_quiet_ticks(runner, t, period), n_total - done)
             resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead)
             start_end = time.monotonic() + suite.start_timeout
             while done == 0 and resp is not None and not resp.success and \

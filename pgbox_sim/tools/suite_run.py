@@ -2,7 +2,7 @@
 each expectation its verdict, write the reports (docs/testing.md).
 
     pgbox-sim test SUITE.yaml --out DIR [--case NAME ...] [--jobs N] [--realtime] [--offline]
-        [--controller YAML] [--keep-bags all|failed|none]
+        [--no-compose] [--controller YAML] [--keep-bags all|failed|none]
 
 Exit status 0 when every case passed, 1 when some failed or could not run (an *error*: the
 controller did not start, a non-finite state), 2 for a bad suite file (one line naming the
@@ -92,6 +92,7 @@ def _run_by_name(path, name, options, bag_dir):
     suite = load_suite(path, options.get("controller"))
     suite.offline = options.get("offline", suite.offline)
     suite.mode = options.get("mode", suite.mode)
+    suite.compose = options.get("compose", suite.compose)
     return run_one(suite, next(c for c in suite.cases if c.name == name), bag_dir)
 
 
@@ -127,7 +128,7 @@ def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all"):
                 on_result(r)
     else:
         options = dict(controller=suite.controller_override, offline=suite.offline,
-                       mode=suite.mode)
+                       mode=suite.mode, compose=suite.compose)
         base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
         ids = multiprocessing.get_context("spawn").Manager().Queue()
         for k in range(jobs):
@@ -171,6 +172,8 @@ def main(args):
         suite.offline = True
     if args.realtime:
         suite.mode = "realtime"
+    if args.no_compose:
+        suite.compose = False
     from tqdm import tqdm
     n = len(names) if names else len(suite.cases)
     t0 = time.perf_counter()

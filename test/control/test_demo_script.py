@@ -80,3 +80,31 @@ def test_runner_waits_for_speed_conditions_and_sends_torques():
     assert r.tick(0.1, 199.0, 100.0) == [("input_torque", -30.0)]
     assert r.tick(0.2, 150.0, 3.0) == []
     assert r.tick(0.3, 150.0, -1.5) == [("load", 0.0)] and r.finished
+
+
+def test_quiet_until_is_the_first_time_the_runner_can_act():
+    """What the test bench skips to: before quiet_until() the runner returns nothing for any
+    state, at it the next action; a step waiting on a speed, or on the controller's answer,
+    allows no skip (the time of the last tick); a finished script is quiet for ever."""
+    steps = [Step(pedal=0.3), Step(pedal=0.6, wait=2.0), Step(gear=3),
+             Step(brake=1.0, at_vehicle_speed=5.0), Step(pedal=0.0, wait=1.0)]
+    r = ScriptRunner(steps, dwell=0.5)
+    assert r.quiet_until() <= 0.0
+    assert r.tick(0.0) == [("pedal", 0.3)]
+    assert r.quiet_until() == pytest.approx(2.0, abs=1e-6) and r.quiet_until() < 2.0
+    for t in (0.01, 1.0, 1.999):
+        assert r.tick(t) == [] and r.quiet_until() == pytest.approx(2.0, abs=1e-6)
+    assert r.tick(2.0) == [("pedal", 0.6), ("request", 3)]
+    assert r.quiet_until() == 2.0   # the answer may come with the next state
+    r.on_status("accepted", 3, "shift 2->3")
+    r.tick(2.2)
+    assert r.quiet_until() == 2.2   # the shift's end too
+    r.on_status("done", 3, "done")
+    assert r.quiet_until() == pytest.approx(2.7)   # the dwell
+    assert r.tick(2.69) == [] and r.tick(2.7) == []
+    assert r.quiet_until() == 2.7   # the brake waits on the car's speed
+    assert r.tick(3.0, vehicle_speed=4.0) == [] and r.quiet_until() == 3.0
+    assert r.tick(3.1, vehicle_speed=5.0) == [("brake", 1.0)]
+    assert r.quiet_until() == pytest.approx(4.1, abs=1e-6)
+    assert r.tick(4.1) == [("pedal", 0.0)] and r.finished
+    assert r.quiet_until() == float("inf")

@@ -51,6 +51,7 @@ def box_suite(*expect, controller="python", duration=0.5):
     (lambda d: d.update(controller={"python": "no_colon"}), ["controller.python", "no_colon"]),
     (lambda d: d.update(mode="fast"), ["mode", "fast"]),
     (lambda d: d.update(lockstep_delay_ticks=0), ["lockstep_delay_ticks", "0"]),
+    (lambda d: d.update(compose="yes"), ["compose", "yes"]),
     (lambda d: d["cases"][0].update(duration=-1.0), ["cases[0].duration", "-1"]),
     (lambda d: d["cases"][0].update(surprise=1), ["cases[0]", "surprise"]),
     (lambda d: d["cases"][0]["initial"].update(gear=12), ["cases[0].initial.gear", "12"]),

@@ -70,9 +70,14 @@ def test_a_controller_that_never_starts_or_ends_at_once_is_an_error_not_a_failur
     assert result.status == "error" and "/nonexistent/tcu" in result.error
 
 
-def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_verdicts(tmp_path):
-    """A launch on the car with the example controller as a ROS 2 node: two lockstep runs
-    give the same bag to the last digit, and the verdicts of the in-process run."""
+def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_verdicts(
+        tmp_path, monkeypatch):
+    """A launch on the car with the example controller as a ROS 2 node: two lockstep runs,
+    one with the controller composed with gearbox_sim in one process and ~/step calls that
+    span the script's waits (the defaults), one with the controller as a process of its own
+    and every call 10 ticks, give the same bag to the last digit, and the verdicts of the
+    in-process run."""
+    from pgbox_sim.tools import suite_ros
     case = {"name": "launch", "initial": {"gear": 1, "input_speed": 0.0, "engine_speed": 78.5,
                                           "brake": 1.0},
             "duration": 4.5, "steps": [{"brake": 0.0, "wait": 0.5}, {"pedal": 0.5, "wait": 0.5}],
@@ -82,7 +87,14 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     suite = suite_from_dict({"name": "car", "plant": "zf_8hp70_car",
                              "node": {"holding_pressure": 1.6e6},
                              "controller": {"example": "zf_8hp70_car"}, "cases": [case]})
-    runs = [run_one(suite, suite.cases[0], tmp_path / f"bag{k}") for k in range(2)]
+    runs = [run_one(suite, suite.cases[0], tmp_path / "bag0")]
+    assert sorted(p.name for p in (tmp_path / "bag0_logs").iterdir()) == \
+        ["gearbox_sim_and_controller.log"]   # one process: the container
+    suite.compose = False
+    monkeypatch.setattr(suite_ros, "QUIET_STEP_TICKS", suite_ros.BENCH_STEP_TICKS)
+    runs.append(run_one(suite, suite.cases[0], tmp_path / "bag1"))
+    assert sorted(p.name for p in (tmp_path / "bag1_logs").iterdir()) == \
+        ["controller.log", "gearbox_sim.log"]
     for r in runs:
         assert r.status == "failed", (r.error, [v.message for v in r.verdicts])
         assert [v.passed for v in r.verdicts] == [True, True, True, False]
