@@ -90,6 +90,7 @@ bench: setup
 	$(PY) -m pgbox_sim.tools.bench_sweep
 	$(PY) -m pgbox_sim.tools.bench_node --compare-executors --seconds $${BENCH_NODE_SECONDS:-20}
 	$(PY) -m pgbox_sim.tools.bench_faults
+	$(PY) -m pgbox_sim.tools.bench_lockstep
 
 clean:
 	rm -rf $(VENV) build $(OUT) *.egg-info

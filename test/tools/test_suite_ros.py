@@ -177,3 +177,13 @@ def test_the_example_nodes_fault_code_reaches_the_bench_from_its_diagnostics(tmp
     suite.offline = True
     offline = run_one(suite, case)
     assert offline.diagnostics[0][2] == code and abs(offline.diagnostics[0][0] - t) <= 0.021
+
+
+def test_the_lockstep_floor_is_measured_between_processes_and_within_one():
+    """bench_lockstep's floor: round trips of a message to another Python process and back,
+    and between two nodes of one process (each a positive time; the cheaper in one process
+    is what composing the controller gains: asserted by docs/measured.md's run, not here)."""
+    from pgbox_sim.tools import bench_lockstep
+    between = bench_lockstep.floor_between_processes(50)
+    within = bench_lockstep.floor_in_process(50)
+    assert 0.0 < between < 1.0 and 0.0 < within < 1.0, (between, within)
