@@ -92,6 +92,7 @@ class GearboxSimNode(Node):
         # a state has been published and while a tick waits: objects with ``poll()`` and
         # ``taken`` (messages taken by topic, for the inputs a ~/step call awaits)
         self.lockstep_companions = []
+        self._taken_for_tick = False   # lockstep: the commands of the next tick are taken
         self._stats = LoopStats()
         trace = self.get_parameter("loop_trace").value
         self._trace = LoopTrace(trace) if trace else None
@@ -410,10 +411,14 @@ class GearboxSimNode(Node):
 
     # ---- ticking ---------------------------------------------------------------------------
     def _tick(self):
-        """Take the commands queued since the last tick, advance one period in fixed steps and
-        publish; returns the compute time [s]."""
+        """Take the commands queued since the last tick (in lockstep with a controller the wait
+        for its reply has just taken them), advance one period in fixed steps and publish;
+        returns the compute time [s]."""
         t0 = time.perf_counter()
-        self._intake.take()
+        if self._taken_for_tick:   # lockstep: the wait for the reply took them just now
+            self._taken_for_tick = False
+        else:
+            self._intake.take()
         if self._deliveries.pending:   # commands a communication fault held back
             self._deliveries.due(self.sim.t)
         t_taken = time.perf_counter()
@@ -493,6 +498,7 @@ class GearboxSimNode(Node):
         if gate.ready():   # a torque reduction is sent before its reply, and one pass takes
             # torque_reduction after clutch_pressures: it has come with the reply
             gate.release()
+            self._taken_for_tick = True
             return True
         while not gate.ready():
             if companions:   # nodes of this process: they answer in this thread
@@ -509,6 +515,7 @@ class GearboxSimNode(Node):
             self._intake.take()
         self._intake.take()   # what came with the reply (its torque reduction)
         gate.release()
+        self._taken_for_tick = True
         return True
 
     def _await_inputs(self, topics, counts):

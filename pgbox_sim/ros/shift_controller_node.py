@@ -238,20 +238,27 @@ class ShiftControllerNode(Node):
         states (what :meth:`run_inline` does each time it wakes; a lockstep container calls
         it for each tick, :mod:`~pgbox_sim.ros.lockstep_container`). Returns the number of
         states handled."""
-        requests, driver, states, sensors = self._polled
+        states = self._polled[2]
         n = 0
-        while True:
-            for msg, _ in take_queued(requests, 1000):
-                self._on_request(msg)
-            for msg, _ in take_queued(driver, 1000):
-                self._on_driver_input(msg)
-            for msg, _ in take_queued(sensors, 1000):
-                self._on_sensors(msg)
-            got = next(take_queued(states, 1), None)
-            if got is None:
-                return n
+        self._take_inputs()
+        got = next(take_queued(states, 1), None)
+        while got is not None:
             self._on_state(self._state_reader.read(got[0]))
             n += 1
+            got = next(take_queued(states, 1), None)
+            if got is not None:   # what came before the next state (none: nothing to order)
+                self._take_inputs()
+        return n
+
+    def _take_inputs(self):
+        """Take and handle the requests, the driver's inputs and the sensors' readings."""
+        requests, driver, _, sensors = self._polled
+        for msg, _ in take_queued(requests, 1000):
+            self._on_request(msg)
+        for msg, _ in take_queued(driver, 1000):
+            self._on_driver_input(msg)
+        for msg, _ in take_queued(sensors, 1000):
+            self._on_sensors(msg)
 
     def destroy_node(self):
         if self.executor_kind == "inline":
