@@ -92,7 +92,6 @@ class GearboxSimNode(Node):
         # a state has been published and while a tick waits: objects with ``poll()`` and
         # ``taken`` (messages taken by topic, for the inputs a ~/step call awaits)
         self.lockstep_companions = []
-        self._taken_for_tick = False   # lockstep: the commands of the next tick are taken
         self._stats = LoopStats()
         trace = self.get_parameter("loop_trace").value
         self._trace = LoopTrace(trace) if trace else None
@@ -410,14 +409,12 @@ class GearboxSimNode(Node):
         return pressures, in_cmd, self._load
 
     # ---- ticking ---------------------------------------------------------------------------
-    def _tick(self):
-        """Take the commands queued since the last tick (in lockstep with a controller the wait
-        for its reply has just taken them), advance one period in fixed steps and publish;
-        returns the compute time [s]."""
+    def _tick(self, take=True):
+        """Take the commands queued since the last tick (`take` false: the caller has just
+        taken them, as the lockstep wait for a reply does), advance one period in fixed steps
+        and publish; returns the compute time [s]."""
         t0 = time.perf_counter()
-        if self._taken_for_tick:   # lockstep: the wait for the reply took them just now
-            self._taken_for_tick = False
-        else:
+        if take:
             self._intake.take()
         if self._deliveries.pending:   # commands a communication fault held back
             self._deliveries.due(self.sim.t)
@@ -494,28 +491,22 @@ class GearboxSimNode(Node):
         gate = self._replies
         deadline = time.monotonic() + self._reply_timeout
         companions = self.lockstep_companions
+        # a companion's input may still be on its way: it does not wake the wait
+        wait_s = COMPANION_WAIT_S if companions else REPLY_WAIT_S
         self._intake.take()
-        if gate.ready():   # a torque reduction is sent before its reply, and one pass takes
-            # torque_reduction after clutch_pressures: it has come with the reply
-            gate.release()
-            self._taken_for_tick = True
-            return True
+        waited = False
         while not gate.ready():
-            if companions:   # nodes of this process: they answer in this thread
-                for c in companions:
-                    c.poll()
-                self._intake.take()
-                if gate.ready():
-                    break
             left = deadline - time.monotonic()
             if left <= 0.0:
                 return False
-            # wakes as a command comes; a companion's input may still be on its way
-            self._intake.wait(min(left, COMPANION_WAIT_S if companions else REPLY_WAIT_S))
+            self._intake.wait(min(left, wait_s))   # wakes as a command comes
+            for c in companions:   # nodes of this process: they answer in this thread
+                c.poll()
             self._intake.take()
-        self._intake.take()   # what came with the reply (its torque reduction)
+            waited = True
+        if waited:   # what came with the reply (its torque reduction); a reply there at once
+            self._intake.take()   # came with it: one pass takes torque_reduction after it
         gate.release()
-        self._taken_for_tick = True
         return True
 
     def _await_inputs(self, topics, counts):
@@ -534,8 +525,7 @@ class GearboxSimNode(Node):
                             f"gearbox_sim (one of {', '.join(self._tallies)})")
 
         def short():   # (topic, taken, count) of what has not all come, to this node or
-            for comp in self.lockstep_companions:   # to a companion subscribing it
-                comp.poll()
+            # to a companion subscribing it
             mine = [(t, self._tallies[t].taken, c) for t, c in zip(topics, counts)
                     if self._tallies[t].taken < c]
             theirs = [(f"{t} (a composed node's subscription)", comp.taken[t], c)
@@ -543,9 +533,14 @@ class GearboxSimNode(Node):
                       for t, c in zip(topics, counts)
                       if t in comp.taken and comp.taken[t] < c]
             return mine + theirs
+
+        def take():
+            for comp in self.lockstep_companions:
+                comp.poll()
+            self._intake.take()
         timeout = self.get_parameter("lockstep_input_timeout").value
         deadline = time.monotonic() + timeout
-        self._intake.take()
+        take()
         while short():
             left = deadline - time.monotonic()
             if left <= 0.0:
@@ -554,7 +549,7 @@ class GearboxSimNode(Node):
                                            f"awaited, {taken} taken within {timeout:g} s "
                                            f"(lockstep_input_timeout)")
             self._intake.wait(min(left, REPLY_WAIT_S))
-            self._intake.take()
+            take()
         return None
 
     def _on_step(self, request, response):
@@ -583,7 +578,7 @@ class GearboxSimNode(Node):
                                         f"{self._reply_timeout:g} s (lockstep_reply_timeout)")
                     self._warn("lockstep_reply", response.message)
                     break
-                self._tick()
+                self._tick(take=self._replies is None)   # the wait for the reply took them
         response.sim_time = self.sim.t + (self._time_offset or 0.0)
         return response
 

@@ -36,9 +36,10 @@ class CdrLayout:
     prototype : ROS message
         Strings and sequence lengths as every message will have them; its strings are the
         constants of the layout.
-    variable : iterable of str
+    variable : iterable of str, optional
         Dotted paths of the fields given on each `pack` (``header.stamp.sec``, ``speed``);
-        every other field is packed as the prototype has it.
+        every other field is packed as the prototype has it. None: every number and every
+        non-empty sequence of numbers (what :meth:`reader` reads back).
 
     Attributes
     ----------
@@ -53,8 +54,9 @@ class CdrLayout:
         field's first value, by path.
     """
 
-    def __init__(self, prototype, variable):
-        self._variable = frozenset(variable)
+    def __init__(self, prototype, variable=None):
+        self._every_number = variable is None
+        self._variable = frozenset(variable or ())
         self._fmt, self._plan, self._offset = ["<"], [], 0
         self.padding = []   # (start, end) of each alignment gap, in the whole message's bytes
         self._const, self._scalars = [], set()
@@ -63,6 +65,7 @@ class CdrLayout:
         self._flush()
         self.struct = struct.Struct("".join(self._fmt))
         self.size = len(ENCAPSULATION) + self.struct.size
+        self._prototype = prototype   # its strings and nesting, for reader()
         missing = self._variable - {p for kind, p, _ in self._plan if kind == "field"}
         if missing:
             raise LayoutError(f"not fields of {type(prototype).__name__}: {sorted(missing)}")
@@ -98,12 +101,16 @@ class CdrLayout:
         self._offset += len(data)
         self._const.append(data)
 
+    def _varies(self, path):
+        """Whether the number or numbers at `path` are packed from each `pack`'s values."""
+        return self._every_number or path in self._variable
+
     def _walk(self, msg, prefix):
         for name, kind in type(msg).get_fields_and_field_types().items():
             path, value = prefix + name, getattr(msg, name)
             if kind in PRIMITIVES:
                 code, size = PRIMITIVES[kind]
-                if path in self._variable:
+                if self._varies(path):
                     self._align(size)
                     self._flush()
                     self._mark(path)
@@ -126,7 +133,7 @@ class CdrLayout:
                     if not len(value):
                         continue
                     self._align(size)
-                    if path in self._variable:
+                    if self._varies(path):
                         self._flush()
                         self._mark(path)
                         self._fmt.append(f"{len(value)}{code}")
@@ -167,6 +174,41 @@ class CdrLayout:
 
 
 
+    def reader(self):
+        """``(matches, build)`` compiled for unpacked values (``struct.unpack_from`` of a
+        message's bytes after the encapsulation header): `matches(values)` whether they hold
+        the prototype's constants (strings, lengths), `build(values)` the message as an
+        attribute object (nested ones for nested messages, lists for the packed sequences,
+        the prototype's strings and empty sequences as they are)."""
+        from types import SimpleNamespace
+        checks, where, i = [], {}, 0
+        env = {"_NS": SimpleNamespace}
+        for j, (kind, item, n) in enumerate(self._plan):
+            if kind == "const":
+                env[f"_c{j}"] = item
+                checks.append(f"v[{i}:{i + n}] == _c{j}")
+            else:
+                where[item] = f"v[{i}]" if item in self._scalars else f"list(v[{i}:{i + n}])"
+            i += n
+
+        def expression(msg, prefix):
+            parts = []
+            for name, kind in type(msg).get_fields_and_field_types().items():
+                path, value = prefix + name, getattr(msg, name)
+                if path in where:
+                    parts.append(f"{name}={where[path]}")
+                elif "/" in kind and "<" not in kind:
+                    parts.append(f"{name}={expression(value, path + '.')}")
+                else:   # a string, strings, an empty sequence: the prototype's (checked)
+                    key = f"_k{len(env)}"
+                    env[key] = tuple(value) if not isinstance(value, str) else value
+                    parts.append(f"{name}={key}")
+            return f"_NS({', '.join(parts)})"
+        build = eval(f"lambda v: {expression(self._prototype, '')}", env)  # noqa: S307
+        matches = eval(f"lambda v: {' and '.join(checks) or 'True'}", env)  # noqa: S307
+        return matches, build
+
+
 class FixedLayoutReader:
     """Messages of `msg_type` read from their CDR bytes by one ``struct`` unpack, for a stream
     whose strings and sequence lengths stay those of its first message (gearbox_sim's states:
@@ -185,68 +227,22 @@ class FixedLayoutReader:
 
     def __init__(self, msg_type):
         self.msg_type = msg_type
-        self._layout = None   # (struct, size, matches(values), build(values)), or None
+        self._layout = None   # (layout, matches(values), build(values)), or None
 
     def read(self, data):
         """The message in `data` (the bytes of a raw take)."""
-        lay = self._layout
-        if lay is not None and len(data) == lay[1] and data[:4] == ENCAPSULATION:
-            values = lay[0].unpack_from(data, len(ENCAPSULATION))
-            if lay[2](values):
-                return lay[3](values)
+        if self._layout is not None:
+            layout, matches, build = self._layout
+            if len(data) == layout.size and data[:4] == ENCAPSULATION:
+                values = layout.struct.unpack_from(data, len(ENCAPSULATION))
+                if matches(values):
+                    return build(values)
         from rclpy.serialization import deserialize_message
         msg = deserialize_message(data, self.msg_type)
         try:
-            self._layout = _reader_layout(msg)
+            layout = CdrLayout(msg)
+            self._layout = (layout, *layout.reader())
         except LayoutError:   # a field without a fixed layout: rclpy converts every message
             self._layout = None
         return msg
 
-
-def _numeric_paths(msg, prefix=""):
-    """Dotted paths of the numeric fields and non-empty numeric sequences of `msg`."""
-    out = []
-    for name, kind in type(msg).get_fields_and_field_types().items():
-        path, value = prefix + name, getattr(msg, name)
-        if kind in PRIMITIVES:
-            out.append(path)
-        elif kind.startswith("sequence<") and kind[len("sequence<"):-1] in PRIMITIVES:
-            if len(value):
-                out.append(path)
-        elif "/" in kind and "<" not in kind:
-            out.extend(_numeric_paths(value, path + "."))
-    return out
-
-
-def _reader_layout(prototype):
-    """``(struct, size, matches, build)`` of messages shaped like `prototype`: `matches(values)`
-    whether unpacked values hold the prototype's constants (strings, lengths), `build(values)`
-    the message's attribute object."""
-    from types import SimpleNamespace
-    layout = CdrLayout(prototype, _numeric_paths(prototype))
-    checks, where, i = [], {}, 0
-    env = {"_NS": SimpleNamespace}
-    for j, (kind, item, n) in enumerate(layout._plan):
-        if kind == "const":
-            env[f"_c{j}"] = item
-            checks.append(f"v[{i}:{i + n}] == _c{j}")
-        else:
-            where[item] = f"v[{i}]" if item in layout._scalars else f"list(v[{i}:{i + n}])"
-        i += n
-
-    def expression(msg, prefix):
-        parts = []
-        for name, kind in type(msg).get_fields_and_field_types().items():
-            path, value = prefix + name, getattr(msg, name)
-            if path in where:
-                parts.append(f"{name}={where[path]}")
-            elif "/" in kind and "<" not in kind:
-                parts.append(f"{name}={expression(value, path + '.')}")
-            else:   # a string, strings, an empty sequence: the prototype's (checked)
-                key = f"_k{len(env)}"
-                env[key] = tuple(value) if not isinstance(value, str) else value
-                parts.append(f"{name}={key}")
-        return f"_NS({', '.join(parts)})"
-    build = eval(f"lambda v: {expression(prototype, '')}", env)  # noqa: S307
-    matches = eval(f"lambda v: {' and '.join(checks) or 'True'}", env)  # noqa: S307
-    return layout.struct, layout.size, matches, build

@@ -17,21 +17,14 @@ import sys
 import time
 from pathlib import Path
 
-from ..model.config_files import config_path
-
 
 def _parameters(params_set):
     """The node's parameters of `params_set` over the defaults, as rclpy Parameters."""
-    import yaml
     from rclpy.parameter import Parameter
 
-    def values(path):
-        data = yaml.safe_load(path.read_text()) or {}
-        return next(iter(data.values()), {}).get("ros__parameters", {})
-    merged = {**values(config_path("params", "shift_controller.yaml")),
-              **values(config_path("params", params_set, "shift_controller.yaml")),
-              "reply_every_state": True}
-    return [Parameter(k, value=v) for k, v in merged.items()]
+    from .suite_offline import example_values
+    return [Parameter(k, value=v) for k, v in
+            example_values(params_set, {"reply_every_state": True}).items()]
 
 
 def states_of(bag, limit):

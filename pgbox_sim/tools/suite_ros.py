@@ -119,8 +119,17 @@ class _Procs:
             log.close()
 
 
+def _python_module(module):
+    return [sys.executable, "-m", module]
+
+
 def _node_command(suite, case, ns, realtime):
-    args = [sys.executable, "-m", "pgbox_sim.ros.gearbox_node", "--ros-args", "-r",
+    return _python_module("pgbox_sim.ros.gearbox_node") + _node_args(suite, case, ns, realtime)
+
+
+def _node_args(suite, case, ns, realtime):
+    """gearbox_sim's ROS arguments for `case`."""
+    args = ["--ros-args", "-r",
             f"__ns:={ns}", "-p", f"gearbox_config:={suite.plant}",
             "-p", f"clock_mode:={'realtime' if realtime else 'lockstep'}",
             "-p", "start_after_subscribers:=2", "-p", "command_timeout:=1.0"]
@@ -143,22 +152,27 @@ def composed(suite, realtime):
 
 def _container_command(suite, case, ns):
     """The container's command line: gearbox_sim's arguments, then the controller's."""
-    node = _node_command(suite, case, ns, realtime=False)
-    ctl = _controller_command(suite, ns)
-    return [sys.executable, "-m", "pgbox_sim.ros.lockstep_container", *node[3:],
-            "--controller", *ctl[3:]]
+    return (_python_module("pgbox_sim.ros.lockstep_container")
+            + _node_args(suite, case, ns, realtime=False)
+            + ["--controller"] + _example_args(suite, ns))
+
+
+def _example_args(suite, ns):
+    """The example controller's ROS arguments: its parameter set, the suite's
+    ``controller_params``, an answer to every state."""
+    return ["--ros-args", "-r", f"__ns:={ns}",
+            "--params-file", str(config_path("params", "shift_controller.yaml")),
+            "--params-file", str(config_path("params", suite.controller[1],
+                                             "shift_controller.yaml")),
+            "-p", "reply_every_state:=true",
+            *(a for k, v in suite.controller_params.items()
+              for a in ("-p", f"{k}:={_ros_value(v)}"))]
 
 
 def _controller_command(suite, ns):
     kind, value = suite.controller
     if kind == "example":
-        return [sys.executable, "-m", "pgbox_sim.ros.shift_controller_node", "--ros-args",
-                "-r", f"__ns:={ns}",
-                "--params-file", str(config_path("params", "shift_controller.yaml")),
-                "--params-file", str(config_path("params", value, "shift_controller.yaml")),
-                "-p", "reply_every_state:=true",
-                *(a for k, v in suite.controller_params.items()
-                  for a in ("-p", f"{k}:={_ros_value(v)}"))]
+        return _python_module("pgbox_sim.ros.shift_controller_node") + _example_args(suite, ns)
     if kind == "command":
         return list(value) + ["--ros-args", "-r", f"__ns:={ns}"]
     return None   # external: already running
@@ -471,10 +485,8 @@ def _quiet_ticks(runner, t, period):
     so its steps are applied at the states of 10-tick calls."""
     block = BENCH_STEP_TICKS * period
     ahead = runner.quiet_until() - 1e-6 - t   # [s] a margin for the stamps' rounding
-    if not ahead > block:
-        return BENCH_STEP_TICKS
-    blocks = math.ceil(ahead / block) if math.isfinite(ahead) else math.inf
-    return int(min(blocks * BENCH_STEP_TICKS, QUIET_STEP_TICKS))
+    blocks = math.ceil(min(ahead, QUIET_STEP_TICKS * period) / block)
+    return min(max(1, blocks) * BENCH_STEP_TICKS, QUIET_STEP_TICKS)
 
 
 def _drive(bench, procs, suite, case, realtime):
