@@ -31,7 +31,7 @@ os.environ.update(ROS_DOMAIN_ID=str(_DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOC
 # one xdist worker, one after another as before (the demos look for their processes
 # machine-wide, the realtime ones want a core), and the offline tests on the other core, with
 # the colcon build (a cmake build; its node runs in that worker's own DDS domain).
-ROS_GROUP = ("ros/", "tools/test_suite_ros.py")
+ROS_GROUP = ("ros/", "tools/test_suite_ros.py", "tools/test_preloaded_nodes.py")
 COLCON_GROUP = ("test_colcon.py",)
 
 

@@ -44,6 +44,7 @@ from ..control.shift_quality import shift_reports
 from ..model.config_files import config_path
 from ..ros.lockstep_inputs import SentInputs
 from ..ros.stamps import seconds as stamp_s
+from . import preloaded_nodes
 from .suite_offline import CaseRunError, tick_script
 
 BENCH_STEP_TICKS = 10       # ticks per ~/step call (the script's time resolution)
@@ -82,7 +83,11 @@ class _Procs:
         self.log_dir, self.env, self.procs = Path(log_dir), env, {}
 
     def start(self, name, args):
-        log = open(self.log_dir / f"{name}.log", "w")
+        path = self.log_dir / f"{name}.log"
+        if preloaded_nodes.runs(args):   # one of ours: forked with its imports done
+            self.procs[name] = (preloaded_nodes.start(args, path, self.env), None)
+            return
+        log = open(path, "w")
         try:
             self.procs[name] = (subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
                                                  env=self.env, text=True,
@@ -106,17 +111,27 @@ class _Procs:
     def stop(self):
         for p, log in self.procs.values():
             if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGINT)
-                except OSError:
-                    pass
+                _signal(p.pid, signal.SIGINT)
         for p, log in self.procs.values():
             try:
                 p.wait(10)
             except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
+                _signal(p.pid, signal.SIGKILL)
                 p.wait()
-            log.close()
+            if log is not None:
+                log.close()
+
+
+def _signal(pid, sig):
+    """`sig` to the process group of `pid` (a session of its own), or to `pid` alone where
+    it has not made its group yet (a forked node in its first instructions)."""
+    try:
+        os.killpg(pid, sig)
+    except OSError:
+        try:
+            os.kill(pid, sig)
+        except OSError:
+            pass
 
 
 def _python_module(module):
