@@ -69,3 +69,23 @@ def test_a_huge_sequence_length_is_malformed_not_allocated():
 def test_another_encoding_is_left_to_rclpy():
     data = b"\x00\x00" + serialize_message(TorqueCommand(torque=1.0))[2:]   # big endian
     assert CdrReader(TorqueCommand).read(data) is None
+
+
+def test_a_stream_read_by_its_layout_keeps_each_messages_own_strings_and_values():
+    """The layout of the first message reads the next ones with its strings and lengths;
+    any other message (other names of the same size, other lengths, cut short) is read
+    field by field, the same values as rclpy's, and a stream that has changed for good is
+    laid out anew."""
+    from pgbox_sim.ros.command_wire import RELAYOUT_AFTER
+    reader = CdrReader(ClutchPressures)
+    a = ClutchPressures(name=["F1", "F6"], pressure=[1.5e6, 0.0])
+    b = ClutchPressures(name=["F2", "F7"], pressure=[2.5e6, 1.0])   # the same size
+    c = ClutchPressures(name=["F1"], pressure=[3.0e5])
+    stream = [a, a, b, a, c, b] + [b] * (RELAYOUT_AFTER + 3) + [a, b]
+    for k, msg in enumerate(stream):
+        msg.header.stamp.sec = k
+        back = reader.read(serialize_message(msg))
+        assert back.header.stamp.sec == k
+        assert list(back.name) == list(msg.name) and list(back.pressure) == list(msg.pressure)
+    with pytest.raises(CommandError):
+        reader.read(serialize_message(b)[:-3])
