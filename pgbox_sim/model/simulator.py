@@ -88,6 +88,7 @@ class GearboxSimulator:
         pump index, turbine index); without it, either callable keeps the Python path."""
         self._kernel = None
         self._lists_ok = self._arrays_ok = True
+        self._now_lists = {}   # name -> list read from the flat state since the last step
         if (not step_kernel.available() or self._nc > step_kernel.MAX_KERNEL_CLUTCHES
                 or (input_torque is not None and "engine" not in forcing)
                 or (self._external is not None and not {"converter", "tyre"} & set(forcing))):
@@ -212,7 +213,10 @@ class GearboxSimulator:
         step's state when that is newer, without making the other lists (a read per step)."""
         if self._lists_ok:
             return getattr(self, self._NOW[name])
-        return self._st[self._spans[name]].tolist()
+        got = self._now_lists.get(name)   # made once a step (read only, here and by callers)
+        if got is None:
+            got = self._now_lists[name] = self._st[self._spans[name]].tolist()
+        return got
 
     # ---- set-up -------------------------------------------------------------------------
     def reset(self, gear, input_speed, output_speed=None, shaft_torque=None, pressures=None,
@@ -416,7 +420,7 @@ class GearboxSimulator:
             code = self._kernel(self._st, self._con, mode.fast, mode.react, self._mask,
                                 pressures, input_torque, load_torque)
             if code & 3 != step_kernel.EVENT_INSIDE:
-                self._lists_ok = False
+                self._lists_ok, self._now_lists = False, {}
                 self._n += 1
                 self.t = t_end
                 if code & 3 == step_kernel.ACCEPTED_RESOLVE:
@@ -501,14 +505,14 @@ class GearboxSimulator:
                     self._st, self._con, mode.fast, mode.react, self._mask, pressures,
                     input_torque, load, self._t_start, self.dt, self._n, (k, stop), rows)
                 if k_next > k:
-                    self._lists_ok = False
+                    self._lists_ok, self._now_lists = False, {}
                     self._n += k_next - k
                     self.t = self._t_start + self._n * self.dt
                 k = k_next
                 if code < 0 or k >= stop:
                     break
                 if code & 3 == step_kernel.ACCEPTED_RESOLVE:   # taken; resolve, then its row
-                    self._lists_ok = False
+                    self._lists_ok, self._now_lists = False, {}
                     self._n += 1
                     self.t = self._t_start + self._n * self.dt
                     self._resolve_after_kernel(code)
