@@ -100,6 +100,8 @@ class PlateTemperatures:
         self.hot = set()            # elements above the limit: their shifts are refused
         self.warned = set()
         self._t = None
+        self._c_f = [float(c) for c in gearbox.c_F]   # [N*m/Pa] per element
+        self._decay_dt, self._decay_factor = None, 1.0   # the plates' decay over a tick
 
     def read_atf(self, value):
         """The ATF temperature read [degC]; the plates start there."""
@@ -114,29 +116,37 @@ class PlateTemperatures:
         dt, self._t = (0.0 if self._t is None else t - self._t), t
         if not self.temperatures or dt <= 0.0 or commanded is None:
             return set(), set()
-        prm, (a, b, decay), gb = self.params, self._mu, self.gearbox
+        prm, (a, b, decay) = self.params, self._mu
         t_atf = self.atf_temperature
-        decay_factor = math.exp(-prm.plate_conductance * dt / prm.plate_heat_capacity)
+        conductance, kiss = prm.plate_conductance, prm.kiss_pressure
+        if dt != self._decay_dt:   # the same each state at a fixed rate: made once
+            self._decay_dt = dt
+            self._decay_factor = math.exp(-conductance * dt / prm.plate_heat_capacity)
+        decay_factor = self._decay_factor
+        temperatures, c_f = self.temperatures, self._c_f
+        warn, limit = prm.warn_temperature, prm.limit_temperature
         warned, limited = set(), set()
         for i in self.index:
             slip = abs(slips[i])
-            clamp = max(0.0, commanded[i] - prm.kiss_pressure)
-            power = (a + b * math.exp(-decay * slip)) * float(gb.c_F[i]) * clamp * slip
-            temp = self.temperatures[i]
+            clamp = commanded[i] - kiss
+            # no slip or no clamp: no power (the friction's exponential not needed)
+            power = (a + b * math.exp(-decay * slip)) * c_f[i] * clamp * slip \
+                if slip != 0.0 and clamp > 0.0 else 0.0
+            temp = temperatures[i]
             # exact for the power held over the tick: towards T_atf + P/G
-            if prm.plate_conductance > 0.0:
-                target = t_atf + power / prm.plate_conductance
+            if conductance > 0.0:
+                target = t_atf + power / conductance
                 temp = target + (temp - target) * decay_factor
             else:
                 temp += power * dt / prm.plate_heat_capacity
-            self.temperatures[i] = temp
-            if temp > prm.warn_temperature and i not in self.warned:
+            temperatures[i] = temp
+            if temp > warn and i not in self.warned:
                 self.warned.add(i)
                 warned.add(i)
-            if temp > prm.limit_temperature and i not in self.hot:
+            if temp > limit and i not in self.hot:
                 self.hot.add(i)
                 limited.add(i)
-            elif i in self.hot and temp < prm.limit_temperature - prm.protection_hysteresis:
+            elif i in self.hot and temp < limit - prm.protection_hysteresis:
                 self.hot.discard(i)
         return warned, limited
 

@@ -233,26 +233,28 @@ class PowertrainSimulator:
     def _advance_temperatures(self, pump_speed, w):
         """The step's losses into the thermal network, then its effects for the next step."""
         sim, th = self.sim, self.thermal
-        slips, torques, locked = sim.slips, sim.torques, sim.locked
+        locked = sim.locked
         c, heat, half = self._drag, self._heat, 0.5 * self.dt
-        before = self._losses
         plate, atf = [], 0.0
-        for k, i in enumerate(th.index):
+        slips = torques = None   # read only where an element slips
+        for i in th.index:
             if locked[i]:
-                loss = 0.0
-            else:
-                s = slips[i]
-                drag = c * s * s
-                atf += drag
-                loss = abs(torques[i] * s) - drag
-                loss = loss if loss > 0.0 else 0.0
-            plate.append(loss)
-            heat[k] += half * ((before[k] if before is not None else loss) + loss)
+                plate.append(0.0)
+                continue
+            if slips is None:
+                slips, torques = sim.slips, sim.torques
+            s = slips[i]
+            drag = c * s * s
+            atf += drag
+            loss = abs(torques[i] * s) - drag
+            plate.append(loss if loss > 0.0 else 0.0)
         if self.powertrain.converter is not None:
             t_pump, t_turbine = sim.external_torques[:2]
             atf += t_pump * w[self._engine_at] - t_turbine * w[self._turbine_at]
-        heat[-1] += half * ((before[-1] if before is not None else atf) + atf)
         plate.append(atf)
+        before = self._losses if self._losses is not None else plate
+        for k, (b, loss) in enumerate(zip(before, plate)):   # the trapezoid over the step
+            heat[k] += half * (b + loss)
         self._losses = plate
         self._since += 1
         if self._since < self._every:
@@ -504,10 +506,31 @@ class PowertrainSimulator:
                         _F64.pack_into(buf, at, value)
         return write
 
+    # read every tick: properties, not the delegation below (a failed lookup first)
     @property
     def t(self):
-        """Simulated time [s] (read every tick: a property, not the delegation below)."""
+        """Simulated time [s]."""
         return self.sim.t
+
+    @property
+    def speeds(self):
+        """Inertia speeds [rad/s] (the model's)."""
+        return self.sim.speeds
+
+    @property
+    def slips(self):
+        """Element slips [rad/s] (the model's)."""
+        return self.sim.slips
+
+    @property
+    def locked(self):
+        """Each element locked (the model's)."""
+        return self.sim.locked
+
+    @property
+    def gear(self):
+        """The gear of the locked set (the model's)."""
+        return self.sim.gear
 
     def __getattr__(self, name):
         # everything else (t, speeds, slips, torques, locked, gear, events, ...) is the model's
