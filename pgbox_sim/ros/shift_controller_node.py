@@ -305,8 +305,11 @@ class ShiftControllerNode(Node):
             if len(getattr(msg, field)) != n:
                 return f"state.{field} has {len(getattr(msg, field))} values, expected {n}"
         for field in ("speed", "clutch_slip", "clutch_torque"):
-            bad = [v for v in getattr(msg, field) if not math.isfinite(v)]
-            if bad:
+            values = getattr(msg, field)
+            if math.isfinite(sum(values)):   # any NaN or infinity makes the sum one
+                continue
+            bad = [v for v in values if not math.isfinite(v)]
+            if bad:   # (none: finite values whose sum overflowed)
                 return f"state.{field} holds {bad[0]}"
         if not math.isfinite(msg.load_torque):
             return f"state.load_torque is {msg.load_torque}"
