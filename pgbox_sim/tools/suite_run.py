@@ -135,8 +135,11 @@ def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all"):
             ids.put((base + 1 + k) % 230)
         with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context(
                 "spawn"), initializer=_own_domain, initargs=(ids,)) as pool:
+            # the longest first: the short ones fill in at the end (no job left running one
+            # long case alone while the others are done)
             futures = {pool.submit(_run_by_name, suite.path, c.name, options,
-                                   _bag_dir(bags, c)): c for c in cases}
+                                   _bag_dir(bags, c)): c
+                       for c in sorted(cases, key=lambda c: -c.duration)}
             for fut in as_completed(futures):
                 r = fut.result()
                 r.case = futures[fut]   # the parent's case object (same content)
