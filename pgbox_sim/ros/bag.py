@@ -2,6 +2,8 @@
 
 :func:`read_run` turns a bag into the same columns as the run CSV plus pressures, the recorded
 shift requests and the live shift-quality reports (the types: :mod:`~pgbox_sim.ros.bag_types`).
+The states are read by their layouts (:mod:`~pgbox_sim.ros.bag_rows`: one unpack a state, the
+bag's own message definitions), any state those do not read by rosbags' deserializer.
 """
 from pathlib import Path
 
@@ -9,6 +11,7 @@ import numpy as np
 
 from ..model.run_csv import run_columns
 from .bag_repair import unfinished
+from .bag_rows import RowReader
 from .bag_types import MSG_PACKAGE, typestore
 from .stamps import seconds
 
@@ -33,6 +36,81 @@ def quality_from_msg(msg):
                         float(msg.output_jerk_peak), float(msg.input_speed_flare),
                         **{name: float(getattr(msg, name, float("nan")))
                            for name in FEEL_METRICS})
+
+
+def _state_row(msg, names):
+    """A state's row of the stream (a deserialized message; the columns of :func:`read_run`)."""
+    command = msg.clutch_pressure_command if len(msg.clutch_pressure_command) \
+        else msg.clutch_pressure
+    fill = msg.clutch_fill if len(msg.clutch_fill) else np.ones(len(names))
+    # (a bag recorded before states had temperatures has none: NaN)
+    plates = getattr(msg, "clutch_temperature", ())
+    plates = plates if len(plates) else np.full(len(names), np.nan)
+    return np.concatenate([[seconds(msg.header)], msg.speed, msg.clutch_slip,
+                           msg.clutch_torque, msg.clutch_locked.astype(float),
+                           [msg.shaft_torque, msg.input_torque, msg.load_torque],
+                           msg.clutch_pressure, command, fill,
+                           [msg.engine_speed, msg.turbine_speed,
+                            msg.vehicle_speed, msg.vehicle_acceleration,
+                            msg.engine_torque,
+                            np.nan if msg.gear == GEAR_NONE else msg.gear,
+                            getattr(msg, "atf_temperature", np.nan)],
+                           plates,
+                           # (none in a bag recorded before the driveline)
+                           [getattr(msg, name, np.nan) for name in FEEL]])
+
+
+class _RowPlan:
+    """The stream's columns from the values a :class:`~pgbox_sim.ros.bag_rows.Layout`
+    unpacks: as :func:`_state_row` makes them from a message, for a block of states at once."""
+
+    def __init__(self, layout):
+        self.layout = layout
+        ix, text = layout.index, layout.strings
+        self.names = list(text["clutch_name"])
+        self.frame_id = text["header.frame_id"]
+        self.faults = list(text.get("active_faults", ()))
+        self.n_w = ix["speed"].stop - ix["speed"].start
+        n = len(self.names)
+
+        def span(name, default=None):   # a sequence's positions; empty: `default`'s
+            at = ix.get(name)
+            return list(range(at.start, at.stop)) if at is not None and at.stop > at.start \
+                else default
+        nan, one = -2, -1   # stand-ins for the constant columns (see rows())
+        command = span("clutch_pressure_command", span("clutch_pressure"))
+        self._sec, self._nsec = ix["header.stamp.sec"], ix["header.stamp.nanosec"]
+        self._gear = None
+        cols = (span("speed") + span("clutch_slip") + span("clutch_torque")
+                + span("clutch_locked") + [ix["shaft_torque"], ix["input_torque"],
+                                           ix["load_torque"]]
+                + span("clutch_pressure") + command + span("clutch_fill", [one] * n)
+                + [ix["engine_speed"], ix["turbine_speed"], ix["vehicle_speed"],
+                   ix["vehicle_acceleration"], ix["engine_torque"], ix["gear"],
+                   ix.get("atf_temperature", nan)]
+                + span("clutch_temperature", [nan] * n) + [ix.get(f, nan) for f in FEEL])
+        self._gear_col = 1 + cols.index(ix["gear"])
+        self._cols = np.array(cols)
+
+    def t_of(self, values):
+        """[s] of one state's values (as :func:`~pgbox_sim.ros.stamps.seconds`)."""
+        return values[self._sec] + values[self._nsec] * 1e-9
+
+    def rows(self, block):
+        """The rows of the states whose values are `block` (a list of tuples)."""
+        v = np.array(block, dtype=float)
+        v = np.concatenate([v, np.full((len(v), 1), np.nan), np.ones((len(v), 1))], axis=1)
+        out = np.empty((len(v), 1 + len(self._cols)))
+        out[:, 0] = v[:, self._sec] + v[:, self._nsec] * 1e-9
+        out[:, 1:] = v[:, self._cols]   # -2: the NaN column, -1: the ones
+        gear = out[:, self._gear_col]
+        gear[gear == GEAR_NONE] = np.nan
+        return out
+
+
+def _flush(rows, block, plan):
+    if block:
+        rows.append(plan.rows(block))
 
 
 def read_run(path, namespace=None):
@@ -75,35 +153,36 @@ def read_run(path, namespace=None):
         conns = [c for c in reader.connections if c.topic in
                  (topic, ns + "shift_status", ns + "shift_quality")]
         rows, names, requests, quality, faults = [], None, [], [], []
+        fast = RowReader(reader.typestore.fielddefs, f"{MSG_PACKAGE}/msg/GearboxState",
+                         lambda raw: reader.deserialize(raw, f"{MSG_PACKAGE}/msg/GearboxState"))
+        block, plan = [], None   # the states read by one layout since it came, its plan
         for conn, _, raw in reader.messages(connections=conns):
+            if conn.topic == topic:
+                got = fast.read(raw)
+                if got is not None:
+                    layout, values = got
+                    if plan is None or plan.layout is not layout:
+                        _flush(rows, block, plan)
+                        block, plan = [], _RowPlan(layout)
+                        if names is None:
+                            names, n_w, box = plan.names, plan.n_w, plan.frame_id
+                    block.append(values)
+                    if len(block) == 1 and plan.faults != (faults[-1][1] if faults else []):
+                        faults.append((plan.t_of(values), plan.faults))
+                    continue
+                _flush(rows, block, plan)
+                block, plan = [], None
             msg = reader.deserialize(raw, conn.msgtype)
             if conn.topic == topic:
                 if names is None:
                     names = list(msg.clutch_name)
                     n_w = len(msg.speed)
                     box = msg.header.frame_id
-                command = msg.clutch_pressure_command if len(msg.clutch_pressure_command) \
-                    else msg.clutch_pressure
-                fill = msg.clutch_fill if len(msg.clutch_fill) else np.ones(len(names))
-                # (a bag recorded before states had temperatures has none: NaN)
-                plates = getattr(msg, "clutch_temperature", ())
-                plates = plates if len(plates) else np.full(len(names), np.nan)
-                rows.append(np.concatenate([[seconds(msg.header)], msg.speed, msg.clutch_slip,
-                                            msg.clutch_torque, msg.clutch_locked.astype(float),
-                                            [msg.shaft_torque, msg.input_torque, msg.load_torque],
-                                            msg.clutch_pressure, command, fill,
-                                            [msg.engine_speed, msg.turbine_speed,
-                                             msg.vehicle_speed, msg.vehicle_acceleration,
-                                             msg.engine_torque,
-                                             np.nan if msg.gear == GEAR_NONE else msg.gear,
-                                             getattr(msg, "atf_temperature", np.nan)],
-                                            plates,
-                                            # (none in a bag recorded before the driveline)
-                                            [getattr(msg, name, np.nan) for name in FEEL]]))
+                rows.append(_state_row(msg, names)[None, :])
                 # (a bag recorded before states named their faults has none)
                 labels = list(getattr(msg, "active_faults", ()))
                 if labels != (faults[-1][1] if faults else []):
-                    faults.append((rows[-1][0], labels))
+                    faults.append((rows[-1][0, 0], labels))
             elif conn.topic.endswith("shift_status"):
                 if msg.event == "accepted":
                     requests.append((float(msg.request_time),
@@ -111,13 +190,15 @@ def read_run(path, namespace=None):
                                      int(msg.to_gear)))
             else:
                 quality.append(msg)
+        _flush(rows, block, plan)
     if not rows:
         raise ValueError(f"{path}: {topic} holds no messages")
-    data = np.array(rows)
+    data = np.concatenate(rows)
+    states = len(data)
     cols = (run_columns(n_w, names) + [f"pressure_{c}" for c in names]
             + [f"pressure_command_{c}" for c in names] + [f"fill_{c}" for c in names]
             + list(STATE_EXTRAS) + ["atf_temperature"] + [f"temperature_{c}" for c in names]
             + list(FEEL))
     stream = {c: data[:, k] for k, c in enumerate(cols)}
-    return dict(stream=stream, requests=requests, quality=quality, states=len(rows), topic=topic,
+    return dict(stream=stream, requests=requests, quality=quality, states=states, topic=topic,
                 gearbox=box, faults=faults)
