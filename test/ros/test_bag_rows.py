@@ -97,3 +97,15 @@ def test_bytes_it_does_not_read_are_left_to_the_deserializer():
     # a definition read otherwise than the deserializer: the layouts not used at all
     liar = RowReader(store.fielddefs, STATE, lambda raw: _state(store, 2))
     assert liar.read(data) is None and not liar.usable
+
+
+def test_the_benchmark_reads_each_bag_both_ways_and_finds_them_the_same(tmp_path, capsys):
+    from pgbox_sim.tools import bench_read_run
+    store = typestore()
+    for name in ("a", "b"):
+        _bag(tmp_path / "bags" / name, store,
+             [_state(store, k, faults=("x",) if k > 5 else ()) for k in range(12)])
+    assert bench_read_run.main([str(tmp_path / "bags")]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("2 bags, 24 states:") and "the same results" in out
+    assert bench_read_run.main([str(tmp_path / "none")]) == 2
