@@ -29,7 +29,7 @@ from rclpy.serialization import deserialize_message
 
 from .command_wire import CdrReader
 from .commands import CommandError
-from .polled import hand_back, polled_subscription, take_queued, wait_for_messages
+from .polled import hand_back, polled_subscription, take_one, wait_for_messages
 
 REFRESH_S = 0.01   # [s] between refreshes of the topics that have publishers (realtime mode)
 
@@ -77,7 +77,11 @@ class CommandIntake:
             polled = self._subs
         n = 0
         for sub, handler, reader, malformed in polled:
-            for data, info in take_queued(sub, self.max_per_tick):
+            for _ in range(self.max_per_tick):
+                got = take_one(sub)
+                if got is None:
+                    break
+                data, info = got
                 n += 1
                 try:
                     msg = reader.read(data)

@@ -80,6 +80,44 @@ def clutch_pressures(clutch_names, names, pressures, current, one_way=(), not_co
     return new
 
 
+class PressureCommands:
+    """:func:`clutch_pressures` for one gearbox, each list of names checked once.
+
+    A controller names the same elements in every command; their positions are kept for the
+    name lists that passed once (at most :attr:`KEPT` of them), and a command with one of
+    them has only its pressures checked. Anything else, and any pressure that is not finite
+    and >= 0, goes through :func:`clutch_pressures` itself: the same result, the same first
+    error.
+    """
+
+    KEPT = 64
+
+    def __init__(self, clutch_names, one_way=(), not_commanded=None):
+        self.clutch_names, self.one_way = list(clutch_names), frozenset(one_way)
+        self.not_commanded = dict(not_commanded or {})
+        self._positions = {}   # tuple of names -> the elements' indices
+
+    def apply(self, names, pressures, current):
+        """The new pressure list [Pa] (see :func:`clutch_pressures`)."""
+        key = tuple(names)
+        at = self._positions.get(key)
+        if at is not None and len(pressures) == len(at):
+            new = list(current)
+            for i, p in zip(at, pressures):
+                if not 0.0 <= p < math.inf:   # NaN, infinite or negative: named below
+                    break
+                new[i] = float(p)
+            else:
+                return new
+        new = clutch_pressures(self.clutch_names, names, pressures, current, self.one_way,
+                               self.not_commanded)
+        if at is None and len(self._positions) < self.KEPT:   # the names passed
+            named = key or [c for c in self.clutch_names if c not in self.one_way
+                            and c not in self.not_commanded]
+            self._positions[key] = [self.clutch_names.index(n) for n in named]
+        return new
+
+
 def torque(field, value):
     """Check a torque command [N*m]; return it as float or raise :class:`CommandError`."""
     if not math.isfinite(value):

@@ -147,9 +147,10 @@ class GearboxSimNode(Node):
                 self._publish_state = self._state_thread.publish
             except OSError as exc:
                 self.get_logger().warning(f"publish_thread: {exc}; the loop publishes itself")
-        self._one_way = frozenset(self.gearbox.clutch_names[i] for i in self.gearbox.one_way)
-        self._not_commanded = ({BRAKE: "is the service brake: command it on driver_input.brake"}
-                               if self.powertrain.vehicle is not None else {})
+        self._pressure_commands = commands.PressureCommands(
+            self.gearbox.clutch_names, (self.gearbox.clutch_names[i] for i in self.gearbox.one_way),
+            {BRAKE: "is the service brake: command it on driver_input.brake"}
+            if self.powertrain.vehicle is not None else {})
         mode = self.clock_mode
         held = self.get_parameter("start_after_subscribers").value
         self._held = held if held > 0 else None   # subscriptions to wait for, None: none
@@ -311,9 +312,8 @@ class GearboxSimNode(Node):
     def _apply_pressures(self, msg):
         try:
             with self._lock:
-                self._pressures = commands.clutch_pressures(
-                    self.gearbox.clutch_names, msg.name, msg.pressure, self._pressures,
-                    self._one_way, self._not_commanded)
+                self._pressures = self._pressure_commands.apply(msg.name, msg.pressure,
+                                                                self._pressures)
                 self._cmd_time["clutch_pressures"] = (time.monotonic(), seconds(msg.header))
         except commands.CommandError as exc:
             self._reject(exc.kind, str(exc))

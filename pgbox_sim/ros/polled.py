@@ -58,6 +58,14 @@ def take_queued(sub, limit):
         yield got
 
 
+def take_one(sub):
+    """The oldest message queued on `sub` as ``(message, info)`` (see :func:`take_queued`),
+    or None: one take, without a generator (the per-tick loops call it a dozen times)."""
+    handle = sub.handle
+    with handle:
+        return handle.take_message(sub.msg_type, sub.raw)
+
+
 def hand_back(node, subs):
     """Give polled subscriptions back to `node`, which then destroys them with itself."""
     node._subscriptions.extend(subs)

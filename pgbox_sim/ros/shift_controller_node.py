@@ -35,12 +35,13 @@ from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError
 from .node_main import run_node
-from .polled import hand_back, polled_subscription, take_queued, wait_for_messages
+from .polled import hand_back, polled_subscription, take_one, wait_for_messages
 from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
 from .stamps import seconds, set_stamp
 from .state_wire import CdrLayout, FixedLayoutReader, LayoutError
 
 SERVICE_EVERY_S = 0.02   # [s] polled: the executor's timer and services are served this often
+INPUTS_PER_POLL = 1000   # requests, driver inputs, sensor readings taken per poll, at most
 FAULT_STATUS = "shift_controller: fault code"   # the name of a fault code's diagnostic status
 _UNITS = {"pressure": "Pa", "level": "Pa", "time": "s", "timeout": "s", "slip_gain": "Pa/(rad/s)",
           "slip_integral_gain": "Pa/rad", "speed": "rad/s"}
@@ -241,11 +242,11 @@ class ShiftControllerNode(Node):
         states = self._polled[2]
         n = 0
         self._take_inputs()
-        got = next(take_queued(states, 1), None)
+        got = take_one(states)
         while got is not None:
             self._on_state(self._state_reader.read(got[0]))
             n += 1
-            got = next(take_queued(states, 1), None)
+            got = take_one(states)
             if got is not None:   # what came before the next state (none: nothing to order)
                 self._take_inputs()
         return n
@@ -253,12 +254,13 @@ class ShiftControllerNode(Node):
     def _take_inputs(self):
         """Take and handle the requests, the driver's inputs and the sensors' readings."""
         requests, driver, _, sensors = self._polled
-        for msg, _ in take_queued(requests, 1000):
-            self._on_request(msg)
-        for msg, _ in take_queued(driver, 1000):
-            self._on_driver_input(msg)
-        for msg, _ in take_queued(sensors, 1000):
-            self._on_sensors(msg)
+        for sub, handle in ((requests, self._on_request), (driver, self._on_driver_input),
+                            (sensors, self._on_sensors)):
+            for _ in range(INPUTS_PER_POLL):
+                got = take_one(sub)
+                if got is None:
+                    break
+                handle(got[0])
 
     def destroy_node(self):
         if self.executor_kind == "inline":

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from pgbox_sim.ros.commands import CommandError, clutch_pressures, torque
+from pgbox_sim.ros.commands import CommandError, PressureCommands, clutch_pressures, torque
 
 NAMES = ("F1", "F2", "F3")
 
@@ -57,3 +57,31 @@ def test_command_tally_counts_the_gaps_of_a_publisher_and_follows_a_restart():
     assert (tally.taken, tally.dropped) == (8, 15 + 0 + 0 + 1)
     tally.take(None)                    # no sequence from the middleware: counted, no drops
     assert (tally.taken, tally.dropped) == (9, 16)
+
+
+def test_pressure_commands_of_a_stream_are_those_of_the_function_command_by_command():
+    """The names checked once and kept: every command of a stream (the same names again,
+    the empty list, bad pressures among good names, bad names after good ones) gives what
+    clutch_pressures gives, or the same first error."""
+    names = ["FWD", "DIR", "B2", "LR", "OWC", "BRAKE"]
+    one_way, brake = {"OWC"}, {"BRAKE": "is the service brake"}
+    stream = [(["B2", "FWD"], [1e5, 2e5]), (["B2", "FWD"], [3e5, 0.0]), ([], [1.0, 2.0, 3.0, 4.0]),
+              (["B2", "FWD"], [math.nan, 1.0]), (["B2", "FWD"], [1.0, -0.5]),
+              (["B2", "FWD"], [1.0, math.inf]), (["B2", "FWD"], [1.0]), ([], [5.0, 6.0, 7.0, 8.0]),
+              (["B2", "FWD"], [-0.0, 7.0]), (["B2", "OWC"], [1.0, 0.0]), (["BRAKE"], [1.0]),
+              (["B2", "B2"], [1.0, 1.0]), (["X"], [math.nan]), (["B2", "FWD"], [9.0, 9.0])]
+    checked = PressureCommands(names, one_way, brake)
+    current = [0.0] * 6
+    for cmd_names, values in stream:
+        try:
+            want = clutch_pressures(names, cmd_names, values, current, one_way, brake)
+        except CommandError as exc:
+            with pytest.raises(CommandError) as err:
+                checked.apply(cmd_names, values, current)
+            assert (err.value.kind, str(err.value)) == (exc.kind, str(exc)), cmd_names
+            continue
+        got = checked.apply(cmd_names, values, current)
+        assert got == want and [math.copysign(1, v) for v in got] == \
+            [math.copysign(1, v) for v in want]
+        current = got
+    assert current == [9.0, 6.0, 9.0, 8.0, 0.0, 0.0]
