@@ -73,14 +73,13 @@ class _RowPlan:
         self.n_w = ix["speed"].stop - ix["speed"].start
         n = len(self.names)
 
-        def span(name, default=None):   # a sequence's positions; empty: `default`'s
+        def span(name, default=()):   # a sequence's positions; empty: `default`'s
             at = ix.get(name)
             return list(range(at.start, at.stop)) if at is not None and at.stop > at.start \
-                else default
+                else list(default)
         nan, one = -2, -1   # stand-ins for the constant columns (see rows())
         command = span("clutch_pressure_command", span("clutch_pressure"))
         self._sec, self._nsec = ix["header.stamp.sec"], ix["header.stamp.nanosec"]
-        self._gear = None
         cols = (span("speed") + span("clutch_slip") + span("clutch_torque")
                 + span("clutch_locked") + [ix["shaft_torque"], ix["input_torque"],
                                            ix["load_torque"]]
