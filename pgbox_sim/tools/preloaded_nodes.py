@@ -7,9 +7,9 @@ short cases pays again and again. The standard library's fork server
 (:mod:`multiprocessing`'s ``forkserver`` start method) imports the node modules once, in a
 process of its own started by the bench (before any middleware thread exists, so that a fork
 of it is safe), and forks a child of it for each node process: the child has everything
-imported and runs the module's ``main()`` as ``python -m MODULE ARGS`` would, with the case's environment,
-its output in the case's log, in a session of its own (a signal to its process group reaches
-it as it reaches a process the bench started itself).
+imported and runs the module's ``main()`` as ``python -m MODULE ARGS`` would, with the case's
+environment, its output in the case's log, in a session of its own (a signal to its process
+group reaches it as it reaches a process the bench started itself).
 
 :func:`start` returns a :class:`ForkedProcess`, whose ``poll``, ``wait``, ``pid`` and
 ``returncode`` are those of :class:`subprocess.Popen`.
