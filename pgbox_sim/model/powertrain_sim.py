@@ -30,6 +30,20 @@ POWERTRAIN_OUTPUTS = ("setpoints", "fill", "engine_speed", "turbine_speed", "veh
                       "acceleration", "atf_temperature", "clutch_temperatures",
                       *DRIVELINE_OUTPUTS)
 _F64 = struct.Struct("<d")
+
+
+def _runs(offsets):
+    """``[(struct, offset, a, b)]``: the values a:b of a list written at byte `offset` by one
+    pack, for each run of consecutive doubles among `offsets` (None: a value not written)."""
+    runs = []   # [offset, count, first index]
+    for k, at in enumerate(offsets):
+        if at is None:
+            continue
+        if runs and runs[-1][0] + 8 * runs[-1][1] == at and runs[-1][2] + runs[-1][1] == k:
+            runs[-1][1] += 1
+        else:
+            runs.append([at, 1, k])
+    return [(struct.Struct(f"<{n}d"), at, k, k + n) for at, n, k in runs]
 #: [K] a temperature moves this far from where its effects were last set before they are set
 #: anew (friction, fill, lag, drag change by some 0.1 % over it; a step moves it by mK)
 APPLY_STEP_K = 0.05
@@ -483,10 +497,15 @@ class PowertrainSimulator:
             else []
         feel_at = feel_at if any(at is not None for at in feel_at) else []
 
+        actuated, plates_at = _runs(actuated), _runs(plates_at)
+        feel_at = _runs(feel_at) if feel_at else []
+
         def write(buf, t=0.0):
             write_box(buf, t)
-            for at, p in zip(actuated, self.actuators.pressures):
-                _F64.pack_into(buf, at, p)
+            if actuated:
+                pressures = self.actuators.pressures
+                for run, at, a, b in actuated:
+                    run.pack_into(buf, at, *pressures[a:b])
             if setpoints_at is not None:
                 per_element.pack_into(buf, setpoints_at, *self.setpoints)
             if fill_at is not None:
@@ -498,12 +517,14 @@ class PowertrainSimulator:
                 _F64.pack_into(buf, acceleration_at, self.acceleration)
             if atf_at is not None:
                 _F64.pack_into(buf, atf_at, thermal.atf_temperature)
-            for at, temperature in zip(plates_at, thermal.plate_temperatures if plates_at else ()):
-                _F64.pack_into(buf, at, temperature)
+            if plates_at:
+                temperatures = thermal.plate_temperatures
+                for run, at, a, b in plates_at:
+                    run.pack_into(buf, at, *temperatures[a:b])
             if feel_at:
-                for at, value in zip(feel_at, self.driveline_outputs()):
-                    if at is not None:
-                        _F64.pack_into(buf, at, value)
+                feel = self.driveline_outputs()
+                for run, at, a, b in feel_at:
+                    run.pack_into(buf, at, *feel[a:b])
         return write
 
     # read every tick: properties, not the delegation below (a failed lookup first)
