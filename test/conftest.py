@@ -2,8 +2,8 @@
 
 DDS of the whole test session: this machine's loopback and one domain of its own (from the
 process id, so that two sessions at once do not hear each other; each xdist worker of a
-session its own), set before any test module imports rclpy; the processes the tests start
-inherit it.
+session its own), and the test bench's Fast DDS profile, set before any test module imports
+rclpy; the processes the tests start inherit them.
 """
 import os
 import time
@@ -25,6 +25,11 @@ _WORKER = os.environ.get("PYTEST_XDIST_WORKER")   # gw0, gw1: xdist's workers sh
 _SESSION = os.getppid() if _WORKER else os.getpid()
 _DOMAIN = 20 + (_SESSION % 13) * 6 + (3 * (int(_WORKER[2:]) % 2) if _WORKER else 0)
 os.environ.update(ROS_DOMAIN_ID=str(_DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+# the test bench's Fast DDS profile for every process of the session, unless one is set:
+# announcements every 0.25 s, the reliable writers' heartbeat every 0.1 s, so that a reader
+# that fell behind a burst (a recorder starved of CPU beside the other worker) has the rest
+# resent within a heartbeat, not up to 3 s later (python -m pgbox_sim.tools.bench_resend)
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(CONFIG / "dds" / "fastdds_bench.xml"))
 
 
 # Tests that start ROS processes or depend on the machine's timing: `make test` runs them in

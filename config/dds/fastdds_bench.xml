@@ -9,8 +9,15 @@
   about half the time each (python -m pgbox_sim.tools.bench_lockstep, docs/measured.md).
   Every case of a suite starts gearbox_sim and the controller anew, so that wait was most of
   a short case's wall time. Announcing every 0.25 s bounds it; the lease (how long a silent
-  participant is held alive) stays the default 20 s. Nothing else is changed: transports,
-  peers and the discovery range (ROS_AUTOMATIC_DISCOVERY_RANGE) stay rmw_fastrtps's.
+  participant is held alive) stays the default 20 s.
+
+  The reliable writers' heartbeat every 0.1 s instead of 3 s: a reader that falls behind a
+  burst (a lockstep call of 1000 states into the shared-memory port's queue of 512, a
+  recorder starved of CPU) gets what it missed resent at the next heartbeat; with the default
+  that was up to 3 s later (a recorder stopped 0.7 s after a run had half of its states).
+
+  Nothing else is changed: transports, peers and the discovery range
+  (ROS_AUTOMATIC_DISCOVERY_RANGE) stay rmw_fastrtps's.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -23,5 +30,10 @@
         </builtin>
       </rtps>
     </participant>
+    <data_writer profile_name="pgbox_bench_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

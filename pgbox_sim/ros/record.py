@@ -42,6 +42,8 @@ GEARBOX_TOPICS = {
 
 POLL_S = 0.005          # [s] the recorder sleeps when nothing was queued
 TAKE_PER_ROUND = 1000   # messages taken per topic before the next topic's turn
+DRAIN_QUIET_S = 0.3     # [s] at the end: taken until nothing has come for this long
+DRAIN_MAX_S = 3.0       # [s] at the end: taken at most this long (a writer resending)
 RECEIVE_DEPTH = 5000    # the recorder's queue per topic: 5 s of states at 1 kHz
 
 
@@ -186,10 +188,15 @@ def main(argv=None):
                     next_flush = float("inf")
                 else:
                     next_flush += args.flush_interval
-        # take what is already delivered, then close
-        drain = time.monotonic() + 0.2
-        while rclpy.ok() and time.monotonic() < drain:
-            if not take_round():
+        # take what is delivered and what is still being resent (a writer resends what a
+        # reader behind a burst missed at its next heartbeat), until nothing has come for
+        # DRAIN_QUIET_S, then close
+        quiet = time.monotonic() + DRAIN_QUIET_S
+        give_up = time.monotonic() + DRAIN_MAX_S
+        while rclpy.ok() and time.monotonic() < min(quiet, give_up):
+            if take_round():
+                quiet = time.monotonic() + DRAIN_QUIET_S
+            else:
                 executor.spin_once(timeout_sec=0.01)
     finally:
         writer.close()

@@ -449,7 +449,8 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     log_dir = bag_dir.parent / f"{bag_dir.name}_logs"
     log_dir.mkdir(parents=True, exist_ok=True)
     ns = namespace_of(suite, case)
-    # the bench's participants announce themselves every 0.25 s (config/dds/fastdds_bench.xml)
+    # the bench's participants announce themselves every 0.25 s and its writers' heartbeat
+    # comes every 0.1 s (config/dds/fastdds_bench.xml)
     # unless the user has a Fast DDS profile of their own; set here too for the bench's own
     # participant (read once per process, when its first participant is made)
     os.environ.setdefault(FASTDDS_PROFILE_ENV, str(config_path("dds", "fastdds_bench.xml")))
