@@ -9,6 +9,7 @@ and set friction, fill, lag and drag for the next step. Without parts it is the 
 simulator unchanged.
 """
 import struct
+from operator import attrgetter
 
 from .engine import Engine
 from .fault_injection import PlantFaults
@@ -30,6 +31,12 @@ POWERTRAIN_OUTPUTS = ("setpoints", "fill", "engine_speed", "turbine_speed", "veh
                       "acceleration", "atf_temperature", "clutch_temperatures",
                       *DRIVELINE_OUTPUTS)
 _F64 = struct.Struct("<d")
+#: [K] a temperature moves this far from where its effects were last set before they are set
+#: anew (friction, fill, lag, drag change by some 0.1 % over it; a step moves it by mK)
+APPLY_STEP_K = 0.05
+#: [s] the thermal network's step: it takes the heat of the model's steps since its last one
+#: (their losses integrated by the trapezoid at every step), its time constants being seconds
+THERMAL_STEP_S = 0.005
 
 
 def _runs(offsets):
@@ -44,12 +51,6 @@ def _runs(offsets):
         else:
             runs.append([at, 1, k])
     return [(struct.Struct(f"<{n}d"), at, k, k + n) for at, n, k in runs]
-#: [K] a temperature moves this far from where its effects were last set before they are set
-#: anew (friction, fill, lag, drag change by some 0.1 % over it; a step moves it by mK)
-APPLY_STEP_K = 0.05
-#: [s] the thermal network's step: it takes the heat of the model's steps since its last one
-#: (their losses integrated by the trapezoid at every step), its time constants being seconds
-THERMAL_STEP_S = 0.005
 
 
 class PowertrainSimulator:
@@ -493,12 +494,9 @@ class PowertrainSimulator:
         plates_at = [plates_at + 8 * i for i in thermal.index] \
             if thermal is not None and plates_at is not None else []
         # the driveline's (constant NaN without a vehicle: not written)
-        feel_at = [offsets.get(name) for name in DRIVELINE_OUTPUTS] if vehicle is not None \
-            else []
-        feel_at = feel_at if any(at is not None for at in feel_at) else []
-
+        feel_at = _runs([offsets.get(name) for name in DRIVELINE_OUTPUTS]
+                        if vehicle is not None else [])
         actuated, plates_at = _runs(actuated), _runs(plates_at)
-        feel_at = _runs(feel_at) if feel_at else []
 
         def write(buf, t=0.0):
             write_box(buf, t)
@@ -528,31 +526,12 @@ class PowertrainSimulator:
         return write
 
     # read every tick: properties, not the delegation below (a failed lookup first)
-    @property
-    def t(self):
-        """Simulated time [s]."""
-        return self.sim.t
-
-    @property
-    def speeds(self):
-        """Inertia speeds [rad/s] (the model's)."""
-        return self.sim.speeds
-
-    @property
-    def slips(self):
-        """Element slips [rad/s] (the model's)."""
-        return self.sim.slips
-
-    @property
-    def locked(self):
-        """Each element locked (the model's)."""
-        return self.sim.locked
-
-    @property
-    def gear(self):
-        """The gear of the locked set (the model's)."""
-        return self.sim.gear
+    t = property(attrgetter("sim.t"), doc="Simulated time [s].")
+    speeds = property(attrgetter("sim.speeds"), doc="Inertia speeds [rad/s] (the model's).")
+    slips = property(attrgetter("sim.slips"), doc="Element slips [rad/s] (the model's).")
+    locked = property(attrgetter("sim.locked"), doc="Each element locked (the model's).")
+    gear = property(attrgetter("sim.gear"), doc="The gear of the locked set (the model's).")
 
     def __getattr__(self, name):
-        # everything else (t, speeds, slips, torques, locked, gear, events, ...) is the model's
+        # everything else (torques, events, mode, ...) is the model's
         return getattr(self.__dict__["sim"], name)

@@ -112,7 +112,7 @@ def _flush(rows, block, plan):
         rows.append(plan.rows(block))
 
 
-def read_run(path, namespace=None):
+def read_run(path, namespace=None, layouts=True):
     """Read a bag of a gearbox run.
 
     Parameters
@@ -121,6 +121,9 @@ def read_run(path, namespace=None):
         rosbag2 directory.
     namespace : str, optional
         Namespace of the gearbox topics (default: that of the first GearboxState topic).
+    layouts : bool
+        Read the states by their layouts (the default); False: each one deserialized by
+        rosbags (the same result, slower: ``python -m pgbox_sim.tools.bench_read_run``).
 
     Returns
     -------
@@ -138,26 +141,27 @@ def read_run(path, namespace=None):
             raise ValueError(f"{path}: an unfinished bag (no metadata.yaml: the recorder was "
                              f"killed?); make it whole with: pgbox-sim bag-repair {path}")
         raise ValueError(f"{path}: not a rosbag2 directory (no metadata.yaml)")
+    state_type = f"{MSG_PACKAGE}/msg/GearboxState"
     with AnyReader([path], default_typestore=typestore()) as reader:
         state_topics = [c.topic for c in reader.connections
-                        if c.msgtype == f"{MSG_PACKAGE}/msg/GearboxState"]
+                        if c.msgtype == state_type]
         if namespace is not None:
             want = namespace.rstrip("/") + "/state"
             state_topics = [t for t in state_topics if t == want]
         if not state_topics:
-            raise ValueError(f"{path}: no {MSG_PACKAGE}/msg/GearboxState topic"
+            raise ValueError(f"{path}: no {state_type} topic"
                              + (f" under namespace {namespace!r}" if namespace else ""))
         topic = state_topics[0]
         ns = topic[: -len("state")]
         conns = [c for c in reader.connections if c.topic in
                  (topic, ns + "shift_status", ns + "shift_quality")]
         rows, names, requests, quality, faults = [], None, [], [], []
-        fast = RowReader(reader.typestore.fielddefs, f"{MSG_PACKAGE}/msg/GearboxState",
-                         lambda raw: reader.deserialize(raw, f"{MSG_PACKAGE}/msg/GearboxState"))
+        fast = RowReader(reader.typestore.fielddefs, state_type,
+                         lambda raw: reader.deserialize(raw, state_type)) if layouts else None
         block, plan = [], None   # the states read by one layout since it came, its plan
         for conn, _, raw in reader.messages(connections=conns):
             if conn.topic == topic:
-                got = fast.read(raw)
+                got = fast.read(raw) if fast is not None else None
                 if got is not None:
                     layout, values = got
                     if plan is None or plan.layout is not layout:

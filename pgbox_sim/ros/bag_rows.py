@@ -17,8 +17,10 @@ for bytes that do not hold a whole message, and the caller deserializes those as
 import operator
 import struct
 
-ENCAPSULATION = b"\x00\x01\x00\x00"   # CDR little endian, no options
-#: struct codes and sizes of the ROS primitive types
+from .state_wire import ENCAPSULATION
+
+#: struct codes and sizes of the ROS primitive types, by the .msg names the bag's definitions
+#: use (state_wire.PRIMITIVES has them by the IDL names rclpy gives)
 PRIMITIVES = {"bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "uint8": ("B", 1),
               "int8": ("b", 1), "uint16": ("H", 2), "int16": ("h", 2), "uint32": ("I", 4),
               "int32": ("i", 4), "uint64": ("Q", 8), "int64": ("q", 8), "float32": ("f", 4),

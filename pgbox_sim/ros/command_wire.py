@@ -14,7 +14,7 @@ import struct
 from types import SimpleNamespace
 
 from .commands import CommandError
-from .state_wire import ENCAPSULATION, PRIMITIVES, CdrLayout, LayoutError
+from .state_wire import ENCAPSULATION, PRIMITIVES, FixedLayoutReader
 
 CDR_LE = ENCAPSULATION[:2]   # the representation id: plain CDR, little endian
 _HEADER = len(ENCAPSULATION)  # alignment counts from after the encapsulation header
@@ -35,8 +35,8 @@ class CdrReader:
     def __init__(self, msg_type):
         self.msg_type = msg_type
         self._plan = _plan(msg_type)
-        self._fixed = None   # (layout, matches, build) of a message read, or None
-        self._misses = 0     # messages read since then that did not match it
+        self._fixed = FixedLayoutReader(msg_type)   # by the layout of a message read
+        self._misses = RELAYOUT_AFTER   # read since the layout, not matching it (none yet)
 
     def read(self, data):
         """The message in `data` (bytes of a raw take), or None when they are not plain
@@ -44,41 +44,32 @@ class CdrReader:
 
         A stream's commands keep their strings and lengths (a controller sends the same
         clutch names each time): a message with those of a message read before is read by
-        one ``struct`` unpack (:class:`~pgbox_sim.ros.state_wire.CdrLayout`; 24 -> 4 us a
-        ``ClutchPressures`` of seven elements on this project's VM), any other one field by
-        field, and the layout is taken anew from a message after :data:`RELAYOUT_AFTER`
-        that did not match it.
+        one ``struct`` unpack (:class:`~pgbox_sim.ros.state_wire.FixedLayoutReader`; 24 ->
+        4 us a ``ClutchPressures`` of seven elements on this project's VM), any other one
+        field by field, and the layout is taken anew from a message after
+        :data:`RELAYOUT_AFTER` that did not match it.
 
         Raises
         ------
         CommandError
             ``malformed``: the bytes end before the message does.
         """
-        fixed = self._fixed
-        if fixed is not None and len(data) == fixed[0].size and data[:4] == ENCAPSULATION:
-            values = fixed[0].struct.unpack_from(data, _HEADER)
-            if fixed[1](values):
-                return fixed[2](values)
+        msg = self._fixed.unpacked(data)
+        if msg is not None:
+            return msg
         if data[:2] != CDR_LE:
             return None
         msg = _read(self._plan, data, _HEADER, self.msg_type.__name__)[0]
-        if fixed is None or self._misses >= RELAYOUT_AFTER:
-            self._fixed, self._misses = _fixed_layout(data, self.msg_type), 0
+        if self._misses >= RELAYOUT_AFTER:
+            self._misses = 0
+            from rclpy.serialization import deserialize_message
+            try:   # the bytes read well-formed here; rclpy may still refuse them (not UTF-8)
+                self._fixed.lay_out(deserialize_message(data, self.msg_type))
+            except (RuntimeError, ValueError):
+                self._fixed.lay_out(None)
         else:
             self._misses += 1
         return msg
-
-
-def _fixed_layout(data, msg_type):
-    """``(layout, matches, build)`` for messages with the strings and lengths of the one in
-    `data` (read well-formed already), or None where rclpy does not read it or its type has
-    no fixed layout."""
-    from rclpy.serialization import deserialize_message
-    try:
-        layout = CdrLayout(deserialize_message(data, msg_type))
-    except (LayoutError, RuntimeError, ValueError):   # bytes rclpy refuses (not UTF-8, ...)
-        return None
-    return (layout, *layout.reader())
 
 
 def _plan(msg_type):

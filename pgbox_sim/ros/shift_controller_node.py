@@ -188,6 +188,8 @@ class ShiftControllerNode(Node):
             subscribe(GearboxState, "state", self._on_state, STATE_QOS),
             # the speed sensors, for the diagnosis's plausibility
             subscribe(SpeedSensors, "sensors", self._on_sensors, STATE_QOS)]
+        requests, driver, _, sensors = self._polled
+        self._inputs = (requests, driver, sensors)   # taken before each state
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
                                f"{', '.join(self.gearbox.label(g) for g in sorted(self.gearbox.gears))}")
 
@@ -253,14 +255,12 @@ class ShiftControllerNode(Node):
 
     def _take_inputs(self):
         """Take and handle the requests, the driver's inputs and the sensors' readings."""
-        requests, driver, _, sensors = self._polled
-        for sub, handle in ((requests, self._on_request), (driver, self._on_driver_input),
-                            (sensors, self._on_sensors)):
+        for sub in self._inputs:   # each to its subscription's callback
             for _ in range(INPUTS_PER_POLL):
                 got = take_one(sub)
                 if got is None:
                     break
-                handle(got[0])
+                sub.callback(got[0])
 
     def destroy_node(self):
         if self.executor_kind == "inline":

@@ -231,18 +231,34 @@ class FixedLayoutReader:
 
     def read(self, data):
         """The message in `data` (the bytes of a raw take)."""
+        msg = self.unpacked(data)
+        if msg is not None:
+            return msg
+        from rclpy.serialization import deserialize_message
+        msg = deserialize_message(data, self.msg_type)
+        self.lay_out(msg)
+        return msg
+
+    def unpacked(self, data):
+        """The message in `data` read by the layout, or None where it has other strings or
+        lengths (or there is no layout yet)."""
         if self._layout is not None:
             layout, matches, build = self._layout
             if len(data) == layout.size and data[:4] == ENCAPSULATION:
                 values = layout.struct.unpack_from(data, len(ENCAPSULATION))
                 if matches(values):
                     return build(values)
-        from rclpy.serialization import deserialize_message
-        msg = deserialize_message(data, self.msg_type)
+        return None
+
+    def lay_out(self, msg):
+        """Read the next messages by the layout of `msg` (an rclpy message); none for None
+        or where a field has no fixed layout (rclpy converts every message then)."""
+        if msg is None:
+            self._layout = None
+            return
         try:
             layout = CdrLayout(msg)
             self._layout = (layout, *layout.reader())
-        except LayoutError:   # a field without a fixed layout: rclpy converts every message
+        except LayoutError:
             self._layout = None
-        return msg
 

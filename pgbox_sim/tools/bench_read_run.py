@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ros import bag
-from ..ros.bag_rows import RowReader
+from ..ros.bag import read_run
 
 
 def _bags(paths):
@@ -46,16 +45,11 @@ def main(argv=None):
         return 2
     by_layout = deserialized = 0.0
     states, differ = 0, []
-    read = RowReader.read
     for path in bags:
         t0 = time.process_time()
-        fast = bag.read_run(path)
+        fast = read_run(path)
         t1 = time.process_time()
-        RowReader.read = lambda self, data: None   # every state deserialized
-        try:
-            slow = bag.read_run(path)
-        finally:
-            RowReader.read = read
+        slow = read_run(path, layouts=False)
         t2 = time.process_time()
         by_layout, deserialized = by_layout + t1 - t0, deserialized + t2 - t1
         states += fast["states"]

@@ -19,11 +19,13 @@ import multiprocessing
 import os
 import subprocess
 import sys
+import time
 
 #: the modules the server imports, and the only ones :func:`start` runs
 MODULES = ("pgbox_sim.ros.lockstep_container", "pgbox_sim.ros.gearbox_node",
            "pgbox_sim.ros.shift_controller_node")
 
+SESSION_TIMEOUT_S = 30.0   # [s] wall: a forked child makes its session in this time
 _context = None
 
 
@@ -99,4 +101,20 @@ def start(args, log_path, env):
     process = _server().Process(target=_child, args=(args[2], list(args[3:]), str(log_path),
                                                     dict(env)), daemon=True)
     process.start()
+    # as Popen(start_new_session=True) does: back once the child leads its own group, so
+    # that a signal to the group reaches it from the first moment
+    end = time.monotonic() + SESSION_TIMEOUT_S
+    while process.exitcode is None and _group(process.pid) != process.pid:
+        if time.monotonic() > end:
+            process.kill()
+            raise OSError(f"{args[2]}: the forked process made no session of its own in "
+                          f"{SESSION_TIMEOUT_S:g} s")
+        time.sleep(0.0005)
     return ForkedProcess(process, list(args))
+
+
+def _group(pid):
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:   # ended already
+        return pid

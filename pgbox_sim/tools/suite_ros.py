@@ -85,7 +85,10 @@ class _Procs:
     def start(self, name, args):
         path = self.log_dir / f"{name}.log"
         if preloaded_nodes.runs(args):   # one of ours: forked with its imports done
-            self.procs[name] = (preloaded_nodes.start(args, path, self.env), None)
+            try:
+                self.procs[name] = (preloaded_nodes.start(args, path, self.env), None)
+            except OSError as exc:
+                raise CaseRunError(f"{args[2]} could not be started: {exc}") from None
             return
         log = open(path, "w")
         try:
@@ -111,27 +114,18 @@ class _Procs:
     def stop(self):
         for p, log in self.procs.values():
             if p.poll() is None:
-                _signal(p.pid, signal.SIGINT)
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except OSError:
+                    pass
         for p, log in self.procs.values():
             try:
                 p.wait(10)
             except subprocess.TimeoutExpired:
-                _signal(p.pid, signal.SIGKILL)
+                os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
             if log is not None:
                 log.close()
-
-
-def _signal(pid, sig):
-    """`sig` to the process group of `pid` (a session of its own), or to `pid` alone where
-    it has not made its group yet (a forked node in its first instructions)."""
-    try:
-        os.killpg(pid, sig)
-    except OSError:
-        try:
-            os.kill(pid, sig)
-        except OSError:
-            pass
 
 
 def _python_module(module):
