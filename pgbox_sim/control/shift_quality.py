@@ -458,8 +458,9 @@ class LiveShiftMeter:
         `half_shaft_torque` [N*m] where the plant has them); returns a :class:`ShiftQuality`
         when a shift's window ends (with an acceleration: :data:`SHUFFLE_S` after the lock,
         for the shuffle)."""
-        self._rows.append([t, *speeds, *slips, *torques, *(float(v) for v in locked),
-                           load_torque, acceleration, half_shaft_torque])
+        # a flat tuple: the locked flags become numbers in the report's array
+        self._rows.append((t, *speeds, *slips, *torques, *locked, load_torque, acceleration,
+                           half_shaft_torque))
         self._feel = acceleration == acceleration
         keep_from = (self._request[0] if self._request else t) - FEEL_LEAD_S - 1e-9
         while self._rows and self._rows[0][0] < keep_from:

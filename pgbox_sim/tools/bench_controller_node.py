@@ -4,9 +4,11 @@ recorded case fed to the node's state handler in this process, one after another
     pgbox-sim test config/tests/zf_8hp70_car.yaml --case part_load_upshifts --out out/t
     python -m pgbox_sim.tools.bench_controller_node out/t/bags/part_load_upshifts [--profile]
 
-Prints the handler's time per state [us] (its checks, the shift controller, the live meter,
-building and publishing the reply). With ``--profile`` also the functions that take it, by
-cProfile (which adds its own cost per call). Against the lockstep round trip of a tick
+Each state is given as the polled node takes it: its bytes, read by the node's own reader
+(``FixedLayoutReader``), then handled. Prints the time per state [us] of the read and the
+handler (its checks, the shift controller, the live meter, building and publishing the
+reply), the least of ``--repeat`` passes (a preempted VM lengthens some). With ``--profile``
+also the functions that take it, by cProfile (which adds its own cost per call). Against the lockstep round trip of a tick
 (docs/measured.md), the rest is the wait on the other processes.
 """
 import argparse
@@ -28,50 +30,55 @@ def _parameters(params_set):
 
 
 def states_of(bag, limit):
-    """The GearboxState messages of the bag's state topic (at most `limit`)."""
-    from pgbox_msgs.msg import GearboxState
-    from rclpy.serialization import deserialize_message
+    """The serialized GearboxState messages of the bag's state topic (at most `limit`)."""
     from rosbags.highlevel import AnyReader
     out = []
     with AnyReader([Path(bag)]) as reader:
         conns = [c for c in reader.connections if c.topic.endswith("/state")]
         for _, _, raw in reader.messages(connections=conns):
-            out.append(deserialize_message(bytes(raw), GearboxState))
+            out.append(bytes(raw))
             if len(out) >= limit:
                 break
     return out
 
 
-def measure(bag, params_set="zf_8hp70_car", limit=20000, profile=False):
-    """(us per state, the profile's text or None) of the node's handler over the bag's
-    states."""
+def measure(bag, params_set="zf_8hp70_car", limit=20000, profile=False, repeat=1):
+    """(us per state, states, the profile's text or None) of the node's read and handler
+    over the bag's states: the least of `repeat` passes, each with a node of its own."""
     import rclpy
     from ..ros.shift_controller_node import ShiftControllerNode
-    msgs = states_of(bag, limit)
-    if not msgs:
+    raws = states_of(bag, limit)
+    if not raws:
         raise SystemExit(f"bench_controller_node: {bag}: no GearboxState messages")
     context = rclpy.context.Context()
     rclpy.init(args=[], context=context)
-    node = ShiftControllerNode(parameter_overrides=_parameters(params_set), context=context)
+    best, prof = float("inf"), None
     try:
-        prof = cProfile.Profile() if profile else None
-        t0 = time.perf_counter()
-        if prof:
-            prof.enable()
-        for m in msgs:
-            node._on_state(m)
-        if prof:
-            prof.disable()
-        per_state = (time.perf_counter() - t0) / len(msgs) * 1e6
+        for _ in range(max(1, repeat)):
+            node = ShiftControllerNode(parameter_overrides=_parameters(params_set),
+                                       context=context)
+            try:
+                read, handle = node._state_reader.read, node._on_state
+                prof = cProfile.Profile() if profile else None
+                t0 = time.perf_counter()
+                if prof:
+                    prof.enable()
+                for raw in raws:
+                    handle(read(raw))
+                if prof:
+                    prof.disable()
+                best = min(best, (time.perf_counter() - t0) / len(raws) * 1e6)
+            finally:
+                node.destroy_node()
     finally:
-        node.destroy_node()
         rclpy.shutdown(context=context)
+    per_state = best
     text = None
     if prof:
         buf = io.StringIO()
         pstats.Stats(prof, stream=buf).sort_stats("cumulative").print_stats(15)
         text = buf.getvalue()
-    return per_state, len(msgs), text
+    return per_state, len(raws), text
 
 
 def main(argv=None):
@@ -80,13 +87,16 @@ def main(argv=None):
     ap.add_argument("--params", default="zf_8hp70_car", help="the controller's parameter set")
     ap.add_argument("--states", type=int, default=20000, help="states fed, at most")
     ap.add_argument("--profile", action="store_true", help="also the functions, by cProfile")
+    ap.add_argument("--repeat", type=int, default=1, help="passes; the least is printed")
     args = ap.parse_args(argv)
     if not Path(args.bag).exists():
         print(f"bench_controller_node: bag {args.bag!r} does not exist", file=sys.stderr)
         return 2
-    per_state, n, text = measure(args.bag, args.params, args.states, args.profile)
-    print(f"the example controller node's state handler: {per_state:.1f} us a state "
-          f"({n} states{', under cProfile' if args.profile else ''})")
+    per_state, n, text = measure(args.bag, args.params, args.states, args.profile,
+                                 args.repeat)
+    print(f"the example controller node's state read and handler: {per_state:.1f} us a state "
+          f"({n} states{', under cProfile' if args.profile else ''}"
+          f"{f', the least of {args.repeat} passes' if args.repeat > 1 else ''})")
     if text:
         print(text)
     return 0

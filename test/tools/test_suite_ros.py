@@ -113,7 +113,7 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     proc = subprocess.run([*bench, str(tmp_path / "bag0"), "--states", "1000"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    per_state = re.search(r"handler: ([0-9.]+) us a state \(1000 states\)", proc.stdout)
+    per_state = re.search(r"handler: ([0-9.]+) us a state \(1000 states", proc.stdout)
     assert per_state and float(per_state.group(1)) > 0.0, proc.stdout
     proc = subprocess.run([*bench, str(tmp_path / "no_bag")], capture_output=True, text=True,
                           timeout=120)
