@@ -32,6 +32,21 @@ from .commands import CommandError
 from .polled import hand_back, polled_subscription, take_one, wait_for_messages
 
 REFRESH_S = 0.01   # [s] between refreshes of the topics that have publishers (realtime mode)
+NO_INFO = {}   # the message info of a message handed over in the process (none)
+
+
+def _handle(entry, data, info):
+    """The bytes `data` of a subscription's `entry` read, checked and handed to its handler
+    (a message that holds no whole one to its `malformed`, or raised)."""
+    sub, handler, reader, malformed = entry
+    try:
+        msg = reader.read(data)
+    except CommandError as exc:
+        if malformed is None:
+            raise
+        malformed(exc, info)
+        return
+    handler(msg if msg is not None else deserialize_message(data, sub.msg_type), info)
 
 
 class CommandIntake:
@@ -51,6 +66,7 @@ class CommandIntake:
         self._node = node
         self.max_per_tick, self.refresh_s = max_per_tick, refresh_s
         self._subs = []        # (subscription, handler, reader, malformed)
+        self._by_topic = {}    # the topic as given to subscribe -> its entry
         self._polled = []      # those with a matched publisher at the last refresh
         self._refreshed = -float("inf")
 
@@ -60,7 +76,9 @@ class CommandIntake:
         hold no whole message go to ``malformed(error, info)`` with the
         :class:`~pgbox_sim.ros.commands.CommandError` (default: it is raised)."""
         sub = polled_subscription(self._node, msg_type, topic, qos, raw=True, callback=handler)
-        self._subs.append((sub, handler, CdrReader(msg_type), malformed))
+        entry = (sub, handler, CdrReader(msg_type), malformed)
+        self._subs.append(entry)
+        self._by_topic[topic] = entry
         self._refreshed = -float("inf")
         return sub
 
@@ -76,22 +94,25 @@ class CommandIntake:
         else:   # every topic: an empty take costs about what asking for its publishers does
             polled = self._subs
         n = 0
-        for sub, handler, reader, malformed in polled:
+        for entry in polled:
+            sub = entry[0]
             for _ in range(self.max_per_tick):
                 got = take_one(sub)
                 if got is None:
                     break
-                data, info = got
                 n += 1
-                try:
-                    msg = reader.read(data)
-                except CommandError as exc:
-                    if malformed is None:
-                        raise
-                    malformed(exc, info)
-                    continue
-                handler(msg if msg is not None else deserialize_message(data, sub.msg_type), info)
+                _handle(entry, *got)
         return n
+
+    def hand(self, topic, data):
+        """A message of `topic` (as given to :meth:`subscribe`) handed over by a node of
+        this process, not through the middleware (its bytes, or a message): read and handled
+        as a taken one (with no sequence number)."""
+        entry = self._by_topic[topic]
+        if isinstance(data, (bytes, bytearray)):
+            _handle(entry, data, NO_INFO)
+        else:
+            entry[1](data, NO_INFO)
 
     def wait(self, timeout_s):
         """Block until a message is queued on one of the subscriptions (or `timeout_s` [s]
@@ -113,4 +134,4 @@ class CommandIntake:
     def destroy(self):
         """Hand the subscriptions back to the node, which destroys them with itself."""
         hand_back(self._node, [e[0] for e in self._subs])
-        self._subs, self._polled = [], []
+        self._subs, self._polled, self._by_topic = [], [], {}

@@ -88,9 +88,11 @@ class GearboxSimNode(Node):
         self._driver = {}   # powertrain inputs received, applied from the next tick
         self._replies = None   # lockstep: the controller's replies, applied a fixed delay on
         # lockstep: nodes of this process (a controller composed with it,
-        # ros/lockstep_container.py) that take what has come to them in this thread, when
-        # a state has been published and while a tick waits: objects with ``poll()`` and
-        # ``taken`` (messages taken by topic, for the inputs a ~/step call awaits)
+        # ros/lockstep_container.py) that handle in this thread each state as it has been
+        # published, handed to them (``state(msg)``: the bytes or the message published),
+        # and take what has come to them while a tick waits (``poll()``); ``taken``: their
+        # messages taken by topic, for the inputs a ~/step call awaits. Their commands may
+        # come back the same way (hand_over)
         self.lockstep_companions = []
         self._stats = LoopStats()
         trace = self.get_parameter("loop_trace").value
@@ -284,6 +286,12 @@ class GearboxSimNode(Node):
 
         self._intake.subscribe(msg_type, topic, take, COMMAND_QOS, malformed)
 
+    def hand_over(self, topic, data):
+        """A command on `topic` (relative: ``clutch_pressures``, ...) from a node of this
+        process, handed over rather than published (its bytes or a message): taken as one
+        from the middleware would be, now."""
+        self._intake.hand(topic, data)
+
     def _reject(self, kind, message):
         """Count a rejected command of `kind` and warn (throttled per kind)."""
         self._rejected[kind] = self._rejected.get(kind, 0) + 1
@@ -440,8 +448,8 @@ class GearboxSimNode(Node):
             trace.record(stamp, t0, t_taken, t_stepped, time.perf_counter())
         if readings is not None:
             self.sensor_pub.publish(readings)
-        for c in self.lockstep_companions:   # the tick's messages handled before the next
-            c.poll()
+        for c in self.lockstep_companions:   # the tick's state handled before the next
+            c.state(msg)
         compute = time.perf_counter() - t0
         if self._diag_every is not None and self._ticks % self._diag_every == 0:
             self._publish_diagnostics()   # after the tick's work: not counted in it

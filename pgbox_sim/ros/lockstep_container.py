@@ -6,17 +6,24 @@ Usage::
         --controller [shift_controller's --ros-args ...]
 
 Both are the same ROS 2 nodes as when they run as processes of their own (the same names,
-topics, services and parameters, each with its own arguments), and they talk through the
-middleware as before; what composing changes is the cost of a tick. A lockstep tick waits
-for the controller's reply to the state before; between two processes that is a round trip
-through the middleware, two wake-ups of a receiving thread and a Python thread each, about
-0.25 ms of wall time and 0.3 ms of CPU even for an empty message on this project's VM
-(``python -m pgbox_sim.tools.bench_lockstep``, docs/measured.md). In one process Fast DDS
-hands a sample from a writer to a reader of the same participant in the writer's call, so
-gearbox_sim, while a tick waits, lets the controller take the state and answer in its own
-thread (``GearboxSimNode.lockstep_companions``), and the reply is there when the call
-returns: no wake-up at all. A reply that has not come by then (another middleware's
-delivery) is waited for as between processes.
+topics, services and parameters, each with its own arguments); what composing changes is the
+cost of a tick. A lockstep tick waits for the controller's reply to the state before;
+between two processes that is a round trip through the middleware, two wake-ups of a
+receiving thread and a Python thread each, about 0.25 ms of wall time and 0.3 ms of CPU even
+for an empty message on this project's VM (``python -m pgbox_sim.tools.bench_lockstep``,
+docs/measured.md). In one process gearbox_sim hands each state it has published to the
+controller in its own thread (``GearboxSimNode.lockstep_companions``), and the controller's
+reply is there when it returns: no wake-up at all.
+
+Messages between the two go as rclcpp's intra-process communication sends them: directly.
+The state is still published (the bench and any other subscriber get it through the
+middleware; the controller's own subscription of it, in the graph as before, is not taken),
+and the controller hands its ``clutch_pressures`` and ``torque_reduction`` to gearbox_sim
+while gearbox_sim's subscription is the only one, and publishes them as before once another
+node subscribes (gearbox_sim then takes them from the middleware). Either way gearbox_sim
+reads them with its own reader and handles them as taken ones: the same bytes, the same
+checks, the same run (``test/tools/test_suite_ros.py`` compares the bags with those of
+separate processes).
 
 Between ``~/step`` calls the controller takes what comes (gear requests, the driver's
 inputs) every :data:`IDLE_POLL_S`. The container runs lockstep only: in realtime the
@@ -53,12 +60,22 @@ def split_arguments(argv):
 
 
 class Companion:
-    """The controller as gearbox_sim's lockstep companion: ``poll()`` takes and handles what
-    has come to it; ``taken`` counts its messages by topic."""
+    """The controller as gearbox_sim's lockstep companion: ``state(msg)`` handles a state
+    handed over, ``poll()`` takes and handles the inputs that have come to it; ``taken``
+    counts its messages by topic."""
 
     def __init__(self, controller):
+        self.state = controller.on_handed_state
         self.poll = controller.poll_queued
         self.taken = controller.taken
+
+
+def compose(gearbox, controller):
+    """Make `controller` `gearbox`'s lockstep companion: the states handed to it, its
+    replies handed back while no other node subscribes them."""
+    controller.hand_states()
+    controller.reply_sink = gearbox.hand_over
+    gearbox.lockstep_companions.append(Companion(controller))
 
 
 def make_nodes(gearbox_args, controller_args):
@@ -72,7 +89,7 @@ def make_nodes(gearbox_args, controller_args):
         if controller.executor_kind != "inline":
             raise SystemExit("lockstep_container: the controller's executor: expected polled "
                              "(the container takes its messages for it)")
-        gearbox.lockstep_companions.append(Companion(controller))
+        compose(gearbox, controller)
     return make
 
 

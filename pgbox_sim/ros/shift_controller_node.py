@@ -20,6 +20,8 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
+from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.serialization import deserialize_message
 
 from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, GearRequest, ShiftQuality,
                             ShiftStatus, SpeedSensors, TorqueCommand)
@@ -34,12 +36,17 @@ from ..control.temperature import (TABLE_FIELDS, TEMPERATURE_PREFIX, Temperature
 from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError
+from .command_wire import CdrReader
+from .commands import CommandError
 from .node_main import run_node
 from .polled import hand_back, polled_subscription, take_one, wait_for_messages
 from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
 from .stamps import seconds, set_stamp
 from .state_wire import CdrLayout, FixedLayoutReader, LayoutError
 
+#: the state subscription's QoS while the states are handed over (hand_states)
+HANDED_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                              reliability=STATE_QOS.reliability, durability=STATE_QOS.durability)
 SERVICE_EVERY_S = 0.02   # [s] polled: the executor's timer and services are served this often
 INPUTS_PER_POLL = 1000   # requests, driver inputs, sensor readings taken per poll, at most
 FAULT_STATUS = "shift_controller: fault code"   # the name of a fault code's diagnostic status
@@ -156,6 +163,17 @@ class ShiftControllerNode(Node):
         self._commanded = self.gearbox.commanded_elements
         self._commanded_names = [self._names[i] for i in self._commanded]
         self.rejected_states = 0
+        self.rejected_inputs = 0   # requests, driver inputs, readings that held no message
+        # composed with gearbox_sim in one process (ros/lockstep_container.py): its states
+        # handed over (hand_states, on_handed_state) rather than taken from the state
+        # subscription, and the replies handed to reply_sink(topic, data) while gearbox_sim's
+        # subscription is their only one (a reply is published as before once another node
+        # subscribes)
+        self.states_handed = False
+        self.reply_sink = None
+        # the clutch names of the states read by the reader's layout whose shape was checked
+        # (FixedLayoutReader: a layout's strings are one object, its lengths fixed)
+        self._checked_names = None
         self._pressures = PressureMessages(self._commanded_names)
         # messages taken on the driver's topics since the start (a lockstep container awaits
         # what a ~/step call names on them before the call's first tick)
@@ -176,11 +194,14 @@ class ShiftControllerNode(Node):
         self.executor_kind = "inline" if kind == "polled" else "single_threaded"
         subscribe = (self.create_subscription if kind == "single_threaded" else
                      lambda t, name, cb, qos: polled_subscription(self, t, name, qos,
-                                                                  callback=cb,
-                                                                  raw=t is GearboxState))
-        # polled: the states taken as bytes and read by one unpack (rclpy's conversion cost
-        # twice as much, docs/measured.md)
+                                                                  callback=cb, raw=True))
+        # polled: every message taken as bytes, the states read by one unpack (rclpy's
+        # conversion cost twice as much, docs/measured.md), the inputs by a CdrReader (an
+        # empty take of a typed subscription allocates a message: 2-4x a raw one)
         self._state_reader = FixedLayoutReader(GearboxState)
+        self._input_readers = {GearRequest: CdrReader(GearRequest),
+                               DriverInput: CdrReader(DriverInput),
+                               SpeedSensors: CdrReader(SpeedSensors)}
         # in the order a pass of the loop takes them: what the driver asked, then the state
         self._polled = [
             subscribe(GearRequest, "gear_request", self._on_request, COMMAND_QOS),
@@ -189,7 +210,9 @@ class ShiftControllerNode(Node):
             # the speed sensors, for the diagnosis's plausibility
             subscribe(SpeedSensors, "sensors", self._on_sensors, STATE_QOS)]
         requests, driver, _, sensors = self._polled
-        self._inputs = (requests, driver, sensors)   # taken before each state
+        # taken before each state: (subscription, its reader, its callback)
+        self._inputs = tuple((sub, self._input_readers.get(sub.msg_type), sub.callback)
+                             for sub in (requests, driver, sensors))
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
                                f"{', '.join(self.gearbox.label(g) for g in sorted(self.gearbox.gears))}")
 
@@ -244,6 +267,8 @@ class ShiftControllerNode(Node):
         states = self._polled[2]
         n = 0
         self._take_inputs()
+        if self.states_handed:   # they come by on_handed_state, not from the middleware
+            return 0
         got = take_one(states)
         while got is not None:
             self._on_state(self._state_reader.read(got[0]))
@@ -253,14 +278,63 @@ class ShiftControllerNode(Node):
                 self._take_inputs()
         return n
 
+    def hand_states(self):
+        """From now on the states come by :meth:`on_handed_state` (a lockstep container's
+        gearbox_sim hands each over). The state subscription stays in the graph, with a
+        queue of one: its copies are not taken, and Fast DDS inserts each sample into a
+        reader's queue in order, so a deep queue left full made every publish of the state
+        cost up to 15x more (``python -m pgbox_sim.tools.bench_state_queue``)."""
+        if self.states_handed:
+            return
+        self.states_handed = True
+        if self.executor_kind != "inline":
+            return
+        old = self._polled[2]
+        self._polled[2] = polled_subscription(
+            self, GearboxState, old.topic_name, HANDED_STATE_QOS, callback=old.callback,
+            raw=True)
+        hand_back(self, [old])
+        self.destroy_subscription(old)
+
+    def on_handed_state(self, data):
+        """A state handed over by gearbox_sim in this process (the bytes it published, or
+        the message): handled as a taken one, after what came before it."""
+        self._take_inputs()
+        self._on_state(self._state_reader.read(data) if isinstance(data, (bytes, bytearray))
+                       else data)
+
+    def _reply(self, pub, topic, data):
+        """Send a reply on `pub` (`topic` relative): handed to reply_sink while the one
+        subscription is gearbox_sim's in this process, else published."""
+        sink = self.reply_sink
+        if sink is not None and pub.get_subscription_count() <= 1:
+            sink(topic, data)
+        else:
+            pub.publish(data)
+
     def _take_inputs(self):
         """Take and handle the requests, the driver's inputs and the sensors' readings."""
-        for sub in self._inputs:   # each to its subscription's callback
+        for sub, reader, callback in self._inputs:   # each to its subscription's callback
             for _ in range(INPUTS_PER_POLL):
                 got = take_one(sub)
                 if got is None:
                     break
-                sub.callback(got[0])
+                try:
+                    msg = reader.read(got[0])
+                except CommandError as exc:
+                    self._warn_input(sub.topic_name, str(exc))
+                    continue
+                callback(msg if msg is not None else deserialize_message(got[0], sub.msg_type))
+
+    def _warn_input(self, topic, why):
+        """A message of `topic` that holds no whole message: counted, warned once a second
+        per topic, and ignored."""
+        self.rejected_inputs += 1
+        now = time.monotonic()
+        if now - self._warned.get(topic, -math.inf) >= 1.0:
+            self._warned[topic] = now
+            self.get_logger().warning(f"{topic}: message ignored: {why} "
+                                      f"({self.rejected_inputs} inputs ignored so far)")
 
     def destroy_node(self):
         if self.executor_kind == "inline":
@@ -298,14 +372,13 @@ class ShiftControllerNode(Node):
 
     def _state_problem(self, msg):
         """Why a state message cannot be used (another gearbox, bad values), or None."""
-        if list(msg.clutch_name) != self._names:
-            return (f"state.clutch_name {list(msg.clutch_name)} is not the config's "
-                    f"{self._names} (gearbox_config {self.gearbox.name})")
-        n_w, n_c = len(self.gearbox.inertia_names), len(self._names)
-        for field, n in (("speed", n_w), ("clutch_slip", n_c), ("clutch_torque", n_c),
-                         ("clutch_locked", n_c)):
-            if len(getattr(msg, field)) != n:
-                return f"state.{field} has {len(getattr(msg, field))} values, expected {n}"
+        names = msg.clutch_name
+        if names is not self._checked_names:   # (the same object: the same layout, checked)
+            why = self._shape_problem(msg)
+            if why is not None:
+                return why
+            if isinstance(names, tuple):   # a layout's constant: its lengths are fixed too
+                self._checked_names = names
         for field in ("speed", "clutch_slip", "clutch_torque"):
             values = getattr(msg, field)
             if math.isfinite(sum(values)):   # any NaN or infinity makes the sum one
@@ -315,6 +388,18 @@ class ShiftControllerNode(Node):
                 return f"state.{field} holds {bad[0]}"
         if not math.isfinite(msg.load_torque):
             return f"state.load_torque is {msg.load_torque}"
+        return None
+
+    def _shape_problem(self, msg):
+        """Why the names or lengths of a state are not the gearbox's, or None."""
+        if list(msg.clutch_name) != self._names:
+            return (f"state.clutch_name {list(msg.clutch_name)} is not the config's "
+                    f"{self._names} (gearbox_config {self.gearbox.name})")
+        n_w, n_c = len(self.gearbox.inertia_names), len(self._names)
+        for field, n in (("speed", n_w), ("clutch_slip", n_c), ("clutch_torque", n_c),
+                         ("clutch_locked", n_c)):
+            if len(getattr(msg, field)) != n:
+                return f"state.{field} has {len(getattr(msg, field))} values, expected {n}"
         return None
 
     def _on_state(self, msg):
@@ -343,7 +428,7 @@ class ShiftControllerNode(Node):
             cmd = TorqueCommand(torque=float(self._reduction_sent))
             stamp = msg.header.stamp   # a message's, or the reader's attribute object
             cmd.header.stamp.sec, cmd.header.stamp.nanosec = stamp.sec, stamp.nanosec
-            self.reduction_pub.publish(cmd)
+            self._reply(self.reduction_pub, "torque_reduction", cmd)
         if self.ctl.phase != self._phase:
             self._phase = self.ctl.phase
             if self._phase != "idle":
@@ -359,7 +444,7 @@ class ShiftControllerNode(Node):
             return
         self._last_keepalive = t
         stamp = msg.header.stamp   # the state this command answers
-        self.pressure_pub.publish(self._pressures.message(
+        self._reply(self.pressure_pub, "clutch_pressures", self._pressures.message(
             stamp.sec, stamp.nanosec, [float(p[i]) for i in self._commanded]))
 
     def _publish_fault(self, ev):
@@ -407,6 +492,7 @@ class ShiftControllerNode(Node):
             st.message = "fault codes: " + ", ".join(c.code for c in codes)
         values = dict(phase=self.ctl.phase, gear=str(self.ctl.gear),
                       rejected_states=str(self.rejected_states),
+                      rejected_inputs=str(self.rejected_inputs),
                       fault_codes=", ".join(c.code for c in codes) or "none",
                       **{f"requests_{k}": str(v) for k, v in counts.items()})
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]

@@ -12,7 +12,7 @@ from pgbox_msgs.srv import Step  # noqa: E402
 
 from pgbox_sim.model.config_files import config_path  # noqa: E402
 from pgbox_sim.ros.gearbox_node import GearboxSimNode  # noqa: E402
-from pgbox_sim.ros.lockstep_container import Companion, split_arguments  # noqa: E402
+from pgbox_sim.ros.lockstep_container import compose, split_arguments  # noqa: E402
 from pgbox_sim.ros.shift_controller_node import ShiftControllerNode  # noqa: E402
 
 NS = "/composed_test"
@@ -28,27 +28,34 @@ CONTROLLER_ARGS = ["--ros-args", "-r", f"__ns:={NS}",
                    "-p", "reply_every_state:=true"]
 
 
-def test_the_composed_controller_answers_every_state_in_the_nodes_thread(context):
-    """A ~/step of 200 ticks called directly, nothing spinning: each tick waits for the
-    controller's reply to the state before (lockstep_reply_timeout 5 s), which only the
-    companion's polls in the node's own thread can give; every state is handled once."""
+def _composed(context):
     gearbox = GearboxSimNode(context=context, cli_args=GEARBOX_ARGS, use_global_arguments=False)
     controller = ShiftControllerNode(context=context, cli_args=CONTROLLER_ARGS,
                                      use_global_arguments=False)
+    compose(gearbox, controller)
+    companion = gearbox.lockstep_companions[-1]
+    handled = []
+    handed = companion.state
+    companion.state = lambda msg: (handled.append(msg), handed(msg))
+    return gearbox, controller, companion, handled
+
+
+def test_the_composed_controller_answers_every_state_in_the_nodes_thread(context):
+    """A ~/step of 200 ticks called directly, nothing spinning: each tick waits for the
+    controller's reply to the state before (lockstep_reply_timeout 5 s), which only the
+    companion in the node's own thread can give; every state is handed over and handled
+    once, and every reply handed back (nothing else subscribes them)."""
+    gearbox, controller, companion, handled = _composed(context)
     try:
-        companion = Companion(controller)
-        handled = []
-        companion.poll = lambda: handled.append(controller.poll_queued())
-        gearbox.lockstep_companions.append(companion)
         response = gearbox._on_step(Step.Request(ticks=200), Step.Response())
         assert response.success, response.message
-        assert sum(handled) == 200 and abs(response.sim_time - 0.2) < 1e-9
-        # the reply to the call's last state was sent in the call (in Fast DDS it is there
-        # already: a writer hands its sample to a reader of the same process in its call)
-        end = time.monotonic() + 2.0
-        while not gearbox._replies.ready() and time.monotonic() < end:
-            gearbox._intake.take()
+        assert len(handled) == 200 and abs(response.sim_time - 0.2) < 1e-9
+        # the reply to the call's last state came back in the call
         assert gearbox._replies.due() == pytest.approx(0.2) and gearbox._replies.ready()
+        assert gearbox._tallies["clutch_pressures"].taken == 200
+        assert controller.pressure_pub.get_subscription_count() == 1   # gearbox_sim's
+        # the controller's state subscription is in the graph, its copies not taken
+        assert controller.poll_queued() == 0
         # an input the step names is awaited on the companion's subscription too
         assert companion.taken == {"gear_request": 0, "driver_input": 0}
         companion.taken["driver_input"] = -1   # as if the bench's message had not come yet
@@ -57,6 +64,47 @@ def test_the_composed_controller_answers_every_state_in_the_nodes_thread(context
         assert not response.success and "driver_input" in response.message
         assert "-1 taken" in response.message
     finally:
+        controller.destroy_node()
+        gearbox.destroy_node()
+
+
+def test_replies_are_published_once_another_node_subscribes_them(context):
+    """With another subscriber of clutch_pressures the controller publishes its replies as a
+    process of its own does: that node gets every one, and gearbox_sim takes each once, from
+    the middleware (none handed over twice)."""
+    from pgbox_msgs.msg import ClutchPressures
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from pgbox_sim.ros.polled import polled_subscription, take_queued
+    gearbox, controller, companion, handled = _composed(context)
+    observer = rclpy.create_node("observer", namespace=NS, context=context)
+    try:
+        sub = polled_subscription(observer, ClutchPressures, "clutch_pressures",
+                                  QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        end = time.monotonic() + 10.0
+        while controller.pressure_pub.get_subscription_count() < 2 and time.monotonic() < end:
+            time.sleep(0.01)
+        assert controller.pressure_pub.get_subscription_count() == 2
+        handed = []
+        sink = controller.reply_sink
+        controller.reply_sink = lambda topic, data: (handed.append(topic), sink(topic, data))
+        response = gearbox._on_step(Step.Request(ticks=100), Step.Response())
+        assert response.success, response.message
+        assert len(handled) == 100 and not handed
+        # the reply to the call's last state is queued for the next tick's take
+        assert gearbox._tallies["clutch_pressures"].taken == 99
+        gearbox._intake.take()
+        assert gearbox._tallies["clutch_pressures"].taken == 100 and gearbox._replies.ready()
+        seen = []
+        end = time.monotonic() + 5.0
+        while len(seen) < 100 and time.monotonic() < end:
+            seen += [m for m, _ in take_queued(sub, 1000)]
+            time.sleep(0.01)
+        stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in seen]
+        assert stamps == pytest.approx([(k + 1) * 1e-3 for k in range(100)], abs=1e-9)
+    finally:
+        observer.destroy_node()
         controller.destroy_node()
         gearbox.destroy_node()
 

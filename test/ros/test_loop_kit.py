@@ -521,3 +521,29 @@ def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_
     assert proc.poll() is None
     log = procs.log("controller")
     assert "state.clutch_name ['A', 'B']" in log and "state.speed has 3 values" in log
+
+
+def test_controller_ignores_a_cut_gear_request_and_counts_it(procs, driver_factory):
+    """The polled controller takes its inputs as bytes: one that holds no whole message is
+    warned about, counted in its diagnostics, and the node goes on taking requests."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import serialize_message
+    ns = "/kitcut"
+    proc = procs.start("controller", *controller_args(ns))
+    drv = driver_factory(ns)
+    diags = []
+    drv.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = drv.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
+    assert drv.wait_for(lambda: pub.get_subscription_count() >= 1, 20.0)
+    whole = serialize_message(GearRequest(gear=2))
+
+    def counted():
+        mine = [d.status[0] for d in diags if d.status and d.status[0].name == "shift_controller"]
+        return mine and int({kv.key: kv.value for kv in mine[-1].values}["rejected_inputs"]) >= 1
+    end = time.monotonic() + 15.0   # repeat: the first ones may go before the match is complete
+    while not counted() and time.monotonic() < end:
+        pub.publish(whole[:-3])   # cut inside the header.frame_id length
+        drv.wait_for(counted, 0.3)
+    assert counted(), procs.log("controller")
+    assert proc.poll() is None
+    assert "gear_request: message ignored: " in procs.log("controller")
