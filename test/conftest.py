@@ -36,7 +36,8 @@ os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(CONFIG / "dds" / "fa
 # one xdist worker, one after another as before (the demos look for their processes
 # machine-wide, the realtime ones want a core), and the offline tests on the other core, with
 # the colcon build (a cmake build; its node runs in that worker's own DDS domain).
-ROS_GROUP = ("ros/", "tools/test_suite_ros.py", "tools/test_preloaded_nodes.py")
+ROS_GROUP = ("ros/", "tools/test_suite_ros.py", "tools/test_preloaded_nodes.py",
+             "tools/test_bench_state_queue.py")
 COLCON_GROUP = ("test_colcon.py",)
 
 

@@ -303,6 +303,9 @@ class _Bench:
         polled = time.monotonic()
         while not future.done() and time.monotonic() < end:
             self.spin(0.01)
+            # the states as they come: Fast DDS inserts each sample into the reader's queue
+            # in order, at a cost that grows with the samples queued (bench_state_queue)
+            self.take()
             if dead is not None and time.monotonic() - polled > 0.1:
                 polled = time.monotonic()
                 if dead() is not None:
