@@ -1,5 +1,6 @@
 """The message types of the bags: ROS 2 Jazzy's and pgbox_msgs', for the rosbags library
 (the reader, the recorder and the repair share it)."""
+import functools
 from pathlib import Path
 
 from ..model.config_files import SOURCE_TREE
@@ -20,12 +21,21 @@ def msg_dir():
     return SOURCE_MSG_DIR
 
 
-def typestore():
-    """A rosbags typestore of ROS 2 Jazzy plus the pgbox_msgs messages."""
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-    store = get_typestore(Stores.ROS2_JAZZY)
+@functools.lru_cache(maxsize=None)
+def _message_types():
+    """The pgbox_msgs definitions parsed by rosbags (once a process: a bench run opens a
+    typestore for each case's bag)."""
+    from rosbags.typesys import get_types_from_msg
     types = {}
     for path in sorted(msg_dir().glob("*.msg")):
         types.update(get_types_from_msg(path.read_text(), f"{MSG_PACKAGE}/msg/{path.stem}"))
-    store.register(types)
+    return types
+
+
+def typestore():
+    """A rosbags typestore of ROS 2 Jazzy plus the pgbox_msgs messages (a new one each
+    call: a reader registers a bag's own definitions into it)."""
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(dict(_message_types()))
     return store

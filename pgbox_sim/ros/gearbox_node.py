@@ -482,6 +482,15 @@ class GearboxSimNode(Node):
         self._held = None
         return True
 
+    def _companion_not_ready(self):
+        """What a lockstep companion's start_after_subscribers still waits for, or None."""
+        for c in self.lockstep_companions:
+            not_ready = getattr(c, "not_ready", None)
+            held = not_ready() if not_ready is not None else None
+            if held is not None:
+                return held
+        return None
+
     def _on_clock(self, msg):
         if not self._subscribers_ready():
             return   # the first clock message after the hold sets the time offset
@@ -569,6 +578,8 @@ class GearboxSimNode(Node):
             response.message = (f"not started: state has {self.state_pub.get_subscription_count()}"
                                 f" of the {self._held} matched subscriptions that "
                                 f"start_after_subscribers asks for; call again")
+        elif (held := self._companion_not_ready()) is not None:
+            response.success, response.message = False, f"not started: {held}; call again"
         elif (missing := self._await_inputs(request.awaited_topics,
                                             request.awaited_counts)) is not None:
             response.success, response.message = False, missing[1]

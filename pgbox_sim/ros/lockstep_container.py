@@ -26,7 +26,10 @@ checks, the same run (``test/tools/test_suite_ros.py`` compares the bags with th
 separate processes).
 
 Between ``~/step`` calls the controller takes what comes (gear requests, the driver's
-inputs) every :data:`IDLE_POLL_S`. The container runs lockstep only: in realtime the
+inputs) every :data:`IDLE_POLL_S`: the executor wakes at once for a call, but each of its
+waits costs about 0.5 ms of CPU with the two nodes' services, so it waits no more often than
+that (a gear request between calls is answered within it; the inputs a call awaits are taken
+when it comes). The container runs lockstep only: in realtime the
 controller must keep up with the node's own clock, as a process of its own does.
 """
 import sys
@@ -37,7 +40,7 @@ from .gearbox_node import GIL_SWITCH_INTERVAL_S, GearboxSimNode
 from .node_main import run_nodes
 from .shift_controller_node import ShiftControllerNode
 
-IDLE_POLL_S = 0.001   # [s] between ~/step calls: how often the controller takes what came
+IDLE_POLL_S = 0.01   # [s] between ~/step calls: how often the controller takes what came
 SPLIT = "--controller"  # the argument between the two nodes' arguments
 
 
@@ -62,12 +65,14 @@ def split_arguments(argv):
 class Companion:
     """The controller as gearbox_sim's lockstep companion: ``state(msg)`` handles a state
     handed over, ``poll()`` takes and handles the inputs that have come to it; ``taken``
-    counts its messages by topic."""
+    counts its messages by topic; ``not_ready()`` says what holds the clock (its
+    start_after_subscribers), or None."""
 
     def __init__(self, controller):
         self.state = controller.on_handed_state
         self.poll = controller.poll_queued
         self.taken = controller.taken
+        self.not_ready = controller.writers_matched   # None, or what holds the clock
 
 
 def compose(gearbox, controller):

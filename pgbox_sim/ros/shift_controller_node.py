@@ -47,6 +47,7 @@ from .state_wire import CdrLayout, FixedLayoutReader, LayoutError
 #: the state subscription's QoS while the states are handed over (hand_states)
 HANDED_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                               reliability=STATE_QOS.reliability, durability=STATE_QOS.durability)
+REPLY_ROUTE_S = 0.1   # [s] wall: composed, a reply's subscriptions counted this often
 SERVICE_EVERY_S = 0.02   # [s] polled: the executor's timer and services are served this often
 INPUTS_PER_POLL = 1000   # requests, driver inputs, sensor readings taken per poll, at most
 FAULT_STATUS = "shift_controller: fault code"   # the name of a fault code's diagnostic status
@@ -103,6 +104,12 @@ class ShiftControllerNode(Node):
             description="pressure commands per simulated second when idle [Hz]"))
         self.declare_parameter("reply_every_state", False, ParameterDescriptor(
             description="command after every state, also when idle (for lockstep co-simulation)"))
+        self.declare_parameter("start_after_subscribers", 0, ParameterDescriptor(
+            description="composed with gearbox_sim in a lockstep container: its ~/step answers "
+                        "'not started' until shift_status and /diagnostics each have this "
+                        "many matched subscriptions (what a writer has matched is seen only "
+                        "in its own process); 0: no wait",
+            read_only=True))
         self.declare_parameter("executor", "polled", ParameterDescriptor(
             description="polled: the node's own loop waits on its four subscriptions and "
                         "takes each message (a fraction of the CPU per state); "
@@ -171,6 +178,8 @@ class ShiftControllerNode(Node):
         # subscribes)
         self.states_handed = False
         self.reply_sink = None
+        self._reply_routes = {}   # topic -> (monotonic [s] counted, handed over)
+        self._held_for = int(self.get_parameter("start_after_subscribers").value)
         # the clutch names of the states read by the reader's layout whose shape was checked
         # (FixedLayoutReader: a layout's strings are one object, its lengths fixed)
         self._checked_names = None
@@ -278,6 +287,20 @@ class ShiftControllerNode(Node):
                 self._take_inputs()
         return n
 
+    def writers_matched(self):
+        """None when shift_status and /diagnostics each have start_after_subscribers matched
+        subscriptions (from then on, always None), else what is still missing."""
+        if self._held_for <= 0:
+            return None
+        for pub in (self.status_pub, self.diag_pub):
+            have = pub.get_subscription_count()
+            if have < self._held_for:
+                return (f"{pub.topic_name} of {self.get_fully_qualified_name()} has {have} of "
+                        f"the {self._held_for} matched subscriptions its "
+                        f"start_after_subscribers asks for")
+        self._held_for = 0
+        return None
+
     def hand_states(self):
         """From now on the states come by :meth:`on_handed_state` (a lockstep container's
         gearbox_sim hands each over). The state subscription stays in the graph, with a
@@ -305,12 +328,19 @@ class ShiftControllerNode(Node):
 
     def _reply(self, pub, topic, data):
         """Send a reply on `pub` (`topic` relative): handed to reply_sink while the one
-        subscription is gearbox_sim's in this process, else published."""
+        subscription is gearbox_sim's in this process, else published. The subscriptions
+        are counted every REPLY_ROUTE_S of wall time (a count costs as much as the
+        hand-over; a node that has just subscribed gets the replies from then on)."""
         sink = self.reply_sink
-        if sink is not None and pub.get_subscription_count() <= 1:
-            sink(topic, data)
-        else:
-            pub.publish(data)
+        if sink is not None:
+            now = time.monotonic()
+            route = self._reply_routes.get(topic)
+            if route is None or now - route[0] >= REPLY_ROUTE_S:
+                route = self._reply_routes[topic] = (now, pub.get_subscription_count() <= 1)
+            if route[1]:
+                sink(topic, data)
+                return
+        pub.publish(data)
 
     def _take_inputs(self):
         """Take and handle the requests, the driver's inputs and the sensors' readings."""

@@ -53,6 +53,7 @@ QUIET_STEP_TICKS = 1000     # at most per call where the script waits on time al
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
 #: the bench's publishers by what they send -> their topic (relative to the namespace)
+SETTLE_S = 0.5   # [s] wall: a controller's writers matched to the bench's readers by then
 SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
                "load": "load_torque", "input_torque": "input_torque"}
 PHASE_WORD = re.compile(r"(\w+) phase$")
@@ -163,7 +164,9 @@ def _container_command(suite, case, ns):
     """The container's command line: gearbox_sim's arguments, then the controller's."""
     return (_python_module("pgbox_sim.ros.lockstep_container")
             + _node_args(suite, case, ns, realtime=False)
-            + ["--controller"] + _example_args(suite, ns))
+            + ["--controller"] + _example_args(suite, ns)
+            # the clock held until its writers have matched the bench's readers
+            + ["-p", "start_after_subscribers:=1"])
 
 
 def _example_args(suite, ns):
@@ -204,7 +207,10 @@ class _Bench:
 
         from ..ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
         from ..ros.record import GEARBOX_TOPICS, message_class
-        self.node = rclpy.create_node("pgbox_test_bench", namespace=ns, context=context)
+        # no parameter services: nothing sets the bench's parameters, and each spin's wait
+        # set is a third of the cost without them (237 -> 80 us of CPU: docs/measured.md)
+        self.node = rclpy.create_node("pgbox_test_bench", namespace=ns, context=context,
+                                      start_parameter_services=False)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         node = self.node
@@ -376,9 +382,12 @@ class _Bench:
         self.node.destroy_node()
 
 
-def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout):
+def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, settle_s=SETTLE_S):
     """Until gearbox_sim's step service (lockstep) is there, the controller has subscribed
-    to the state and both sides of every topic are matched (`timeout` [s] of wall time)."""
+    to the state and every topic is matched on the bench's side (`timeout` [s] of wall
+    time), then `settle_s` [s] for the other side's matches: what a controller's writers have
+    matched is seen only in its process (a lockstep container holds its clock until they
+    have: settle_s 0)."""
     end = time.monotonic() + timeout
     node = bench.node
 
@@ -408,7 +417,8 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout):
                                f"{procs.tail(name)}")
         what = missing()
         if what is None:
-            bench.spin(0.5)   # the last matches seen from the other side as well
+            if settle_s > 0.0:
+                bench.spin(settle_s)   # the last matches seen from the other side as well
             bench.subscribe_state()
             return
         bench.spin(0.05)
@@ -469,7 +479,8 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
             if ctl is not None:
                 procs.start("controller", ctl)
             procs.start("gearbox_sim", _node_command(suite, case, ns, realtime))
-        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout)
+        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout,
+                      settle_s=0.0 if composed(suite, realtime) else SETTLE_S)
         record_steps = _drive(bench, procs, suite, case, realtime)
     finally:
         procs.stop()
@@ -529,7 +540,7 @@ def _drive(bench, procs, suite, case, realtime):
             start_end = time.monotonic() + suite.start_timeout
             while done == 0 and resp is not None and not resp.success and \
                     resp.message.startswith("not started") and time.monotonic() < start_end:
-                bench.spin(0.05)   # the node's side of the matches is still under way
+                bench.spin(0.01)   # the node's side of the matches is still under way
                 resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead)
             if resp is None or not resp.success:
                 dead = procs.dead()

@@ -69,40 +69,46 @@ def test_the_composed_controller_answers_every_state_in_the_nodes_thread(context
 
 
 def test_replies_are_published_once_another_node_subscribes_them(context):
-    """With another subscriber of clutch_pressures the controller publishes its replies as a
-    process of its own does: that node gets every one, and gearbox_sim takes each once, from
-    the middleware (none handed over twice)."""
+    """Handed over while gearbox_sim's subscription is their only one; once another node
+    subscribes clutch_pressures (and the route is counted again, REPLY_ROUTE_S later) the
+    controller publishes them as a process of its own does: that node gets every one, and
+    gearbox_sim takes each once, from the middleware (none handed over as well)."""
     from pgbox_msgs.msg import ClutchPressures
 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from pgbox_sim.ros.polled import polled_subscription, take_queued
+    from pgbox_sim.ros.shift_controller_node import REPLY_ROUTE_S
     gearbox, controller, companion, handled = _composed(context)
+    handed = []
+    sink = controller.reply_sink
+    controller.reply_sink = lambda topic, data: (handed.append(topic), sink(topic, data))
     observer = rclpy.create_node("observer", namespace=NS, context=context)
     try:
+        response = gearbox._on_step(Step.Request(ticks=10), Step.Response())
+        assert response.success, response.message
+        assert handed == ["clutch_pressures"] * 10
         sub = polled_subscription(observer, ClutchPressures, "clutch_pressures",
                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
         end = time.monotonic() + 10.0
         while controller.pressure_pub.get_subscription_count() < 2 and time.monotonic() < end:
             time.sleep(0.01)
         assert controller.pressure_pub.get_subscription_count() == 2
-        handed = []
-        sink = controller.reply_sink
-        controller.reply_sink = lambda topic, data: (handed.append(topic), sink(topic, data))
+        time.sleep(REPLY_ROUTE_S)
         response = gearbox._on_step(Step.Request(ticks=100), Step.Response())
         assert response.success, response.message
-        assert len(handled) == 100 and not handed
+        assert len(handled) == 110 and len(handed) == 10
         # the reply to the call's last state is queued for the next tick's take
-        assert gearbox._tallies["clutch_pressures"].taken == 99
+        assert gearbox._tallies["clutch_pressures"].taken == 109
         gearbox._intake.take()
-        assert gearbox._tallies["clutch_pressures"].taken == 100 and gearbox._replies.ready()
+        assert gearbox._tallies["clutch_pressures"].taken == 110 and gearbox._replies.ready()
         seen = []
         end = time.monotonic() + 5.0
         while len(seen) < 100 and time.monotonic() < end:
             seen += [m for m, _ in take_queued(sub, 1000)]
             time.sleep(0.01)
         stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in seen]
-        assert stamps == pytest.approx([(k + 1) * 1e-3 for k in range(100)], abs=1e-9)
+        assert stamps == pytest.approx([(k + 11) * 1e-3 for k in range(100)], abs=1e-9)
     finally:
         observer.destroy_node()
         controller.destroy_node()
