@@ -115,6 +115,39 @@ def test_replies_are_published_once_another_node_subscribes_them(context):
         gearbox.destroy_node()
 
 
+def test_the_clock_waits_for_the_controllers_writers_to_match(context):
+    """start_after_subscribers: 1 on the composed controller: ~/step answers 'not started',
+    naming the topic, until shift_status and /diagnostics each have a matched subscription
+    (a bench's readers); then it steps."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from pgbox_msgs.msg import ShiftStatus
+
+    from pgbox_sim.ros.qos import EVENT_QOS
+    gearbox = GearboxSimNode(context=context, cli_args=GEARBOX_ARGS, use_global_arguments=False)
+    controller = ShiftControllerNode(context=context, cli_args=CONTROLLER_ARGS + [
+        "-p", "start_after_subscribers:=1"], use_global_arguments=False)
+    compose(gearbox, controller)
+    bench = rclpy.create_node("bench", namespace=NS, context=context)
+    try:
+        response = gearbox._on_step(Step.Request(ticks=5), Step.Response())
+        assert not response.success and response.message.startswith("not started")
+        assert f"{NS}/shift_status" in response.message and "0 of the 1" in response.message
+        bench.create_subscription(ShiftStatus, "shift_status", lambda m: None, EVENT_QOS)
+        bench.create_subscription(DiagnosticArray, "/diagnostics", lambda m: None, 10)
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end:
+            response = gearbox._on_step(Step.Request(ticks=5), Step.Response())
+            if response.success:
+                break
+            time.sleep(0.01)
+        assert response.success, response.message
+        assert abs(response.sim_time - 0.005) < 1e-9
+    finally:
+        bench.destroy_node()
+        controller.destroy_node()
+        gearbox.destroy_node()
+
+
 @pytest.mark.parametrize("argv, words", [
     (["--ros-args", "-p", "clock_mode:=lockstep"], ["--controller", "0 times"]),
     (["--ros-args", "--controller", "--ros-args"], ["clock_mode", "not given"]),
