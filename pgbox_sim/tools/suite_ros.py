@@ -38,6 +38,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 from ..control.demo_script import ScriptRunner
 from ..control.shift_quality import shift_reports
@@ -53,7 +54,7 @@ QUIET_STEP_TICKS = 1000     # at most per call where the script waits on time al
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
 #: the bench's publishers by what they send -> their topic (relative to the namespace)
-SETTLE_S = 0.5   # [s] wall: a controller's writers matched to the bench's readers by then
+SETTLE_S = 0.5   # [s] wall: the other side of the matches (a controller's writers, ~/step's replies)
 SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
                "load": "load_torque", "input_torque": "input_torque"}
 PHASE_WORD = re.compile(r"(\w+) phase$")
@@ -244,6 +245,7 @@ class _Bench:
                                                           typestore=store)
                           for key, topic in SENT_TOPICS.items()}
         self.last_raw, self.states, self.events = None, 0, []
+        self.answers_lost = 0   # ~/step answers that did not come for calls that ran
         self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
         self.sent = SentInputs()   # what it published (a ~/step call awaits it)
 
@@ -301,19 +303,36 @@ class _Bench:
         from rclpy.serialization import deserialize_message
         return deserialize_message(self.last_raw, self.GearboxState)
 
-    def step(self, ticks, timeout, dead=None):
-        """Advance `ticks` in lockstep; the response (None if the call timed out, or at once
-        when `dead()`, polled every 0.1 s, says a process it waits on has ended)."""
+    def step(self, ticks, timeout, dead=None, silence_s=math.inf):
+        """Advance `ticks` in lockstep; the response: None if the call timed out, if neither
+        a state nor the answer came for `silence_s` [s] (a live call publishes a state each
+        tick, or answers once its waits time out), or at once when `dead()`, polled every
+        0.1 s, says a process it waits on has ended.
+
+        An answer lost on the way (rmw_fastrtps drops one to a client whose reply reader the
+        server has not matched yet: "client will not receive response" in the node's log) is
+        not waited for: when every state of the call has come and no answer for
+        ANSWER_TIMEOUT_S more, the call ran, and a success is returned
+        (:attr:`answers_lost` counts them)."""
         future = self.step_client.call_async(self.sent.step_request(ticks))
         end = time.monotonic() + timeout
-        polled = time.monotonic()
+        polled = heard = time.monotonic()
+        last_state = self.states + ticks   # the count once the call's states have all come
         while not future.done() and time.monotonic() < end:
             self.spin(0.01)
             # the states as they come: Fast DDS inserts each sample into the reader's queue
             # in order, at a cost that grows with the samples queued (bench_state_queue)
-            self.take()
-            if dead is not None and time.monotonic() - polled > 0.1:
-                polled = time.monotonic()
+            now = time.monotonic()
+            if self.take():
+                heard = now
+            elif self.states >= last_state and now - heard > ANSWER_TIMEOUT_S:
+                self.answers_lost += 1
+                return SimpleNamespace(success=True, message="",
+                                       sim_time=stamp_s(self.newest().header))
+            elif now - heard > silence_s:
+                return None
+            if dead is not None and now - polled > 0.1:
+                polled = now
                 if dead() is not None:
                     return None
         return future.result() if future.done() else None
@@ -385,9 +404,10 @@ class _Bench:
 def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, settle_s=SETTLE_S):
     """Until gearbox_sim's step service (lockstep) is there, the controller has subscribed
     to the state and every topic is matched on the bench's side (`timeout` [s] of wall
-    time), then `settle_s` [s] for the other side's matches: what a controller's writers have
-    matched is seen only in its process (a lockstep container holds its clock until they
-    have: settle_s 0)."""
+    time), then `settle_s` [s] for the other side's matches, which are seen only in the
+    other process: the controller's writers to the bench's readers (a lockstep container
+    also holds its clock until they have), and ~/step's reply writer to the bench's client,
+    without which the first answer is dropped."""
     end = time.monotonic() + timeout
     node = bench.node
 
@@ -479,8 +499,7 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
             if ctl is not None:
                 procs.start("controller", ctl)
             procs.start("gearbox_sim", _node_command(suite, case, ns, realtime))
-        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout,
-                      settle_s=0.0 if composed(suite, realtime) else SETTLE_S)
+        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout)
         record_steps = _drive(bench, procs, suite, case, realtime)
     finally:
         procs.stop()
@@ -522,6 +541,9 @@ def _drive(bench, procs, suite, case, realtime):
     t = 0.0
     period = 1.0 / float(suite.node.get("rate_hz", 1000.0))
     n_total = int(round(case.duration / period))
+    # [s] wall: a live call publishes a state each tick, or answers once the node's wait for
+    # a reply or for the inputs it awaits has timed out
+    silence = max(REPLY_TIMEOUT_S, float(suite.node.get("lockstep_input_timeout", 10.0))) + 5.0
     done = 0
     while done < n_total:
         if realtime:
@@ -536,17 +558,19 @@ def _drive(bench, procs, suite, case, realtime):
             done = bench.states
         else:
             n = min(_quiet_ticks(runner, t, period), n_total - done)
-            resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead)
+            resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead, silence)
             start_end = time.monotonic() + suite.start_timeout
             while done == 0 and resp is not None and not resp.success and \
                     resp.message.startswith("not started") and time.monotonic() < start_end:
                 bench.spin(0.01)   # the node's side of the matches is still under way
-                resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead)
+                resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead, silence)
             if resp is None or not resp.success:
                 dead = procs.dead()
                 why = (f"{dead[0]} ended with exit status {dead[1]}: {procs.tail(dead[0])}"
                        if dead else (resp.message if resp is not None else
-                                     "gearbox_sim did not answer ~/step"))
+                                     f"gearbox_sim did not answer ~/step and sent no state "
+                                     f"for {silence:g} s (its answer lost? its log: "
+                                     f"{procs.log_dir})"))
                 raise CaseRunError(f"at t = {done * period:.3f} s: {why}")
             done += n
             # every state of the call has come (the node published them before it answered)

@@ -1,0 +1,59 @@
+"""The bench's ~/step call (tools/suite_ros.py, _Bench.step) when the answer does not come:
+a call whose states have all come has run, and its lost answer is not waited for; a call
+that sends neither a state nor an answer is given up after the silence allowed, not after
+the call's whole timeout."""
+import time
+from types import SimpleNamespace
+
+import pytest
+
+pytest.importorskip("pgbox_msgs")
+from pgbox_sim.ros.lockstep_inputs import SentInputs  # noqa: E402
+from pgbox_sim.tools import suite_ros  # noqa: E402
+
+
+class _NeverAnswered:
+    def done(self):
+        return False
+
+
+def _bench(states_per_take):
+    """A bench whose ~/step answer never comes and whose takes bring `states_per_take` states
+    each (then none)."""
+    bench = object.__new__(suite_ros._Bench)
+    bench.step_client = SimpleNamespace(call_async=lambda request: _NeverAnswered())
+    bench.sent, bench.states, bench.answers_lost = SentInputs(), 0, 0
+    queue = list(states_per_take)
+    bench.spin = lambda seconds: time.sleep(0.001)
+
+    def take():
+        n = queue.pop(0) if queue else 0
+        bench.states += n
+        return n
+    bench.take = take
+    stamp = SimpleNamespace(sec=0, nanosec=30_000_000)
+    bench.newest = lambda: SimpleNamespace(header=SimpleNamespace(stamp=stamp))
+    return bench
+
+
+def test_a_call_whose_states_have_all_come_ran_though_its_answer_was_lost(monkeypatch):
+    monkeypatch.setattr(suite_ros, "ANSWER_TIMEOUT_S", 0.2)
+    bench = _bench([10, 10, 10])
+    t0 = time.monotonic()
+    resp = bench.step(30, timeout=60.0, silence_s=30.0)
+    assert resp is not None and resp.success and resp.sim_time == pytest.approx(0.03)
+    assert bench.answers_lost == 1 and time.monotonic() - t0 < 5.0
+
+
+def test_a_call_short_of_its_states_is_not_taken_for_done(monkeypatch):
+    monkeypatch.setattr(suite_ros, "ANSWER_TIMEOUT_S", 0.2)
+    bench = _bench([10, 10])
+    assert bench.step(30, timeout=60.0, silence_s=0.5) is None   # 20 of 30: silence
+    assert bench.answers_lost == 0
+
+
+def test_a_call_that_sends_nothing_is_given_up_after_the_silence():
+    bench = _bench([])
+    t0 = time.monotonic()
+    assert bench.step(1000, timeout=10030.0, silence_s=0.3) is None
+    assert time.monotonic() - t0 < 5.0 and bench.answers_lost == 0
