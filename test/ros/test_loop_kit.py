@@ -494,28 +494,45 @@ def test_make_demo_drives_the_car_from_standstill_through_every_gear(tmp_path):
     assert np.all(actual <= np.maximum.accumulate(command) + 1e-6)
 
 
-def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_factory):
+def controller_fed(procs, driver_factory, ns, msg_type, topic, qos):
+    """The example controller under `ns`, a driver with its diagnostics collected, and a
+    publisher of `topic` matched to it: ``(process, driver, diagnostics, publisher)``."""
     from diagnostic_msgs.msg import DiagnosticArray
-    ns = "/kitbad"
     proc = procs.start("controller", *controller_args(ns))
     drv = driver_factory(ns)
     diags = []
     drv.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = drv.node.create_publisher(GearboxState, "state", STATE_QOS)
+    pub = drv.node.create_publisher(msg_type, topic, qos)
     assert drv.wait_for(lambda: pub.get_subscription_count() >= 1, 20.0)
+    return proc, drv, diags, pub
+
+
+def controller_count(diags, key):
+    """The number `key` of the controller's newest diagnostics among `diags` (0: none yet)."""
+    mine = [d.status[0] for d in diags if d.status and d.status[0].name == "shift_controller"]
+    return int({kv.key: kv.value for kv in mine[-1].values}[key]) if mine else 0
+
+
+def publish_until(drv, publish, done, seconds=15.0):
+    """`publish()` again every 0.3 s until `done()` (the first messages may go before the
+    match is complete)."""
+    end = time.monotonic() + seconds
+    while not done() and time.monotonic() < end:
+        publish()
+        drv.wait_for(done, 0.3)
+
+
+def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_factory):
+    proc, drv, diags, pub = controller_fed(procs, driver_factory, "/kitbad", GearboxState,
+                                           "state", STATE_QOS)
     bad = [GearboxState(clutch_name=["A", "B"]),
            GearboxState(clutch_name=[f"F{i}" for i in range(1, 7)], speed=[1.0] * 3),
            GearboxState(clutch_name=[f"F{i}" for i in range(1, 7)], speed=[math.nan] * 8,
                         clutch_slip=[0.0] * 6, clutch_torque=[0.0] * 6,
                         clutch_locked=[False] * 6)]
     def ignored():
-        mine = [d.status[0] for d in diags if d.status and d.status[0].name == "shift_controller"]
-        return mine and int({kv.key: kv.value for kv in mine[-1].values}["rejected_states"]) >= 3
-    end = time.monotonic() + 15.0   # repeat: the first ones may go before the match is complete
-    while not ignored() and time.monotonic() < end:
-        for msg in bad:
-            pub.publish(msg)
-        drv.wait_for(ignored, 0.3)
+        return controller_count(diags, "rejected_states") >= 3
+    publish_until(drv, lambda: [pub.publish(msg) for msg in bad], ignored)
     assert ignored(), procs.log("controller")
     assert not drv.commands   # nothing commanded from a state it could not use
     assert proc.poll() is None
@@ -526,24 +543,14 @@ def test_controller_ignores_states_of_another_gearbox_and_says_so(procs, driver_
 def test_controller_ignores_a_cut_gear_request_and_counts_it(procs, driver_factory):
     """The polled controller takes its inputs as bytes: one that holds no whole message is
     warned about, counted in its diagnostics, and the node goes on taking requests."""
-    from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.serialization import serialize_message
-    ns = "/kitcut"
-    proc = procs.start("controller", *controller_args(ns))
-    drv = driver_factory(ns)
-    diags = []
-    drv.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    pub = drv.node.create_publisher(GearRequest, "gear_request", COMMAND_QOS)
-    assert drv.wait_for(lambda: pub.get_subscription_count() >= 1, 20.0)
+    proc, drv, diags, pub = controller_fed(procs, driver_factory, "/kitcut", GearRequest,
+                                           "gear_request", COMMAND_QOS)
     whole = serialize_message(GearRequest(gear=2))
 
     def counted():
-        mine = [d.status[0] for d in diags if d.status and d.status[0].name == "shift_controller"]
-        return mine and int({kv.key: kv.value for kv in mine[-1].values}["rejected_inputs"]) >= 1
-    end = time.monotonic() + 15.0   # repeat: the first ones may go before the match is complete
-    while not counted() and time.monotonic() < end:
-        pub.publish(whole[:-3])   # cut inside the header.frame_id length
-        drv.wait_for(counted, 0.3)
+        return controller_count(diags, "rejected_inputs") >= 1
+    publish_until(drv, lambda: pub.publish(whole[:-3]), counted)   # cut inside frame_id's length
     assert counted(), procs.log("controller")
     assert proc.poll() is None
     assert "gear_request: message ignored: " in procs.log("controller")
