@@ -55,6 +55,7 @@ REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lo
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
 #: the bench's publishers by what they send -> their topic (relative to the namespace)
 SETTLE_S = 0.5   # [s] wall: the other side of the matches (a controller's writers, ~/step's replies)
+PROBE_ANSWER_S = 0.25   # [s] wall: the bench's probe of a composed case asked again after this
 SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
                "load": "load_torque", "input_torque": "input_torque"}
 PHASE_WORD = re.compile(r"(\w+) phase$")
@@ -231,6 +232,11 @@ class _Bench:
         self.inject_client = node.create_client(InjectFault, "gearbox_sim/inject_fault")
         self.clear_client = node.create_client(ClearFaults, "gearbox_sim/clear_faults")
         self.InjectFault, self.ClearFaults = InjectFault, ClearFaults
+        # made after the other clients: its answer shows that gearbox_sim's process has
+        # matched the readers of the bench announced before it (answered_probe)
+        from rcl_interfaces.srv import GetParameters
+        self.GetParameters = GetParameters
+        self.probe_client = node.create_client(GetParameters, "gearbox_sim/get_parameters")
         store = typestore()
         self.writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
@@ -396,18 +402,30 @@ class _Bench:
         result = future.result()
         return None if result.success else result.message
 
+    def answered_probe(self, timeout_s):
+        """Whether gearbox_sim answered a parameter request within `timeout_s` [s] of wall
+        time. A service drops its answer to a client whose reply reader it has not matched,
+        and the bench's readers are announced in the order they were made: an answer to this
+        client, the last made, means that the ~/step client's was matched before it."""
+        future = self.probe_client.call_async(self.GetParameters.Request(names=["rate_hz"]))
+        end = time.monotonic() + timeout_s
+        while not future.done() and time.monotonic() < end:
+            self.spin(0.005)
+        return future.done()
+
     def close(self):
         self.writer.close()
         self.node.destroy_node()
 
 
-def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, settle_s=SETTLE_S):
+def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, probe=False):
     """Until gearbox_sim's step service (lockstep) is there, the controller has subscribed
     to the state and every topic is matched on the bench's side (`timeout` [s] of wall
-    time), then `settle_s` [s] for the other side's matches, which are seen only in the
-    other process: the controller's writers to the bench's readers (a lockstep container
-    also holds its clock until they have), and ~/step's reply writer to the bench's client,
-    without which the first answer is dropped."""
+    time), then the other side's matches, which are seen only in the other process: the
+    controller's writers to the bench's readers, and ~/step's reply writer to the bench's
+    client, without which the first answer is dropped. With `probe` (a lockstep container,
+    which holds its clock until the controller's writers have matched) until gearbox_sim
+    answers the bench's probe (:meth:`_Bench.answered_probe`), else SETTLE_S."""
     end = time.monotonic() + timeout
     node = bench.node
 
@@ -437,8 +455,14 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, settle_s=S
                                f"{procs.tail(name)}")
         what = missing()
         if what is None:
-            if settle_s > 0.0:
-                bench.spin(settle_s)   # the last matches seen from the other side as well
+            if not probe:
+                bench.spin(SETTLE_S)   # the last matches seen from the other side as well
+            else:
+                while not bench.answered_probe(PROBE_ANSWER_S):
+                    if time.monotonic() > end:
+                        raise CaseRunError(f"the controller did not start: gearbox_sim did not "
+                                           f"answer the bench's parameter request in "
+                                           f"{timeout:g} s (start_timeout)")
             bench.subscribe_state()
             return
         bench.spin(0.05)
@@ -499,7 +523,10 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
             if ctl is not None:
                 procs.start("controller", ctl)
             procs.start("gearbox_sim", _node_command(suite, case, ns, realtime))
-        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout)
+        # composed: the container holds its clock until the controller's writers have
+        # matched, and an answer to the bench's probe shows that ~/step's reply will come
+        _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout,
+                      probe=composed(suite, realtime))
         record_steps = _drive(bench, procs, suite, case, realtime)
     finally:
         procs.stop()
