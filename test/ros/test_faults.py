@@ -32,12 +32,23 @@ PY = sys.executable
 GEAR_NONE = GearboxState.GEAR_NONE
 
 
-def _start(module, ns, *args, params=()):
+def _start(module, ns, *args, params=(), log_path=os.devnull):
+    """The process, its output in `log_path` (a file: a pipe nobody reads would stop a
+    process that logs more than it holds)."""
     cmd = [PY, "-m", module, *args, "--ros-args", "-r", f"__ns:={ns}"]
     for p in params:
         cmd += ["-p", p]
-    return subprocess.Popen(cmd, env=ENV, cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, env=ENV, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                                text=True)
+    proc.log_path = log_path
+    return proc
+
+
+def _log_tail(proc, n=1500):
+    """The end of a started process's output."""
+    return Path(proc.log_path).read_text(errors="replace")[-n:] \
+        if proc.log_path != os.devnull else ""
 
 
 def _stop(proc):
@@ -119,11 +130,12 @@ class Probe:
 
 
 @pytest.fixture
-def processes():
+def processes(tmp_path):
     started = []
 
     def start(module, ns, *args, params=()):
-        proc = _start(module, ns, *args, params=params)
+        log = tmp_path / f"{len(started)}_{module.rsplit('.', 1)[-1]}.log"
+        proc = _start(module, ns, *args, params=params, log_path=log)
         started.append(proc)
         return proc
     yield start
@@ -175,7 +187,7 @@ def test_controller_killed_mid_shift_the_node_keeps_its_rate_warns_and_a_new_one
     assert "stale commands: clutch_pressures" in late[-1][2], late[-1][2]
     gear_when_restarted = probe.gears[-1]
     probe.events.clear()
-    processes("pgbox_sim.ros.shift_controller_node", ns)
+    second = processes("pgbox_sim.ros.shift_controller_node", ns)
     if gear_when_restarted == GEAR_NONE:   # still between 3 and 4: the new one recovers
         assert probe.wait_for(lambda: any(e.event == "done" for e in probe.events), 20), \
             [(e.event, e.message) for e in probe.events]
@@ -194,6 +206,9 @@ def test_controller_killed_mid_shift_the_node_keeps_its_rate_warns_and_a_new_one
         if probe.events and "no gearbox state" not in probe.events[0].message:
             break
         probe.spin(0.5)
+    assert probe.events, (f"no answer to the request for {target} within 1 s: the new "
+                          f"controller's log: {_log_tail(second)}; gearbox_sim's: "
+                          f"{_log_tail(node)}")
     assert probe.events[0].event == "accepted", probe.events[0].message
     # done, or (a loaded machine late with the slip control) failed with the on-coming put at
     # holding pressure: either way the new controller drives the box into the target
@@ -266,7 +281,7 @@ def test_a_peer_flooding_pressures_at_20_khz_costs_no_state_and_every_command_is
     t1 = time.monotonic() + 1.0
     assert probe.wait_for(lambda: flood.poll() is not None, 40)
     t2 = time.monotonic() - 1.5
-    sent = int(re.search(r"sent=(\d+)", flood.stdout.read()).group(1))
+    sent = int(re.search(r"sent=(\d+)", Path(flood.log_path).read_text()).group(1))
     probe.spin(2.5)
     missing, n = probe.missing(since=t1)
     assert missing == 0, missing
