@@ -91,8 +91,9 @@ class GearboxSimNode(Node):
         # ros/lockstep_container.py) that handle in this thread each state as it has been
         # published, handed to them (``state(msg)``: the bytes or the message published),
         # and take what has come to them while a tick waits (``poll()``); ``taken``: their
-        # messages taken by topic, for the inputs a ~/step call awaits. Their commands may
-        # come back the same way (hand_over)
+        # messages taken by topic, for the inputs a ~/step call awaits; ``not_ready()``:
+        # what holds the clock, or None. Their commands may come back the same way
+        # (hand_over)
         self.lockstep_companions = []
         self._stats = LoopStats()
         trace = self.get_parameter("loop_trace").value
@@ -485,8 +486,7 @@ class GearboxSimNode(Node):
     def _companion_not_ready(self):
         """What a lockstep companion's start_after_subscribers still waits for, or None."""
         for c in self.lockstep_companions:
-            not_ready = getattr(c, "not_ready", None)
-            held = not_ready() if not_ready is not None else None
+            held = c.not_ready()
             if held is not None:
                 return held
         return None

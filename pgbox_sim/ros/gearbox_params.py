@@ -113,6 +113,11 @@ CHOICES = {
 }
 
 
+def default(name):
+    """The default value of parameter `name`."""
+    return next(p.default for p in PARAMETERS if p.name == name)
+
+
 def declare(node):
     """Declare every parameter of :data:`PARAMETERS` on `node`."""
     for prm in PARAMETERS:

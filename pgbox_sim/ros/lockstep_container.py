@@ -72,7 +72,7 @@ class Companion:
         self.state = controller.on_handed_state
         self.poll = controller.poll_queued
         self.taken = controller.taken
-        self.not_ready = controller.writers_matched   # None, or what holds the clock
+        self.not_ready = controller.unmatched_writers   # None, or what holds the clock
 
 
 def compose(gearbox, controller):

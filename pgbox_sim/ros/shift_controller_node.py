@@ -21,7 +21,6 @@ from rclpy.node import Node
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile
-from rclpy.serialization import deserialize_message
 
 from pgbox_msgs.msg import (ClutchPressures, DriverInput, GearboxState, GearRequest, ShiftQuality,
                             ShiftStatus, SpeedSensors, TorqueCommand)
@@ -36,8 +35,7 @@ from ..control.temperature import (TABLE_FIELDS, TEMPERATURE_PREFIX, Temperature
 from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError
-from .command_wire import CdrReader
-from .commands import CommandError
+from .command_intake import CommandIntake
 from .node_main import run_node
 from .polled import hand_back, polled_subscription, take_one, wait_for_messages
 from .qos import COMMAND_QOS, EVENT_QOS, STATE_QOS
@@ -187,7 +185,7 @@ class ShiftControllerNode(Node):
         # messages taken on the driver's topics since the start (a lockstep container awaits
         # what a ~/step call names on them before the call's first tick)
         self.taken = {"gear_request": 0, "driver_input": 0}
-        self._warned = {}   # field -> monotonic time of its last warning [s]
+        self._warned = {}   # field or topic -> monotonic time of its last warning [s]
         self.pressure_pub = self.create_publisher(ClutchPressures, "clutch_pressures", COMMAND_QOS)
         self.status_pub = self.create_publisher(ShiftStatus, "shift_status", EVENT_QOS)
         self.quality_pub = self.create_publisher(ShiftQuality, "shift_quality", EVENT_QOS)
@@ -201,27 +199,25 @@ class ShiftControllerNode(Node):
         # polled: the node's own loop (run_inline) takes its messages; the executor serves
         # only the timer, the services and the parameters
         self.executor_kind = "inline" if kind == "polled" else "single_threaded"
-        subscribe = (self.create_subscription if kind == "single_threaded" else
-                     lambda t, name, cb, qos: polled_subscription(self, t, name, qos,
-                                                                  callback=cb, raw=True))
         # polled: every message taken as bytes, the states read by one unpack (rclpy's
-        # conversion cost twice as much, docs/measured.md), the inputs by a CdrReader (an
-        # empty take of a typed subscription allocates a message: 2-4x a raw one)
+        # conversion cost twice as much, docs/measured.md), the inputs by gearbox_sim's own
+        # command intake (an empty take of a typed subscription allocates a message: 2-4x a
+        # raw one)
         self._state_reader = FixedLayoutReader(GearboxState)
-        self._input_readers = {GearRequest: CdrReader(GearRequest),
-                               DriverInput: CdrReader(DriverInput),
-                               SpeedSensors: CdrReader(SpeedSensors)}
+        if kind == "single_threaded":
+            subscribe_input = subscribe_state = self.create_subscription
+        else:
+            self._intake = CommandIntake(self, INPUTS_PER_POLL, refresh_s=0.0)
+            subscribe_input = self._subscribe_input
+            subscribe_state = (lambda t, name, cb, qos: polled_subscription(
+                self, t, name, qos, callback=cb, raw=True))
         # in the order a pass of the loop takes them: what the driver asked, then the state
         self._polled = [
-            subscribe(GearRequest, "gear_request", self._on_request, COMMAND_QOS),
-            subscribe(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS),
-            subscribe(GearboxState, "state", self._on_state, STATE_QOS),
+            subscribe_input(GearRequest, "gear_request", self._on_request, COMMAND_QOS),
+            subscribe_input(DriverInput, "driver_input", self._on_driver_input, COMMAND_QOS),
+            subscribe_state(GearboxState, "state", self._on_state, STATE_QOS),
             # the speed sensors, for the diagnosis's plausibility
-            subscribe(SpeedSensors, "sensors", self._on_sensors, STATE_QOS)]
-        requests, driver, _, sensors = self._polled
-        # taken before each state: (subscription, its reader, its callback)
-        self._inputs = tuple((sub, self._input_readers.get(sub.msg_type), sub.callback)
-                             for sub in (requests, driver, sensors))
+            subscribe_input(SpeedSensors, "sensors", self._on_sensors, STATE_QOS)]
         self.get_logger().info(f"shift controller for {self.gearbox.name}: gears "
                                f"{', '.join(self.gearbox.label(g) for g in sorted(self.gearbox.gears))}")
 
@@ -287,9 +283,9 @@ class ShiftControllerNode(Node):
                 self._take_inputs()
         return n
 
-    def writers_matched(self):
-        """None when shift_status and /diagnostics each have start_after_subscribers matched
-        subscriptions (from then on, always None), else what is still missing."""
+    def unmatched_writers(self):
+        """What shift_status and /diagnostics still lack of the start_after_subscribers
+        matched subscriptions each, or None once they have them (from then on, always)."""
         if self._held_for <= 0:
             return None
         for pub in (self.status_pub, self.diag_pub):
@@ -342,29 +338,27 @@ class ShiftControllerNode(Node):
                 return
         pub.publish(data)
 
+    def _subscribe_input(self, msg_type, topic, callback, qos):
+        """A polled input of the intake: each message to `callback(msg)`; one that holds no
+        whole message is counted and warned about (once a second per topic), and ignored."""
+        def malformed(exc, info):
+            self.rejected_inputs += 1
+            self._warn_once_a_second(sub.topic_name, f"{sub.topic_name}: message ignored: "
+                                     f"{exc} ({self.rejected_inputs} inputs ignored so far)")
+        sub = self._intake.subscribe(msg_type, topic, lambda msg, info: callback(msg), qos,
+                                     malformed)
+        return sub
+
     def _take_inputs(self):
         """Take and handle the requests, the driver's inputs and the sensors' readings."""
-        for sub, reader, callback in self._inputs:   # each to its subscription's callback
-            for _ in range(INPUTS_PER_POLL):
-                got = take_one(sub)
-                if got is None:
-                    break
-                try:
-                    msg = reader.read(got[0])
-                except CommandError as exc:
-                    self._warn_input(sub.topic_name, str(exc))
-                    continue
-                callback(msg if msg is not None else deserialize_message(got[0], sub.msg_type))
+        self._intake.take()
 
-    def _warn_input(self, topic, why):
-        """A message of `topic` that holds no whole message: counted, warned once a second
-        per topic, and ignored."""
-        self.rejected_inputs += 1
+    def _warn_once_a_second(self, key, text):
+        """A warning, at most one a second per `key`."""
         now = time.monotonic()
-        if now - self._warned.get(topic, -math.inf) >= 1.0:
-            self._warned[topic] = now
-            self.get_logger().warning(f"{topic}: message ignored: {why} "
-                                      f"({self.rejected_inputs} inputs ignored so far)")
+        if now - self._warned.get(key, -math.inf) >= 1.0:
+            self._warned[key] = now
+            self.get_logger().warning(text)
 
     def destroy_node(self):
         if self.executor_kind == "inline":
@@ -436,12 +430,9 @@ class ShiftControllerNode(Node):
         why = self._state_problem(msg)
         if why is not None:
             self.rejected_states += 1
-            field = why.split()[0]   # one warning per second and field, each field heard
-            now = time.monotonic()
-            if now - self._warned.get(field, -math.inf) >= 1.0:
-                self._warned[field] = now
-                self.get_logger().warning(f"state ignored: {why} "
-                                          f"({self.rejected_states} ignored so far)")
+            # one warning per second and field, each field heard
+            self._warn_once_a_second(why.split()[0], f"state ignored: {why} "
+                                     f"({self.rejected_states} ignored so far)")
             return
         t = seconds(msg.header)
         gear = None if msg.gear == GearboxState.GEAR_NONE else int(msg.gear)

@@ -86,11 +86,11 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
         The figures (see :func:`report`).
     """
     from pgbox_sim.ros.cpu_latency import CpuLatencyRequest
-    from pgbox_sim.ros.gearbox_params import PARAMETERS
+    from pgbox_sim.ros.gearbox_params import default
     from pgbox_sim.ros.loop_timing import machine_floor
     floor_s = floor_seconds if floor_seconds is not None else min(30.0, seconds / 4.0)
     if cpu_latency_us is None:
-        cpu_latency_us = next(p.default for p in PARAMETERS if p.name == "cpu_dma_latency_us")
+        cpu_latency_us = default("cpu_dma_latency_us")
     with CpuLatencyRequest(cpu_latency_us) as request:   # released before the node starts
         floor = machine_floor(floor_s, rate_hz=rate_hz) if floor_s > 0 else None
         floor_request = request.status()

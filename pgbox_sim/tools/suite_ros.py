@@ -43,6 +43,7 @@ from types import SimpleNamespace
 from ..control.demo_script import ScriptRunner
 from ..control.shift_quality import shift_reports
 from ..model.config_files import config_path
+from ..ros import gearbox_params
 from ..ros.lockstep_inputs import SentInputs
 from ..ros.stamps import seconds as stamp_s
 from . import preloaded_nodes
@@ -53,9 +54,9 @@ QUIET_STEP_TICKS = 1000     # at most per call where the script waits on time al
                             # states it publishes meanwhile stay well within STATE_QOS's depth)
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
-#: the bench's publishers by what they send -> their topic (relative to the namespace)
 SETTLE_S = 0.5   # [s] wall: the other side of the matches (a controller's writers, ~/step's replies)
 PROBE_ANSWER_S = 0.25   # [s] wall: the bench's probe of a composed case asked again after this
+#: the bench's publishers by what they send -> their topic (relative to the namespace)
 SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
                "load": "load_torque", "input_torque": "input_torque"}
 PHASE_WORD = re.compile(r"(\w+) phase$")
@@ -393,10 +394,7 @@ class _Bench:
                 seed=fault.seed)
         if not client.wait_for_service(timeout_sec=ANSWER_TIMEOUT_S):
             return f"no {client.srv_name} service"
-        future = client.call_async(request)
-        end = time.monotonic() + ANSWER_TIMEOUT_S
-        while not future.done() and time.monotonic() < end:
-            self.spin(0.002)
+        future = self._call(client, request, ANSWER_TIMEOUT_S, 0.002)
         if not future.done():
             return f"{client.srv_name} did not answer in {ANSWER_TIMEOUT_S:g} s"
         result = future.result()
@@ -407,11 +405,17 @@ class _Bench:
         time. A service drops its answer to a client whose reply reader it has not matched,
         and the bench's readers are announced in the order they were made: an answer to this
         client, the last made, means that the ~/step client's was matched before it."""
-        future = self.probe_client.call_async(self.GetParameters.Request(names=["rate_hz"]))
+        return self._call(self.probe_client, self.GetParameters.Request(names=["rate_hz"]),
+                          timeout_s, 0.005).done()
+
+    def _call(self, client, request, timeout_s, spin_s):
+        """Call the service of `client` and spin (`spin_s` [s] at a time) until it has
+        answered or `timeout_s` [s] of wall time have passed; the call's future."""
+        future = client.call_async(request)
         end = time.monotonic() + timeout_s
         while not future.done() and time.monotonic() < end:
-            self.spin(0.005)
-        return future.done()
+            self.spin(spin_s)
+        return future
 
     def close(self):
         self.writer.close()
@@ -570,7 +574,8 @@ def _drive(bench, procs, suite, case, realtime):
     n_total = int(round(case.duration / period))
     # [s] wall: a live call publishes a state each tick, or answers once the node's wait for
     # a reply or for the inputs it awaits has timed out
-    silence = max(REPLY_TIMEOUT_S, float(suite.node.get("lockstep_input_timeout", 10.0))) + 5.0
+    silence = max(REPLY_TIMEOUT_S, float(suite.node.get(
+        "lockstep_input_timeout", gearbox_params.default("lockstep_input_timeout")))) + 5.0
     done = 0
     while done < n_total:
         if realtime:
