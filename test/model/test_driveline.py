@@ -239,11 +239,19 @@ def test_a_coast_down_differs_from_the_rigid_cars_by_the_tyres_loss_alone():
 
 def test_without_a_driveline_nothing_changes():
     """A plant without a driveline runs as it did before there was one: the car, the paper's
-    box with its shaft and a bare box, every column the runs had then, to 1e-12 of its scale
-    (test/data/regression/before_driveline.py wrote them with the code before the driveline:
-    they are the same to the last bit here)."""
+    box with its shaft and a bare box, every column the runs had then, to 1e-12 of its
+    quantity's scale (test/data/regression/before_driveline.py wrote them with the code before
+    the driveline: they were the same to the last bit on the machine that wrote them).
+
+    The scale is the largest magnitude among the run's columns of the same quantity (the
+    speeds ``omega_*``, the torques ``torque_*``, ...), at least 1: a member at rest has a
+    speed of round-off only (1e-11 rad/s beside 500 rad/s), which another CPU's BLAS kernels
+    (AVX-512 against AVX2) change in its last bits."""
     before = np.load(DATA / "regression" / "before_driveline.npz")
-    runs = {}
+    runs, scales = {}, {}
+    for key in before.files:
+        group = key.split("|")[0], key.split("|")[1].split("_")[0]
+        scales[group] = max(scales.get(group, 1.0), float(np.max(np.abs(before[key]))))
     for key in before.files:
         rel, column = key.split("|")
         if rel not in runs:
@@ -251,7 +259,7 @@ def test_without_a_driveline_nothing_changes():
         now = runs[rel].column(column)[::EVERY]
         old = before[key]
         assert now.shape == old.shape, key
-        assert np.max(np.abs(now - old)) <= 1e-12 * max(1.0, np.max(np.abs(old))), key
+        assert np.max(np.abs(now - old)) <= 1e-12 * scales[rel, column.split("_")[0]], key
     assert len(runs) == 3
     rigid = load_powertrain("zf_8hp70_car")
     assert rigid.driveline is None and rigid.gearbox.compliances == ()
