@@ -890,15 +890,107 @@ static PyObject *py_actuators_advance(PyObject *self, PyObject *const *args, Py_
     Py_RETURN_NONE;
 }
 
+/* The friction losses of a step's end [W] accumulated by the trapezoid (powertrain_sim.py:
+ * PowertrainSimulator._advance_temperatures, the same operations in the same order). spec:
+ * n, the observation index of the converter's pump and turbine speeds (-1: no converter),
+ * then the n element indices; acc: the heat [J] of each element and the ATF's (n + 1), then
+ * the losses [W] at the step before's end (n + 1; NaN: none yet, the first step). An element
+ * locked loses nothing; an open one loses |T s| - drag s^2 (at least 0) to its plates and
+ * drag s^2 to the ATF, which also takes the converter's loss. */
+static void accumulate_losses(const layout_t *L, const double *st, int64_t mask,
+                              const double *spec, double drag, double half, double *acc)
+{
+    const Py_ssize_t n = (Py_ssize_t)spec[0], nc = L->nc;
+    const double *obs = st + L->OBS, *u = st + L->U;
+    double *heat = acc, *before = acc + n + 1, plate[65];
+    double atf = 0.0;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const Py_ssize_t i = (Py_ssize_t)spec[3 + k];
+        if (mask >> i & 1) {
+            plate[k] = 0.0;
+            continue;
+        }
+        const double s = obs[i];
+        const double d = drag * s * s;
+        atf += d;
+        const double loss = fabs(u[2 + i] * s) - d;
+        plate[k] = loss > 0.0 ? loss : 0.0;
+    }
+    if (spec[1] >= 0.0)
+        atf += u[2 + nc] * obs[(Py_ssize_t)spec[1]] - u[3 + nc] * obs[(Py_ssize_t)spec[2]];
+    plate[n] = atf;
+    const int first = before[0] != before[0];
+    for (Py_ssize_t k = 0; k <= n; k++) {
+        heat[k] += half * ((first ? plate[k] : before[k]) + plate[k]);
+        before[k] = plate[k];
+    }
+}
+
+/* accumulate_losses(st, con, mask, spec, drag, half, acc) */
+static PyObject *py_accumulate_losses(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "accumulate_losses(st, con, mask, spec, drag, half, acc)");
+        return NULL;
+    }
+    const int64_t mask = PyLong_AsLongLong(args[2]);
+    const double drag = PyFloat_AsDouble(args[4]), half = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_buffer vcon, vst, vspec, vacc;
+    if (get_doubles(args[1], &vcon, HEAD, 0, "con") < 0)
+        return NULL;
+    layout_t L;
+    make_layout(&L, (const double *)vcon.buf);
+    PyObject *result = NULL;
+    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0)
+        goto release_con;
+    if (get_doubles(args[3], &vspec, 3, 0, "spec") < 0)
+        goto release_st;
+    const double *spec = (const double *)vspec.buf;
+    const Py_ssize_t n = (Py_ssize_t)spec[0];
+    if (n < 0 || n > 64 || vspec.len < (3 + n) * 8) {
+        PyErr_SetString(PyExc_ValueError, "spec: n (0..64), two speed indices, n elements");
+        goto release_spec;
+    }
+    for (Py_ssize_t k = 0; k < n; k++)
+        if (spec[3 + k] < 0 || spec[3 + k] >= L.nc) {
+            PyErr_SetString(PyExc_ValueError, "spec: an element index out of range");
+            goto release_spec;
+        }
+    if (spec[1] >= 0.0 && (L.nu < L.nc + 4 || spec[1] >= L.nk || spec[2] < 0 ||
+                           spec[2] >= L.nk)) {
+        PyErr_SetString(PyExc_ValueError, "spec: a converter's speed index out of range, or no "
+                        "external torques for it");
+        goto release_spec;
+    }
+    if (get_doubles(args[6], &vacc, 2 * (n + 1), 1, "acc") < 0)
+        goto release_spec;
+    accumulate_losses(&L, (const double *)vst.buf, mask, spec, drag, half,
+                      (double *)vacc.buf);
+    result = Py_None;
+    Py_INCREF(result);
+    PyBuffer_Release(&vacc);
+release_spec:
+    PyBuffer_Release(&vspec);
+release_st:
+    PyBuffer_Release(&vst);
+release_con:
+    PyBuffer_Release(&vcon);
+    return result;
+}
+
 static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
                          DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
                          SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
                          HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT, "NOUT", NOUT,
-                         "STATE_DRAG", 1, "TYRE", 1);
+                         "STATE_DRAG", 1, "TYRE", 1, "LOSSES", 1);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)
@@ -931,6 +1023,9 @@ static PyMethodDef methods[] = {
     {"actuators_advance", (PyCFunction)(void (*)(void))py_actuators_advance, METH_FASTCALL,
      "actuators_advance(con, modifiers, state, delay, setpoints, clamp): the hydraulics of the "
      "actuated elements one step (see pgbox_sim.model.hydraulics.ActuatorBank)."},
+    {"accumulate_losses", (PyCFunction)(void (*)(void))py_accumulate_losses, METH_FASTCALL,
+     "accumulate_losses(st, con, mask, spec, drag, half, acc): the friction losses of the flat "
+     "state's elements accumulated by the trapezoid (see PowertrainSimulator)."},
     {"constants", py_constants, METH_NOARGS, "The thresholds and layout constants compiled in."},
     {"state_size", py_state_size, METH_O, "Length of the flat state vector for constants con."},
     {NULL, NULL, 0, NULL},

@@ -8,8 +8,11 @@ the model steps; the sensors integrate the new speeds; the temperatures take the
 and set friction, fill, lag and drag for the next step. Without parts it is the gearbox
 simulator unchanged.
 """
+import math
 import struct
 from operator import attrgetter
+
+import numpy as np
 
 from .engine import Engine
 from .fault_injection import PlantFaults
@@ -116,8 +119,10 @@ class PowertrainSimulator:
         self._drag = 0.0         # the open elements' drag coefficient in force [N*m/(rad/s)]
         self._applied = None     # (ATF, plates) temperatures [degC] the effects were set at
         self._every = max(1, int(round(THERMAL_STEP_S / self.dt)))   # model steps a thermal step
-        self._heat = None        # [J] since the thermal step before: per plate, then the ATF's
-        self._losses = None      # [W] at the last step's end: per plate, then the ATF's
+        # [J] since the thermal step before, per plate then the ATF's; then [W] the same at the
+        # last step's end (GearboxSimulator.accumulate_losses)
+        self._heat = None
+        self._loss_spec = None
         self.atf_sensor = None   # TemperatureSensor, where the sensors have one
 
     # ---- set-up -------------------------------------------------------------------------
@@ -165,7 +170,13 @@ class PowertrainSimulator:
             self.thermal.reset(atf_temperature)
             self._oil, self._drag = None, None   # set anew from the start's temperatures
             self._applied = None
-            self._heat, self._losses, self._since = [0.0] * (len(self.thermal.index) + 1), None, 0
+            n = len(self.thermal.index)
+            self._heat, self._since = np.zeros(2 * (n + 1)), 0
+            self._heat[n + 1:] = math.nan
+            converter = pt.converter is not None
+            self._loss_spec = self.sim.loss_spec(
+                self.thermal.index, self._engine_at if converter else None,
+                self._turbine_at if converter else None)
             self._apply_temperatures()
             if pt.atf_sensor is not None:
                 self.atf_sensor = TemperatureSensor(pt.atf_sensor, self.thermal.atf_temperature)
@@ -231,7 +242,7 @@ class PowertrainSimulator:
                 read = sensor.advance(sim.t, before[name], now[name], self.dt) or read
             self._sensed, self.sensors_read = now, read
         if self.thermal is not None:
-            self._advance_temperatures(w[self._engine_at], w1)
+            self._advance_temperatures(w[self._engine_at])
 
     # ---- temperatures -------------------------------------------------------------------
     def set_capacity_factor(self, i, factor):
@@ -245,38 +256,18 @@ class PowertrainSimulator:
         if factor != self.sim.capacity_factor(i):
             self.sim.set_capacity_factor(i, factor)
 
-    def _advance_temperatures(self, pump_speed, w):
+    def _advance_temperatures(self, pump_speed):
         """The step's losses into the thermal network, then its effects for the next step."""
-        sim, th = self.sim, self.thermal
-        locked = sim.locked
-        c, heat, half = self._drag, self._heat, 0.5 * self.dt
-        plate, atf = [], 0.0
-        slips = torques = None   # read only where an element slips
-        for i in th.index:
-            if locked[i]:
-                plate.append(0.0)
-                continue
-            if slips is None:
-                slips, torques = sim.slips, sim.torques
-            s = slips[i]
-            drag = c * s * s
-            atf += drag
-            loss = abs(torques[i] * s) - drag
-            plate.append(loss if loss > 0.0 else 0.0)
-        if self.powertrain.converter is not None:
-            t_pump, t_turbine = sim.external_torques[:2]
-            atf += t_pump * w[self._engine_at] - t_turbine * w[self._turbine_at]
-        plate.append(atf)
-        before = self._losses if self._losses is not None else plate
-        for k, (b, loss) in enumerate(zip(before, plate)):   # the trapezoid over the step
-            heat[k] += half * (b + loss)
-        self._losses = plate
+        th, heat = self.thermal, self._heat
+        self.sim.accumulate_losses(self._loss_spec, self._drag, 0.5 * self.dt, heat)
         self._since += 1
         if self._since < self._every:
             return
         dt = self._since * self.dt
-        th.advance_heat(dt, heat[:-1], heat[-1], pump_speed)
-        self._heat, self._since = [0.0] * len(heat), 0
+        n = len(th.index)
+        plates = heat[:n + 1].tolist()
+        th.advance_heat(dt, plates[:-1], plates[-1], pump_speed)
+        heat[:n + 1], self._since = 0.0, 0
         self._apply_temperatures()
         if self.atf_sensor is not None:
             self.atf_sensor.advance(th.atf_temperature, dt)
@@ -531,6 +522,8 @@ class PowertrainSimulator:
     slips = property(attrgetter("sim.slips"), doc="Element slips [rad/s] (the model's).")
     locked = property(attrgetter("sim.locked"), doc="Each element locked (the model's).")
     gear = property(attrgetter("sim.gear"), doc="The gear of the locked set (the model's).")
+    input_torque = property(attrgetter("sim.input_torque"),
+                            doc="Input torque acting now [N*m] (the model's).")
 
     def __getattr__(self, name):
         # everything else (torques, events, mode, ...) is the model's

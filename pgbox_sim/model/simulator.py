@@ -112,6 +112,7 @@ class GearboxSimulator:
             "p_end", "engine", "drag")}
         self._kernel = step_kernel.nominal_step
         self._row_kernel = step_kernel.state_row_into
+        self._loss_kernel = step_kernel.accumulate_losses
 
     def set_capacity_factor(self, i, factor):
         """Element `i`'s friction, its static capacity and its sliding torque, x `factor` from
@@ -901,6 +902,59 @@ class GearboxSimulator:
             row[:] = self.row()
         else:
             self._row_kernel(self._st, self._con, self.t, self._mask, row)
+
+    def loss_spec(self, index, pump=None, turbine=None):
+        """What :meth:`accumulate_losses` reads (a float vector): the elements `index` whose
+        losses count, and the inertia indices of a torque converter's `pump` and `turbine`
+        (None: no converter; its pump and turbine torques must be the first external
+        torques)."""
+        first = self._nc + self._k   # the speeds' start in the observation
+        speeds = [-1.0, -1.0] if pump is None else [first + pump, first + turbine]
+        return np.array([len(index), *speeds, *index], dtype=float)
+
+    def accumulate_losses(self, spec, drag, half, acc):
+        """The losses [W] at the step's end, integrated by the trapezoid into `acc`.
+
+        Parameters
+        ----------
+        spec : ndarray
+            From :meth:`loss_spec`: n elements, a converter or none.
+        drag : float
+            [N*m/(rad/s)] the drag coefficient of an open element: its drag torque is
+            ``drag * slip``, its loss ``drag * slip**2``, into the ATF.
+        half : float
+            [s] half the step: the trapezoid's weight.
+        acc : ndarray
+            float64[2 (n + 1)], updated: the heat [J] of each element's plates and the ATF's,
+            then the losses [W] at the last step's end (NaN: none yet, the first step). A
+            locked element loses nothing; an open one ``|T slip| - drag slip**2`` (at least
+            0) to its plates; the ATF takes the drag and the converter's loss.
+        """
+        if self._kernel is not None and self._arrays_ok:   # the flat state is current
+            self._loss_kernel(self._st, self._con, self._mask, spec, drag, half, acc)
+            return
+        n, nc = int(spec[0]), self._nc
+        locked = self._lock_pattern()[0]
+        obs, u = self._now("obs"), self._now("u")
+        plate, atf = [], 0.0
+        for i in spec[3:3 + n].astype(int).tolist():
+            if locked[i]:
+                plate.append(0.0)
+                continue
+            s = obs[i]
+            d = drag * s * s
+            atf += d
+            loss = abs(u[2 + i] * s) - d
+            plate.append(loss if loss > 0.0 else 0.0)
+        if spec[1] >= 0.0:
+            atf += u[2 + nc] * obs[int(spec[1])] - u[3 + nc] * obs[int(spec[2])]
+        plate.append(atf)
+        before = acc[n + 1:].tolist()
+        if before[0] != before[0]:
+            before = plate
+        for k, (b, loss) in enumerate(zip(before, plate)):
+            acc[k] += half * (b + loss)
+        acc[n + 1:] = plate
 
     @property
     def gear(self):

@@ -184,7 +184,8 @@ def _check_extension(ext):
     ours = {"DIRECTION_DEADBAND": DIRECTION_DEADBAND, "CAPACITY_MARGIN": CAPACITY_MARGIN,
             "SAME_INSTANT": SAME_INSTANT, "CONVERTER_SPEED_FLOOR": CONVERTER_SPEED_FLOOR,
             "HEAD": CON_HEAD, "CAND_SHIFT": _CAND_SHIFT, "BRK_SHIFT": _BRK_SHIFT,
-            "NOUT": len(OUTPUT_FIELDS), "STATE_DRAG": 1, "TYRE": 1}
+            "NOUT": len(OUTPUT_FIELDS), "STATE_DRAG": 1, "TYRE": 1,
+            "LOSSES": 1}
     if built != ours:
         raise ImportError(f"pgbox_sim.model._step_kernel was built with {built}, the Python "
                           f"path has {ours}: rebuild it (make setup)")
@@ -197,8 +198,10 @@ if _step_kernel is not None:
     run_steps = _step_kernel.run_steps
     outputs_into = _step_kernel.outputs_into
     actuators_advance = _step_kernel.actuators_advance
+    accumulate_losses = _step_kernel.accumulate_losses
 else:
     nominal_step = state_row_into = run_steps = outputs_into = actuators_advance = None
+    accumulate_losses = None
 
 
 def available():

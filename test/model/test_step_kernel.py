@@ -161,3 +161,56 @@ def test_a_closed_loop_sweep_case_scores_the_same(monkeypatch):
         for name, value in b.items():
             if isinstance(value, float) and name != "seconds":
                 assert a[name] == pytest.approx(value, rel=1e-7, abs=1e-9, nan_ok=True), name
+
+
+def test_the_losses_compiled_are_the_python_paths_to_the_last_bit(monkeypatch):
+    """The plates' and the ATF's heat (the trapezoid of the losses, PowertrainSimulator's
+    thermal network's input) from the compiled step's state against the same from the
+    Python path's lists, at every step of a kick-down of the car (the converter open, the
+    elements slipping in the shift and locked before and after)."""
+    from pgbox_sim.tools.suite_file import load_suite
+    from pgbox_sim.tools.suite_offline import run_case
+    original = GearboxSimulator.accumulate_losses
+    seen = {"compiled": 0, "slipping": 0}
+
+    def both(self, spec, drag, half, acc):
+        compiled = self._kernel is not None and self._arrays_ok
+        twin = acc.copy()
+        original(self, spec, drag, half, acc)
+        kernel, self._kernel = self._kernel, None
+        try:
+            original(self, spec, drag, half, twin)
+        finally:
+            self._kernel = kernel
+        assert np.array_equal(acc, twin, equal_nan=True), f"t = {self.t}"
+        seen["compiled"] += compiled
+        n = int(spec[0])
+        seen["slipping"] += any(not self.locked[i] for i in spec[3:3 + n].astype(int))
+    monkeypatch.setattr(GearboxSimulator, "accumulate_losses", both)
+    suite = load_suite(ROOT / "config/tests/zf_8hp70_car.yaml")
+    run_case(suite, next(c for c in suite.cases if c.name == "kick_down_from_6"))
+    assert seen["compiled"] > 5000 and seen["slipping"] > 100
+
+
+def test_bad_loss_arguments_raise_instead_of_crashing():
+    gb = load_scenario(ROOT / "config/scenarios/six_speed/upshift_3_4.yaml").gearbox
+    sim = GearboxSimulator(gb, 1e-3)
+    sim.reset(3, 180.0, pressures=[0.0, 1e6, 0.0, 1e6, 0.0, 0.0])
+    for _ in range(3):   # the first step in Python, then compiled
+        sim.step([0.0, 1e6, 0.0, 1e6, 0.0, 0.0])
+    assert sim._arrays_ok and not sim._lists_ok   # the flat state is the current one
+    acc = np.zeros(2 * 3)
+    call = step_kernel.accumulate_losses
+    with pytest.raises(ValueError, match="element index"):
+        call(sim._st, sim._con, sim._mask, sim.loss_spec([0, 6]), 0.0, 5e-4, acc)
+    with pytest.raises(ValueError, match="converter"):   # this box has no external torques
+        call(sim._st, sim._con, sim._mask, sim.loss_spec([0, 1], 0, 1), 0.0, 5e-4, acc)
+    with pytest.raises(ValueError, match="acc"):
+        call(sim._st, sim._con, sim._mask, sim.loss_spec([0, 1]), 0.0, 5e-4, acc[:5].copy())
+    acc[3:] = np.nan   # no losses yet: the first step's count for both its ends
+    call(sim._st, sim._con, sim._mask, sim.loss_spec([0, 1]), 0.01, 5e-4, acc)
+    # element 0 slips with no pressure: no friction, its drag 0.01 s^2 into the ATF; element
+    # 1 is locked and loses nothing
+    drag = 0.01 * sim.slips[0] ** 2
+    assert sim.slips[0] != 0.0 and sim.locked[1]
+    assert acc.tolist() == [0.0, 0.0, 5e-4 * (drag + drag), 0.0, 0.0, drag]
