@@ -169,7 +169,8 @@ def run_case(suite, case):
     replies = collections.deque([None] * (suite.lockstep_delay_ticks - 1))
     step_times = [None] * len(case.steps)
     phases, fault_log = [], []
-    deliveries = Deliveries(sim.faults)
+    faults = sim.faults
+    deliveries = Deliveries(faults)
     sensed = bool(sim.sensors) and hasattr(ctl, "on_sensors")
     atf_sensed = sim.atf_sensor is not None and hasattr(ctl, "on_atf_temperature")
     pressures = setpoints
@@ -210,18 +211,28 @@ def run_case(suite, case):
                     load = value
                 elif kind == "input_torque":
                     in_cmd = value
-            extra = dict(vehicle_speed=v, pedal=sim.pedal,
-                         engine_torque=sim.input_torque) if plant else {}
-            reply = ctl.on_state(t, gear, w[i_in], w[i_out], sim.slips, sim.locked, **extra)
+            if plant:
+                reply = ctl.on_state(t, gear, w[i_in], w[i_out], sim.slips, sim.locked,
+                                     vehicle_speed=v, pedal=sim.pedal,
+                                     engine_torque=sim.input_torque)
+            else:
+                reply = ctl.on_state(t, gear, w[i_in], w[i_out], sim.slips, sim.locked)
             replies.append((reply, getattr(ctl, "torque_reduction", None)))
             applied = replies.popleft()
             if applied is not None:
                 p, reduction = applied
+                faulty = faults.active   # else each command is applied as it comes
                 if p is not None:
-                    deliveries.send("clutch_pressures", t, set_pressures, p)
+                    if faulty:
+                        deliveries.send("clutch_pressures", t, set_pressures, p)
+                    else:
+                        pressures = list(p)
                 if plant and reduction is not None:
-                    deliveries.send("torque_reduction", t, sim.set_inputs,
-                                    torque_reduction=reduction)
+                    if faulty:
+                        deliveries.send("torque_reduction", t, sim.set_inputs,
+                                        torque_reduction=reduction)
+                    else:
+                        sim.set_inputs(torque_reduction=reduction)
             sim.step(pressures, in_cmd, load)
             if sensed and sim.sensors_read:
                 ctl.on_sensors(sim.t, {n: s.reading for n, s in sim.sensors.items()})
