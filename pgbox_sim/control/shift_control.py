@@ -60,6 +60,7 @@ class ShiftController:
         self.automatic = schedule is not None   # in D: the schedule picks the gears
         self.torque_reduction = 0.0   # [N*m] asked of the engine now
         self._tcc = gearbox.clutch_names.index(LOCKUP) if LOCKUP in gearbox.clutch_names else None
+        self._top_gear = max(gearbox.forward_gears, default=None)   # what a schedule may ask
         self._tcc_since = None    # [s] when the lock-up apply started
         self._scheduled = (None, -1.0)   # (gear, t) of the schedule's last request
         self.shift = None         # the shift in progress
@@ -373,7 +374,7 @@ class ShiftController:
         """Ask for the schedule's gear when it differs (a refused one again every 0.25 s)."""
         base = self.gearbox.base_gear(gear)
         want = self.schedule.target(base, vehicle_speed, pedal, int(self.params.max_skip))
-        want = min(want, max(self.gearbox.forward_gears))
+        want = min(want, self._top_gear)
         if want == base or self._out_of_use(want) is not None or \
                 self._too_hot(base, want) is not None:
             return   # (in limp home the schedule does not shift into an element out of use,

@@ -15,10 +15,14 @@ schedule asks for the lowest gear whose line the car is below (at most ``max_ski
 once).
 """
 import bisect
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 from ..model.config_files import config_path
 from ..model.validate import ConfigError, load_yaml_file, mapping, number, sequence
+
+#: Bands kept (gear, pedal): beyond, the pedal is moving all the time and they are made anew.
+MAX_BANDS = 256
 
 
 @dataclass(frozen=True)
@@ -28,6 +32,9 @@ class ShiftSchedule:
     pedal: tuple
     upshift: dict            # gear -> tuple of speeds [m/s], one per pedal breakpoint
     downshift_fraction: float
+    # (gear, pedal) -> (down, up) [m/s]: the band in which `gear` stays (read every state; the
+    # pedal moves seldom)
+    _bands: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def top(self):
@@ -45,6 +52,13 @@ class ShiftSchedule:
     def target(self, gear, vehicle_speed, pedal, max_skip=0):
         """The gear the schedule wants from forward gear `gear` at `vehicle_speed` [m/s] and
         `pedal` 0..1; `gear` itself inside the hysteresis band."""
+        band = self._bands.get((gear, pedal))
+        if band is None:
+            if len(self._bands) >= MAX_BANDS:   # a pedal that moves all the time
+                self._bands.clear()
+            band = self._bands[gear, pedal] = self._band(gear, pedal)
+        if band[0] <= vehicle_speed <= band[1]:
+            return gear
         want = gear
         limit = max_skip or self.top
         while want < self.top and want in self.upshift and \
@@ -56,6 +70,16 @@ class ShiftSchedule:
                 vehicle_speed < self.downshift_speed(want - 1, pedal) and gear - want < limit:
             want -= 1
         return want
+
+
+    def _band(self, gear, pedal):
+        """(down, up) [m/s]: `gear` goes down below `down`, up above `up` (-inf, inf: it
+        cannot), at `pedal`; as :meth:`target`'s first steps decide it."""
+        up = self.upshift_speed(gear, pedal) if gear < self.top and gear in self.upshift \
+            else math.inf
+        down = self.downshift_speed(gear - 1, pedal) if gear > 1 and (gear - 1) in \
+            self.upshift else -math.inf
+        return down, up
 
 
 def interpolate(x, xp, fp):

@@ -53,6 +53,39 @@ def test_schedule_lines_interpolate_as_numpy_to_the_last_bit(schedule):
         assert ours == [float(np.interp(x, schedule.pedal, speeds)) for x in pedals], gear
 
 
+def _lines(schedule, gear, v, pedal, max_skip=0):
+    """The gear the lines ask for, from their definition (up while above the upshift line,
+    else down while below the downshift line, `max_skip` at most)."""
+    limit, want = max_skip or schedule.top, gear
+    while want < schedule.top and v > schedule.upshift_speed(want, pedal) and \
+            want - gear < limit:
+        want += 1
+    if want != gear:
+        return want
+    while want > 1 and v < schedule.downshift_speed(want - 1, pedal) and gear - want < limit:
+        want -= 1
+    return want
+
+
+def test_schedule_bands_kept_give_the_lines_answers():
+    """target() keeps each gear's band at a pedal (read every state); at speeds on, just
+    inside and just outside every line, and again once the bands are kept, its answers are
+    the lines'."""
+    schedule = load_schedule(schedule_path("zf_8hp70"))
+    for pedal in (0.0, 0.3, 0.45, 1.0):
+        speeds = [0.0, 60.0]
+        for gear in schedule.upshift:
+            for v in (schedule.upshift_speed(gear, pedal), schedule.downshift_speed(gear, pedal)):
+                speeds += [v, np.nextafter(v, 0.0), np.nextafter(v, 99.0)]
+        for _ in range(2):   # the bands made, then kept
+            for gear in range(1, schedule.top + 1):
+                for v in speeds:
+                    for skip in (0, 1, 3):
+                        assert schedule.target(gear, float(v), pedal, skip) == _lines(
+                            schedule, gear, float(v), pedal, skip), (gear, v, pedal, skip)
+    assert len(schedule._bands) == 4 * schedule.top
+
+
 @pytest.mark.parametrize("edit, words", [
     (lambda d: d.update(downshift_fraction=1.2), ["downshift_fraction", "1.2"]),
     (lambda d: d["upshift"].update({3: [1.0, 2.0, 3.0, 4.0]}), ["upshift.3", "above"]),
