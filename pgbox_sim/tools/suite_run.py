@@ -88,12 +88,31 @@ def run_one(suite, case, bag_dir=None):
                       diagnostics=list(record.get("diagnostics", [])))
 
 
+#: The suites a worker runs, by (path, options): loaded once a worker, or (a forked worker)
+#: the parent's own.
+_SUITES = {}
+
+
+def _suite_key(path, options):
+    return str(path), repr(sorted(options.items()))
+
+
 def _run_by_name(path, name, options, bag_dir):
-    suite = load_suite(path, options.get("controller"))
-    suite.offline = options.get("offline", suite.offline)
-    suite.mode = options.get("mode", suite.mode)
-    suite.compose = options.get("compose", suite.compose)
+    key = _suite_key(path, options)
+    suite = _SUITES.get(key)
+    if suite is None:
+        suite = _SUITES[key] = load_suite(path, options.get("controller"))
+        suite.offline = options.get("offline", suite.offline)
+        suite.mode = options.get("mode", suite.mode)
+        suite.compose = options.get("compose", suite.compose)
     return run_one(suite, next(c for c in suite.cases if c.name == name), bag_dir)
+
+
+def _forks():
+    """Whether offline workers are forked from this process (POSIX but macOS, where fork is
+    not safe with the system's libraries): they start at once, with the modules and the suite
+    this process has loaded, instead of a new interpreter importing them."""
+    return sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
 
 
 def _own_domain(ids):
@@ -129,12 +148,19 @@ def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all"):
     else:
         options = dict(controller=suite.controller_override, offline=suite.offline,
                        mode=suite.mode, compose=suite.compose)
-        base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
-        ids = multiprocessing.get_context("spawn").Manager().Queue()
-        for k in range(jobs):
-            ids.put((base + 1 + k) % 230)
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context(
-                "spawn"), initializer=_own_domain, initargs=(ids,)) as pool:
+        if not runs_on_ros(suite) and _forks():
+            # no ROS in the workers: forked from here, the suite already loaded
+            _SUITES.clear()   # (a file loaded by an earlier run may have changed since)
+            _SUITES[_suite_key(suite.path, options)] = suite
+            pool_args = dict(mp_context=multiprocessing.get_context("fork"))
+        else:   # a new interpreter each (no ROS state inherited), a domain id of its own
+            base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+            ids = multiprocessing.get_context("spawn").Manager().Queue()
+            for k in range(jobs):
+                ids.put((base + 1 + k) % 230)
+            pool_args = dict(mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_own_domain, initargs=(ids,))
+        with ProcessPoolExecutor(max_workers=jobs, **pool_args) as pool:
             # the longest first: the short ones fill in at the end (no job left running one
             # long case alone while the others are done)
             futures = {pool.submit(_run_by_name, suite.path, c.name, options,
@@ -178,6 +204,7 @@ def main(args):
     if args.no_compose:
         suite.compose = False
     from tqdm import tqdm
+    tqdm.monitor_interval = 0   # no monitor thread: offline workers are forked from here
     n = len(names) if names else len(suite.cases)
     t0 = time.perf_counter()
     with tqdm(total=n, desc=suite.name, unit="case", file=sys.stderr,
