@@ -21,6 +21,7 @@ torque phase.
 """
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from ..model.tables import Table
 from ..model.validate import ConfigError
@@ -71,7 +72,7 @@ class TemperatureParams:
                               f"{self.limit_temperature:g} is below warn_temperature "
                               f"{self.warn_temperature:g}")
 
-    @property
+    @cached_property   # (frozen: asked every state)
     def protects(self):
         """Whether a threshold is set (below :data:`NO_PROTECTION`)."""
         return min(self.warn_temperature, self.limit_temperature) < NO_PROTECTION
@@ -112,10 +113,10 @@ class PlateTemperatures:
     def update(self, t, slips, commanded):
         """Advance the estimate to `t` [s] with the state's `slips` [rad/s] and the pressures
         `commanded` [Pa] in force since the last state; the elements that crossed a threshold
-        now: (warned, limited) sets of indices."""
+        now: (warned, limited) frozensets of indices."""
         dt, self._t = (0.0 if self._t is None else t - self._t), t
         if not self.temperatures or dt <= 0.0 or commanded is None:
-            return set(), set()
+            return NONE_CROSSED, NONE_CROSSED
         prm, (a, b, decay) = self.params, self._mu
         t_atf = self.atf_temperature
         conductance, kiss = prm.plate_conductance, prm.kiss_pressure
@@ -125,7 +126,7 @@ class PlateTemperatures:
         decay_factor = self._decay_factor
         temperatures, c_f = self.temperatures, self._c_f
         warn, limit = prm.warn_temperature, prm.limit_temperature
-        warned, limited = set(), set()
+        warned = limited = NONE_CROSSED   # a set of their own once an element crosses
         for i in self.index:
             slip = abs(slips[i])
             clamp = commanded[i] - kiss
@@ -142,14 +143,17 @@ class PlateTemperatures:
             temperatures[i] = temp
             if temp > warn and i not in self.warned:
                 self.warned.add(i)
-                warned.add(i)
+                warned = warned | {i}
             if temp > limit and i not in self.hot:
                 self.hot.add(i)
-                limited.add(i)
+                limited = limited | {i}
             elif i in self.hot and temp < limit - prm.protection_hysteresis:
                 self.hot.discard(i)
         return warned, limited
 
+
+#: What :meth:`PlateTemperatures.update` gives when no element crossed a threshold.
+NONE_CROSSED = frozenset()
 
 #: The prefix of the temperature parameters among the controller's (``temperature_fill_...``).
 TEMPERATURE_PREFIX = "temperature_"
