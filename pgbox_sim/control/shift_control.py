@@ -61,6 +61,7 @@ class ShiftController:
         self.torque_reduction = 0.0   # [N*m] asked of the engine now
         self._tcc = gearbox.clutch_names.index(LOCKUP) if LOCKUP in gearbox.clutch_names else None
         self._top_gear = max(gearbox.forward_gears, default=None)   # what a schedule may ask
+        self._holding = {}   # (gear, holding pressure [Pa]) -> the pressures holding the gear
         self._tcc_since = None    # [s] when the lock-up apply started
         self._scheduled = (None, -1.0)   # (gear, t) of the schedule's last request
         self.shift = None         # the shift in progress
@@ -142,9 +143,14 @@ class ShiftController:
                 self.gear = gear
             else:   # after a failed shift: its target's elements at holding pressure close
                 gear = self.gear
-            closed, free = self.gearbox.gears[gear], self.gearbox.free_direction
-            self._commanded = [self.params.holding_pressure if i in closed and not free[i]
-                               else 0.0 for i in range(self.gearbox.n_clutches)]
+            key = (gear, self.params.holding_pressure)
+            hold = self._holding.get(key)
+            if hold is None:
+                closed, free = self.gearbox.gears[gear], self.gearbox.free_direction
+                hold = self._holding[key] = tuple(
+                    key[1] if i in closed and not free[i] else 0.0
+                    for i in range(self.gearbox.n_clutches))
+            self._commanded = list(hold)   # a list of its own: the lock-up's pressure goes in
             self._lockup(t, gear, vehicle_speed, self._commanded)
             return self._commanded
         p = self._commanded = self.shift.update(t, slips, locked)

@@ -127,6 +127,7 @@ class PlateTemperatures:
         temperatures, c_f = self.temperatures, self._c_f
         warn, limit = prm.warn_temperature, prm.limit_temperature
         warned = limited = NONE_CROSSED   # a set of their own once an element crosses
+        hot = self.hot
         for i in self.index:
             slip = abs(slips[i])
             clamp = commanded[i] - kiss
@@ -141,14 +142,15 @@ class PlateTemperatures:
             else:
                 temp += power * dt / prm.plate_heat_capacity
             temperatures[i] = temp
-            if temp > warn and i not in self.warned:
-                self.warned.add(i)
-                warned = warned | {i}
-            if temp > limit and i not in self.hot:
-                self.hot.add(i)
-                limited = limited | {i}
-            elif i in self.hot and temp < limit - prm.protection_hysteresis:
-                self.hot.discard(i)
+            if temp > warn:   # (the limit is at or above the warning)
+                if i not in self.warned:
+                    self.warned.add(i)
+                    warned = warned | {i}
+                if temp > limit and i not in hot:
+                    hot.add(i)
+                    limited = limited | {i}
+            if hot and i in hot and temp < limit - prm.protection_hysteresis:
+                hot.discard(i)
         return warned, limited
 
 
