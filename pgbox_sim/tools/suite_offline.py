@@ -11,6 +11,9 @@ optionally ``torque_reduction``, ``phase`` and an ``on_event`` callback it calls
 events (``ShiftEvent``: ``t, kind, from_gear, to_gear, message``).
 """
 import collections
+import copy
+import functools
+from pathlib import Path
 
 import yaml
 
@@ -42,15 +45,25 @@ def example_values(name, overrides=None):
     """The example controller's parameters of set `name` (``config/params/NAME/
     shift_controller.yaml`` over the defaults, a suite's ``controller_params`` over both), as
     the node would have them."""
-    def values(path):
-        data = yaml.safe_load(path.read_text()) or {}
-        return next(iter(data.values()), {}).get("ros__parameters", {})
-    base = values(config_path("params", "shift_controller.yaml"))
+    base = _parameters(config_path("params", "shift_controller.yaml"))
     path = config_path("params", name, "shift_controller.yaml")
     if not path.is_file():
         raise ConfigError(f"controller.example: {name!r}: no config/params/{name}/"
                           f"shift_controller.yaml")
-    return {**base, **values(path), **(overrides or {})}
+    return {**base, **_parameters(path), **(overrides or {})}
+
+
+def _parameters(path):
+    """The ``ros__parameters`` of a node's parameter file, read once a process for each
+    version of the file (its modification time and size): every case of a suite asks."""
+    stat = path.stat()   # (a copy: the values may be lists)
+    return copy.deepcopy(dict(_read_parameters(str(path), stat.st_mtime_ns, stat.st_size)))
+
+
+@functools.lru_cache(maxsize=32)
+def _read_parameters(path, mtime_ns, size):
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    return tuple(next(iter(data.values()), {}).get("ros__parameters", {}).items())
 
 
 def example_params(name, overrides=None):

@@ -480,3 +480,18 @@ def test_the_thermal_suite_passes_and_its_temperature_calibration_is_what_passes
               for r in run_suite(bare, jobs=2) if r.status == "failed"}
     assert set(failed) == {"cold_start_minus_30"}, failed
     assert all("jerk_peak" in spec for spec in failed["cold_start_minus_30"])
+
+
+def test_a_parameter_file_read_once_is_read_anew_when_it_changes(tmp_path):
+    """The example controller's parameter files are read once a process (every case asks),
+    again when one is edited, and each case gets a copy of its own."""
+    from pgbox_sim.tools.suite_offline import _parameters
+    path = tmp_path / "shift_controller.yaml"
+    path.write_text("/**/shift_controller:\n  ros__parameters:\n    fill_time: 0.1\n"
+                    "    shift_schedule: [1, 2]\n")
+    first = _parameters(path)
+    assert first == {"fill_time": 0.1, "shift_schedule": [1, 2]}
+    first["shift_schedule"].append(3)   # a caller's change stays its own
+    assert _parameters(path) == {"fill_time": 0.1, "shift_schedule": [1, 2]}
+    path.write_text("/**/shift_controller:\n  ros__parameters:\n    fill_time: 0.25\n")
+    assert _parameters(path) == {"fill_time": 0.25}
