@@ -100,6 +100,7 @@ class PowertrainSimulator:
         self.setpoints = [0.0] * gb.n_clutches
         self.actuators = ActuatorBank([], dt)
         self.sensors = {}
+        self._sensor_at = []   # (sensor, inertia index of its member)
         self.faults = PlantFaults(self)   # healthy until a fault is injected
         self.sensors_read = False   # whether a sensor took a reading in the last step
         self._v_prev = 0.0        # [m/s] the vehicle's speed at the step's start
@@ -163,8 +164,10 @@ class PowertrainSimulator:
         self._v_prev = pt.vehicle.speed(w[self._body_at]) if pt.vehicle is not None else 0.0
         self.acceleration = self.jerk = 0.0
         self._accelerated = False   # no acceleration before the first step: no jerk there
-        self._sensed = self._sensor_speeds(w)   # the sensed members' speeds now
-        self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensed)
+        self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensor_speeds(w))
+        at = self._sensor_members()
+        self._sensor_at = [(sensor, at[name]) for name, sensor in self.sensors.items()]
+        self._sensed = w   # the speeds at the step's start [rad/s]
         self.faults.clear()   # a new run starts healthy
         if self.thermal is not None:
             self.thermal.reset(atf_temperature)
@@ -235,12 +238,12 @@ class PowertrainSimulator:
             self.jerk = (acceleration - self.acceleration) / self.dt if self._accelerated else 0.0
             self._accelerated = True
             self.acceleration, self._v_prev = acceleration, speed
-        if self.sensors:
-            before, now = self._sensed, self._sensor_speeds(w1)
+        if self._sensor_at:
+            before, t, dt = self._sensed, sim.t, self.dt
             read = False
-            for name, sensor in self.sensors.items():
-                read = sensor.advance(sim.t, before[name], now[name], self.dt) or read
-            self._sensed, self.sensors_read = now, read
+            for sensor, at in self._sensor_at:
+                read = sensor.advance(t, before[at], w1[at], dt) or read
+            self._sensed, self.sensors_read = w1, read
         if self.thermal is not None:
             self._advance_temperatures(w[self._engine_at])
 
@@ -348,10 +351,13 @@ class PowertrainSimulator:
             out[self.brake_index] = self.brake * BRAKE_PRESSURE
         return out
 
+    def _sensor_members(self):
+        """The inertia index of each sensed member, by sensor name."""
+        return {"engine": self._engine_at, "turbine": self._turbine_at,
+                "output": self.powertrain.gearbox.output_index}
+
     def _sensor_speeds(self, w):
-        pt = self.powertrain
-        return {"engine": w[self._engine_at], "turbine": w[self._turbine_at],
-                "output": w[pt.gearbox.output_index]}
+        return {name: w[at] for name, at in self._sensor_members().items()}
 
     # ---- outputs ------------------------------------------------------------------------
     @property
