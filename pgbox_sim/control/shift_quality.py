@@ -35,6 +35,7 @@ stream has none; docs/metrics.md gives the formulas):
 """
 from collections import deque
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -284,8 +285,33 @@ def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=
     -------
     ShiftQuality
     """
-    t = np.asarray(stream["t"], float)
-    gears = gear_series(stream, gearbox)
+    return _shift_quality(stream, gearbox, _Series(stream, gearbox), request_time, from_gear,
+                          to_gear, window_end, settle)
+
+
+class _Series:
+    """What every shift of a stream reads over the whole stream, made once for all of them:
+    the times, the gear at each sample, the output torque [N*m] and the output's jerk
+    [rad/s^3] (these two when first asked: a window too short for them asks for none)."""
+
+    def __init__(self, stream, gearbox):
+        self.stream, self.gearbox = stream, gearbox
+        self.t = np.asarray(stream["t"], float)
+        self.gears = gear_series(stream, gearbox)
+        self.w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
+
+    @cached_property
+    def output_torque(self):
+        return output_torque(self.stream, self.gearbox)
+
+    @cached_property
+    def jerk(self):
+        return np.gradient(np.gradient(self.w_out, self.t), self.t)
+
+
+def _shift_quality(stream, gearbox, series, request_time, from_gear, to_gear, window_end,
+                   settle):
+    t, gears = series.t, series.gears
     hard_end = t[-1] if window_end is None else min(window_end, t[-1])
     i0 = int(np.searchsorted(t, request_time - 1e-12))
     i_hard = int(np.searchsorted(t, hard_end + 1e-12))
@@ -305,7 +331,7 @@ def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=
         power = np.abs(np.asarray(stream[f"torque_{c}"], float)[win] *
                        np.asarray(stream[f"slip_{c}"], float)[win])  # [W]
         q.clutch_energy[c] = float(np.trapezoid(power, tw))
-    t_out = output_torque(stream, gearbox)
+    t_out = series.output_torque
     before = (t >= request_time - MEAN_S) & (t <= request_time)
     after = (t >= end - MEAN_S) & (t <= end)
     level0 = t_out[before].mean() if before.any() else t_out[i0]
@@ -314,9 +340,8 @@ def shift_quality(stream, gearbox, request_time, from_gear, to_gear, window_end=
     dev = t_out[win] - ref
     q.torque_dev_peak = float(np.max(np.abs(dev)))
     q.torque_dev_rms = float(np.sqrt(np.mean(dev ** 2)))
-    w_out = np.asarray(stream[f"omega_{gearbox.output_index + 1}"], float)
-    jerk = np.gradient(np.gradient(w_out, t), t)
-    q.jerk_peak = float(np.max(np.abs(jerk[win])))
+    w_out = series.w_out
+    q.jerk_peak = float(np.max(np.abs(series.jerk[win])))
     w_in = np.asarray(stream[f"omega_{gearbox.input_index + 1}"], float)[win]
     ratios = (_ratio(gearbox, from_gear), _ratio(gearbox, to_gear))
     syncs = [r * w_out[win] for r in ratios if r is not None]
@@ -378,10 +403,11 @@ def shift_reports(stream, gearbox, requests=None, settle=SETTLE_S):
     list of ShiftQuality
     """
     requests = find_shifts(stream, gearbox) if requests is None else sorted(requests)
+    series = _Series(stream, gearbox) if requests else None
     out = []
     for k, (t_r, a, b) in enumerate(requests):
         nxt = requests[k + 1][0] if k + 1 < len(requests) else None
-        out.append(shift_quality(stream, gearbox, t_r, a, b, window_end=nxt, settle=settle))
+        out.append(_shift_quality(stream, gearbox, series, t_r, a, b, nxt, settle))
     return out
 
 
