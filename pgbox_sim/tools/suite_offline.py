@@ -187,6 +187,7 @@ def run_case(suite, case):
     sensed = bool(sim.sensors) and hasattr(ctl, "on_sensors")
     atf_sensed = sim.atf_sensor is not None and hasattr(ctl, "on_atf_temperature")
     pressures = setpoints
+    reduction_sent = None   # [N*m] the torque reduction last handed to the engine
     n = int(round(case.duration / dt))
     states = CaseRecord(sim, n + 1)
 
@@ -208,6 +209,7 @@ def run_case(suite, case):
             t, w, gear = sim.t, sim.speeds, sim.gear   # each read once a tick
             if deliveries.pending:
                 deliveries.due(t)
+                reduction_sent = None   # a late command may have set another
             v = vehicle.speed(w[i_body]) if vehicle is not None else None
             actions = tick_script(runner, step_times, t, w[i_in], w[i_out], v, gear)
             for kind, value in actions:
@@ -244,8 +246,10 @@ def run_case(suite, case):
                     if faulty:
                         deliveries.send("torque_reduction", t, sim.set_inputs,
                                         torque_reduction=reduction)
-                    else:
+                        reduction_sent = None   # what reached the engine is the fault's
+                    elif reduction != reduction_sent:   # the same request again: no change
                         sim.set_inputs(torque_reduction=reduction)
+                        reduction_sent = reduction
             sim.step(pressures, in_cmd, load)
             if sensed and sim.sensors_read:
                 ctl.on_sensors(sim.t, {n: s.reading for n, s in sim.sensors.items()})
