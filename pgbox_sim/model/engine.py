@@ -72,6 +72,7 @@ class Engine:
 
     def __init__(self, data):
         self.data = data
+        self._step = self._reduction_decay = None   # [s], the reduction's decay over it
         self.reset()
 
     def reset(self):
@@ -93,7 +94,9 @@ class Engine:
         """Advance the slow states over a step `dt` [s] from engine speed `speed` [rad/s]: the
         reduction's exact first-order response, the governor, the fuel cut."""
         d = self.data
-        a = math.exp(-dt / d.reduction_time_constant)
+        if dt != self._step:   # the same step every time at a fixed rate: made once
+            self._step, self._reduction_decay = dt, math.exp(-dt / d.reduction_time_constant)
+        a = self._reduction_decay
         self.reduction = self.reduction_request + (self.reduction - self.reduction_request) * a
         if speed > d.rev_limit:
             self.fuel_cut = True
