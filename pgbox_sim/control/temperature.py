@@ -129,11 +129,13 @@ class PlateTemperatures:
         warned = limited = NONE_CROSSED   # a set of their own once an element crosses
         hot = self.hot
         for i in self.index:
-            slip = abs(slips[i])
-            clamp = commanded[i] - kiss
-            # no slip or no clamp: no power (the friction's exponential not needed)
-            power = (a + b * math.exp(-decay * slip)) * c_f[i] * clamp * slip \
-                if slip != 0.0 and clamp > 0.0 else 0.0
+            slip = slips[i]
+            # no slip or no clamp (not above the kiss point): no power
+            if slip != 0.0 and commanded[i] > kiss:
+                slip = abs(slip)
+                power = (a + b * math.exp(-decay * slip)) * c_f[i] * (commanded[i] - kiss) * slip
+            else:
+                power = 0.0
             temp = temperatures[i]
             # exact for the power held over the tick: towards T_atf + P/G
             if conductance > 0.0:

@@ -176,6 +176,7 @@ def run_case(suite, case):
     load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))
     in_cmd = None
     i_in, i_out = gb.input_index, gb.output_index
+    box = sim.sim   # the gearbox model: the outputs the plant passes on, read without a hop
     i_body = pt.body_index   # the body's speed, as the node's states carry it
     vehicle = pt.vehicle
     plant = pt.has_parts and pt.vehicle is not None and pt.engine is not None
@@ -206,7 +207,7 @@ def run_case(suite, case):
     try:
         record_state()
         for _ in range(n):
-            t, w, gear = sim.t, sim.speeds, sim.gear   # each read once a tick
+            t, w, gear = box.t, box.speeds, box.gear   # each read once a tick
             if deliveries.pending:
                 deliveries.due(t)
                 reduction_sent = None   # a late command may have set another
@@ -227,11 +228,11 @@ def run_case(suite, case):
                 elif kind == "input_torque":
                     in_cmd = value
             if plant:
-                reply = ctl.on_state(t, gear, w[i_in], w[i_out], sim.slips, sim.locked,
+                reply = ctl.on_state(t, gear, w[i_in], w[i_out], box.slips, box.locked,
                                      vehicle_speed=v, pedal=sim.pedal,
-                                     engine_torque=sim.input_torque)
+                                     engine_torque=box.input_torque)
             else:
-                reply = ctl.on_state(t, gear, w[i_in], w[i_out], sim.slips, sim.locked)
+                reply = ctl.on_state(t, gear, w[i_in], w[i_out], box.slips, box.locked)
             replies.append((reply, getattr(ctl, "torque_reduction", None)))
             applied = replies.popleft()
             if applied is not None:
