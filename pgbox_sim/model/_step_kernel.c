@@ -982,15 +982,46 @@ release_con:
     return result;
 }
 
+/* road_load(vehicle, w_out, grade) -> [N*m]: VehicleData.load_torque (vehicle.py), the same
+ * operations in the same order; vehicle: (mass, g, rolling resistance, air density, c_d A,
+ * wheel radius, final drive, efficiency, the smooth sign's width) as floats. */
+static PyObject *py_road_load(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 3 || !PyTuple_Check(args[0]) || PyTuple_GET_SIZE(args[0]) != 9) {
+        PyErr_SetString(PyExc_TypeError, "road_load(vehicle: a tuple of 9 floats, w_out, grade)");
+        return NULL;
+    }
+    double c[9];
+    for (Py_ssize_t k = 0; k < 9; k++) {
+        c[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(args[0], k));
+        if (c[k] == -1.0 && PyErr_Occurred())
+            return NULL;
+    }
+    const double w_out = PyFloat_AsDouble(args[1]), grade = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred())
+        return NULL;
+    const double mass = c[0], g = c[1], f_r = c[2], rho = c[3], cd_a = c[4], r = c[5],
+                 fd = c[6], eff = c[7], v0 = c[8];
+    const double v = w_out * r / fd;
+    const double theta = atan(grade);
+    const double sgn = v / sqrt(v * v + v0 * v0);
+    const double force = mass * g * (f_r * cos(theta) * sgn + sin(theta))
+                         + 0.5 * rho * cd_a * v * fabs(v);
+    const double torque = force * r / fd;
+    return PyFloat_FromDouble(force * w_out >= 0.0 ? torque / eff : torque * eff);
+}
+
 static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
                          DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
                          SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
                          HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT, "NOUT", NOUT,
-                         "STATE_DRAG", 1, "TYRE", 1, "LOSSES", 1);
+                         "STATE_DRAG", 1, "TYRE", 1, "LOSSES", 1,
+                         "ROAD_LOAD", 1);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)
@@ -1026,6 +1057,9 @@ static PyMethodDef methods[] = {
     {"accumulate_losses", (PyCFunction)(void (*)(void))py_accumulate_losses, METH_FASTCALL,
      "accumulate_losses(st, con, mask, spec, drag, half, acc): the friction losses of the flat "
      "state's elements accumulated by the trapezoid (see PowertrainSimulator)."},
+    {"road_load", (PyCFunction)(void (*)(void))py_road_load, METH_FASTCALL,
+     "road_load(vehicle, w_out, grade): the road load at the gearbox output [N*m] (see "
+     "pgbox_sim.model.vehicle.VehicleData.load_torque)."},
     {"constants", py_constants, METH_NOARGS, "The thresholds and layout constants compiled in."},
     {"state_size", py_state_size, METH_O, "Length of the flat state vector for constants con."},
     {NULL, NULL, 0, NULL},

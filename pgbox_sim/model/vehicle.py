@@ -11,7 +11,9 @@ output, brake * max_brake_torque / i.
 """
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
+from . import step_kernel
 from .validate import mapping, non_negative, positive
 
 G = 9.81              # [m/s^2]
@@ -50,7 +52,19 @@ class VehicleData:
                 + 0.5 * self.air_density * self.cd_a * v * abs(v))
 
     def load_torque(self, w_out, grade):
-        """The road load as a torque against the gearbox output [N*m]."""
+        """The road load as a torque against the gearbox output [N*m] (asked every step: by
+        the compiled kernel where it is built, the same operations in the same order)."""
+        if step_kernel.road_load is not None:
+            return step_kernel.road_load(self._kernel_section, w_out, grade)
+        return self.load_torque_python(w_out, grade)
+
+    @cached_property   # (frozen: made once)
+    def _kernel_section(self):
+        return (self.mass, G, self.rolling_resistance, self.air_density, self.cd_a,
+                self.wheel_radius, self.final_drive, self.efficiency, V_SIGN)
+
+    def load_torque_python(self, w_out, grade):
+        """:meth:`load_torque` in Python."""
         force = self.wheel_force(self.speed(w_out), grade)
         torque = force * self.wheel_radius / self.final_drive
         driven = force * w_out >= 0.0

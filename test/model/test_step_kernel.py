@@ -214,3 +214,24 @@ def test_bad_loss_arguments_raise_instead_of_crashing():
     drag = 0.01 * sim.slips[0] ** 2
     assert sim.slips[0] != 0.0 and sim.locked[1]
     assert acc.tolist() == [0.0, 0.0, 5e-4 * (drag + drag), 0.0, 0.0, drag]
+
+
+def test_the_road_load_compiled_is_the_python_one_to_the_last_bit():
+    """VehicleData.load_torque by the kernel against its Python form: driven and driving back,
+    at standstill, uphill and downhill, a speed of round-off."""
+    from pgbox_sim.model.powertrain import load_powertrain
+    vehicle = load_powertrain("zf_8hp70_car").vehicle
+    rng = np.random.default_rng(3)
+    speeds = [0.0, -0.0, 1e-12, -1e-12, 0.3, -0.3, 50.0, -50.0, 600.0,
+              *rng.uniform(-400.0, 900.0, 300)]
+    grades = [0.0, 0.15, -0.15, 0.3, 1e-9, *rng.uniform(-0.4, 0.4, 20)]
+    compiled = [vehicle.load_torque(float(w), float(g)) for w in speeds for g in grades]
+    python = [vehicle.load_torque_python(float(w), float(g)) for w in speeds for g in grades]
+    assert compiled == python
+    # driven uphill at speed: the road load plus the climb, through the final drive's losses
+    w, g = 300.0, 0.15
+    force = vehicle.wheel_force(vehicle.speed(w), g)
+    assert vehicle.load_torque(w, g) == force * vehicle.wheel_radius / vehicle.final_drive \
+        / vehicle.efficiency
+    with pytest.raises(TypeError, match="9 floats"):
+        step_kernel.road_load((1.0, 2.0), 0.0, 0.0)
