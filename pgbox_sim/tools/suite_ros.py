@@ -55,6 +55,11 @@ QUIET_STEP_TICKS = 1000     # at most per call where the script waits on time al
 REPLY_TIMEOUT_S = 10.0      # [s] wall: the node waits this long for a reply (lockstep)
 ANSWER_TIMEOUT_S = 5.0      # [s] wall: a gear request's answer, a message's acknowledgement
 SETTLE_S = 0.5   # [s] wall: the other side of the matches (a controller's writers, ~/step's replies)
+# [s] wall: after the last call, what still comes is taken until nothing has for DRAIN_QUIET_S
+# (a sample lost on the way is resent at its writer's next heartbeat, every 0.1 s here:
+# config/dds/fastdds_bench.xml), at most DRAIN_MOST_S, before the processes are stopped
+DRAIN_QUIET_S = 0.25
+DRAIN_MOST_S = 3.0
 PROBE_ANSWER_S = 0.25   # [s] wall: the bench's probe of a composed case asked again after this
 #: the bench's publishers by what they send -> their topic (relative to the namespace)
 SENT_TOPICS = {"driver": "driver_input", "grade": "road_grade", "request": "gear_request",
@@ -253,6 +258,7 @@ class _Bench:
                           for key, topic in SENT_TOPICS.items()}
         self.last_raw, self.states, self.events = None, 0, []
         self.answers_lost = 0   # ~/step answers that did not come for calls that ran
+        self.received = 0       # messages taken (states, statuses, reports)
         self.pedal, self.brake = 0.0, 0.0   # what the driver holds (the case's initial brake)
         self.sent = SentInputs()   # what it published (a ~/step call awaits it)
 
@@ -271,13 +277,15 @@ class _Bench:
         from rclpy.serialization import serialize_message
 
         from ..ros.polled import take_queued
-        n = 0
+        n, received = 0, self.received
         for raw, _ in take_queued(self.state_sub, 100000) if self.state_sub else ():
             self.writer.write(self.conn_state, self._stamp_ns(raw), raw)
             self.last_raw = raw
             n += 1
         self.states += n
+        received += n
         for msg, _ in take_queued(self.status_sub, 10000):
+            received += 1
             t = stamp_s(msg.header)
             self.writer.write(self.conn_status, int(round(t * 1e9)),
                               serialize_message(msg))
@@ -285,6 +293,7 @@ class _Bench:
             self.events.append((t, msg.event, gear(msg.from_gear), int(msg.to_gear),
                                 msg.message, msg.phase))
         for msg, _ in take_queued(self.diag_sub, 10000):
+            received += 1
             for st in msg.status:
                 values = {kv.key: kv.value for kv in st.values}
                 if "code" in values and "t_s" in values:   # a fault code, at a state's time
@@ -293,7 +302,24 @@ class _Bench:
                         else int(st.level), str(st.level))
                     self.diagnostics.append((float(values["t_s"]), level, values["code"],
                                              st.message))
+        self.received = received
         return n
+
+    def drain(self, quiet_s, most_s):
+        """Take what still comes after the last call: the controller's last events and
+        reports, which may come after the states (another writer; a sample lost on the way
+        comes again at its writer's next heartbeat), until nothing has come for `quiet_s`
+        [s], at most `most_s` [s]. Stopping the processes first lost them now and then, and
+        with them a shift's request (a case's last shift missing from its reports)."""
+        now = time.monotonic()
+        end, heard = now + most_s, now
+        while now < end and now - heard < quiet_s:
+            self.spin(0.01)
+            before = self.received
+            self.take()
+            now = time.monotonic()
+            if self.received != before:
+                heard = now
 
     @staticmethod
     def _stamp_ns(raw):
@@ -532,6 +558,7 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
         _wait_started(bench, procs, ns, needs_vehicle, realtime, suite.start_timeout,
                       probe=composed(suite, realtime))
         record_steps = _drive(bench, procs, suite, case, realtime)
+        bench.drain(DRAIN_QUIET_S, DRAIN_MOST_S)
     finally:
         procs.stop()
         if bench is not None:

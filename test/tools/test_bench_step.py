@@ -57,3 +57,34 @@ def test_a_call_that_sends_nothing_is_given_up_after_the_silence():
     t0 = time.monotonic()
     assert bench.step(1000, timeout=10030.0, silence_s=0.3) is None
     assert time.monotonic() - t0 < 5.0 and bench.answers_lost == 0
+
+
+def _draining_bench(arrivals):
+    """A bench whose takes receive one message at each of the wall times `arrivals` [s] from
+    now (a controller's last events, some late)."""
+    bench = object.__new__(suite_ros._Bench)
+    bench.received, t0, pending = 0, time.monotonic(), sorted(arrivals)
+    bench.spin = lambda seconds: time.sleep(seconds)
+
+    def take():
+        while pending and time.monotonic() - t0 >= pending[0]:
+            pending.pop(0)
+            bench.received += 1
+        return 0
+    bench.take = take
+    return bench
+
+
+def test_after_the_last_call_late_messages_are_taken_until_a_quiet_spell():
+    bench = _draining_bench([0.0, 0.05, 0.4])   # the last resent at a heartbeat, late
+    t0 = time.monotonic()
+    bench.drain(quiet_s=0.5, most_s=10.0)
+    took = time.monotonic() - t0
+    assert bench.received == 3 and 0.9 <= took < 5.0   # the last, then 0.5 s of quiet
+
+
+def test_a_drain_ends_after_its_longest_wait_while_messages_keep_coming():
+    bench = _draining_bench([0.02 * k for k in range(1000)])   # a message every 20 ms
+    t0 = time.monotonic()
+    bench.drain(quiet_s=0.2, most_s=0.5)
+    assert 0.5 <= time.monotonic() - t0 < 3.0 and 5 < bench.received < 1000

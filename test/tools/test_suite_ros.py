@@ -70,6 +70,13 @@ def test_a_controller_that_never_starts_or_ends_at_once_is_an_error_not_a_failur
     assert result.status == "error" and "/nonexistent/tcu" in result.error
 
 
+def _count(bag, topic):
+    """Messages of the topic ending in `topic` in `bag`."""
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:
+        return sum(c.msgcount for c in reader.connections if c.topic.endswith(topic))
+
+
 def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_verdicts(
         tmp_path, monkeypatch):
     """A launch on the car with the example controller as a ROS 2 node: two lockstep runs,
@@ -98,10 +105,16 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     for r in runs:
         assert r.status == "failed", (r.error, [v.message for v in r.verdicts])
         assert [v.passed for v in r.verdicts] == [True, True, True, False]
-    a, b = (read_run(tmp_path / f"bag{k}")["stream"] for k in range(2))
+    bags = [read_run(tmp_path / f"bag{k}") for k in range(2)]
+    a, b = (bag["stream"] for bag in bags)
     assert a.keys() == b.keys()
     for k in a:
         assert np.array_equal(a[k], b[k], equal_nan=True), k
+    # the same shift requests and as many shift events (the last ones taken before the
+    # processes are stopped)
+    assert bags[0]["requests"] == bags[1]["requests"] and len(bags[0]["requests"]) >= 1
+    assert _count(tmp_path / "bag0", "shift_status") == _count(tmp_path / "bag1",
+                                                                "shift_status") > 2
     for va, vb in zip(*(r.verdicts for r in runs)):
         assert (va.message, va.value, va.worst) == (vb.message, vb.value, vb.worst) or \
             np.isnan(va.value)
