@@ -71,7 +71,6 @@ class ShiftSchedule:
             want -= 1
         return want
 
-
     def _band(self, gear, pedal):
         """(down, up) [m/s]: `gear` goes down below `down`, up above `up` (-inf, inf: it
         cannot), at `pedal`; as :meth:`target`'s first steps decide it."""

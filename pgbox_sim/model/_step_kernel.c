@@ -90,6 +90,27 @@ static int get_doubles(PyObject *obj, Py_buffer *view, Py_ssize_t need, int writ
     return 0;
 }
 
+/* The flat state st of a call, checked against the layout its constants con give (into *L):
+ * st's view in *vst; con's in *vcon when the caller reads the constants (vcon not NULL), else
+ * released here. The caller releases what it holds; -1 with an exception set, nothing held. */
+static int get_state(PyObject *st_obj, PyObject *con_obj, int writable, layout_t *L,
+                     Py_buffer *vst, Py_buffer *vcon)
+{
+    Py_buffer con;
+    if (get_doubles(con_obj, &con, HEAD, 0, "con") < 0)
+        return -1;
+    make_layout(L, (const double *)con.buf);
+    if (get_doubles(st_obj, vst, L->size, writable, "st") < 0) {
+        PyBuffer_Release(&con);
+        return -1;
+    }
+    if (vcon != NULL)
+        *vcon = con;
+    else
+        PyBuffer_Release(&con);
+    return 0;
+}
+
 static double mu_dynamic(double a, double b, double decay, double slip)
 {
     return a + b * exp(-decay * fabs(slip));
@@ -578,17 +599,13 @@ static PyObject *py_state_row_into(PyObject *self, PyObject *const *args, Py_ssi
         PyErr_SetString(PyExc_TypeError, "state_row_into(st, con, t, mask, row)");
         return NULL;
     }
-    Py_buffer vst, vcon, vrow;
-    if (get_doubles(args[1], &vcon, HEAD, 0, "con") < 0)
-        return NULL;
-    layout_t L;
-    make_layout(&L, (const double *)vcon.buf);
-    PyBuffer_Release(&vcon);
+    Py_buffer vst, vrow;
     const double t = PyFloat_AsDouble(args[2]);
     const int64_t mask = PyLong_AsLongLong(args[3]);
     if (PyErr_Occurred())
         return NULL;
-    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0)
+    layout_t L;
+    if (get_state(args[0], args[1], 0, &L, &vst, NULL) < 0)
         return NULL;
     if (get_doubles(args[4], &vrow, 1 + (L.nk - L.nc - L.K) + 3 * L.nc + 3, 1, "row") < 0) {
         PyBuffer_Release(&vst);
@@ -637,15 +654,11 @@ static PyObject *py_outputs_into(PyObject *self, PyObject *const *args, Py_ssize
         return NULL;
     }
     Py_buffer vcon, vst, vbuf, voff, vcp;
-    if (get_doubles(args[1], &vcon, HEAD, 0, "con") < 0)
-        return NULL;
     layout_t L;
+    if (get_state(args[0], args[1], 0, &L, &vst, &vcon) < 0)
+        return NULL;
     const double *con = (const double *)vcon.buf;
-    make_layout(&L, con);
-    int got = 1;
-    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0)
-        goto release;
-    got = 2;
+    int got = 2;
     if (PyObject_GetBuffer(args[3], &vbuf, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
         goto release;
     got = 3;
@@ -890,8 +903,8 @@ static PyObject *py_actuators_advance(PyObject *self, PyObject *const *args, Py_
     Py_RETURN_NONE;
 }
 
-/* The friction losses of a step's end [W] accumulated by the trapezoid (powertrain_sim.py:
- * PowertrainSimulator._advance_temperatures, the same operations in the same order). spec:
+/* The friction losses of a step's end [W] accumulated by the trapezoid (simulator.py:
+ * GearboxSimulator.accumulate_losses, the same operations in the same order). spec:
  * n, the observation index of the converter's pump and turbine speeds (-1: no converter),
  * then the n element indices; acc: the heat [J] of each element and the ATF's (n + 1), then
  * the losses [W] at the step before's end (n + 1; NaN: none yet, the first step). An element
@@ -939,14 +952,11 @@ static PyObject *py_accumulate_losses(PyObject *self, PyObject *const *args, Py_
     const double drag = PyFloat_AsDouble(args[4]), half = PyFloat_AsDouble(args[5]);
     if (PyErr_Occurred())
         return NULL;
-    Py_buffer vcon, vst, vspec, vacc;
-    if (get_doubles(args[1], &vcon, HEAD, 0, "con") < 0)
-        return NULL;
+    Py_buffer vst, vspec, vacc;
     layout_t L;
-    make_layout(&L, (const double *)vcon.buf);
+    if (get_state(args[0], args[1], 0, &L, &vst, NULL) < 0)
+        return NULL;
     PyObject *result = NULL;
-    if (get_doubles(args[0], &vst, L.size, 0, "st") < 0)
-        goto release_con;
     if (get_doubles(args[3], &vspec, 3, 0, "spec") < 0)
         goto release_st;
     const double *spec = (const double *)vspec.buf;
@@ -977,8 +987,6 @@ release_spec:
     PyBuffer_Release(&vspec);
 release_st:
     PyBuffer_Release(&vst);
-release_con:
-    PyBuffer_Release(&vcon);
     return result;
 }
 
@@ -1056,7 +1064,8 @@ static PyMethodDef methods[] = {
      "actuated elements one step (see pgbox_sim.model.hydraulics.ActuatorBank)."},
     {"accumulate_losses", (PyCFunction)(void (*)(void))py_accumulate_losses, METH_FASTCALL,
      "accumulate_losses(st, con, mask, spec, drag, half, acc): the friction losses of the flat "
-     "state's elements accumulated by the trapezoid (see PowertrainSimulator)."},
+     "state's elements accumulated by the trapezoid (see "
+     "GearboxSimulator.accumulate_losses)."},
     {"road_load", (PyCFunction)(void (*)(void))py_road_load, METH_FASTCALL,
      "road_load(vehicle, w_out, grade): the road load at the gearbox output [N*m] (see "
      "pgbox_sim.model.vehicle.VehicleData.load_torque)."},

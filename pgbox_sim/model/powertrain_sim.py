@@ -164,8 +164,10 @@ class PowertrainSimulator:
         self._v_prev = pt.vehicle.speed(w[self._body_at]) if pt.vehicle is not None else 0.0
         self.acceleration = self.jerk = 0.0
         self._accelerated = False   # no acceleration before the first step: no jerk there
-        self.sensors = make_sensors(pt.sensors, pt.sensor_seed, self._sensor_speeds(w))
-        at = self._sensor_members()
+        at = {"engine": self._engine_at, "turbine": self._turbine_at,   # the sensed members
+              "output": gb.output_index}
+        self.sensors = make_sensors(pt.sensors, pt.sensor_seed,
+                                    {name: w[i] for name, i in at.items()})
         self._sensor_at = [(sensor, at[name]) for name, sensor in self.sensors.items()]
         self._sensed = w   # the speeds at the step's start [rad/s]
         self.faults.clear()   # a new run starts healthy
@@ -218,7 +220,6 @@ class PowertrainSimulator:
             if faults.valves:
                 setpoints = faults.valve_pressures(list(setpoints))
             return sim.step(setpoints, input_torque, load_torque)
-        gb = pt.gearbox
         sp = list(setpoints)
         if self.brake_index is not None:
             sp[self.brake_index] = 0.0
@@ -350,14 +351,6 @@ class PowertrainSimulator:
         if self.brake_index is not None:
             out[self.brake_index] = self.brake * BRAKE_PRESSURE
         return out
-
-    def _sensor_members(self):
-        """The inertia index of each sensed member, by sensor name."""
-        return {"engine": self._engine_at, "turbine": self._turbine_at,
-                "output": self.powertrain.gearbox.output_index}
-
-    def _sensor_speeds(self, w):
-        return {name: w[at] for name, at in self._sensor_members().items()}
 
     # ---- outputs ------------------------------------------------------------------------
     @property

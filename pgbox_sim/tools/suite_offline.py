@@ -183,12 +183,10 @@ def run_case(suite, case):
     replies = collections.deque([None] * (suite.lockstep_delay_ticks - 1))
     step_times = [None] * len(case.steps)
     phases, fault_log = [], []
-    faults = sim.faults
-    deliveries = Deliveries(faults)
+    deliveries = Deliveries(sim.faults)
     sensed = bool(sim.sensors) and hasattr(ctl, "on_sensors")
     atf_sensed = sim.atf_sensor is not None and hasattr(ctl, "on_atf_temperature")
     pressures = setpoints
-    reduction_sent = None   # [N*m] the torque reduction last handed to the engine
     n = int(round(case.duration / dt))
     states = CaseRecord(sim, n + 1)
 
@@ -210,7 +208,6 @@ def run_case(suite, case):
             t, w, gear = box.t, box.speeds, box.gear   # each read once a tick
             if deliveries.pending:
                 deliveries.due(t)
-                reduction_sent = None   # a late command may have set another
             v = vehicle.speed(w[i_body]) if vehicle is not None else None
             actions = tick_script(runner, step_times, t, w[i_in], w[i_out], v, gear)
             for kind, value in actions:
@@ -237,20 +234,11 @@ def run_case(suite, case):
             applied = replies.popleft()
             if applied is not None:
                 p, reduction = applied
-                faulty = faults.active   # else each command is applied as it comes
                 if p is not None:
-                    if faulty:
-                        deliveries.send("clutch_pressures", t, set_pressures, p)
-                    else:
-                        pressures = list(p)
+                    deliveries.send("clutch_pressures", t, set_pressures, p)
                 if plant and reduction is not None:
-                    if faulty:
-                        deliveries.send("torque_reduction", t, sim.set_inputs,
-                                        torque_reduction=reduction)
-                        reduction_sent = None   # what reached the engine is the fault's
-                    elif reduction != reduction_sent:   # the same request again: no change
-                        sim.set_inputs(torque_reduction=reduction)
-                        reduction_sent = reduction
+                    deliveries.send("torque_reduction", t, sim.set_inputs,
+                                    torque_reduction=reduction)
             sim.step(pressures, in_cmd, load)
             if sensed and sim.sensors_read:
                 ctl.on_sensors(sim.t, {n: s.reading for n, s in sim.sensors.items()})
