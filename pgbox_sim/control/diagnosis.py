@@ -74,6 +74,7 @@ class Diagnosis:
         self.gearbox = gearbox
         self.params = params or DiagnosisParams()
         self.codes = []
+        self._set_codes = set()    # the codes among them (asked every tick)
         self._keys = set()         # (code, key) set
         self._on_code = on_code
         self._ratio_since = None
@@ -88,7 +89,7 @@ class Diagnosis:
 
     def active(self, code):
         """Whether `code` has been set."""
-        return any(c.code == code for c in self.codes)
+        return code in self._set_codes
 
     def set(self, t, code, reason, reaction, key=None, level=LEVEL_ERROR):
         """Set `code` at `level` (once per `key`, a sensor's name: a code already set is not
@@ -98,6 +99,7 @@ class Diagnosis:
         self._keys.add((code, key))
         fault = FaultCode(t, code, reason, reaction, level)
         self.codes.append(fault)
+        self._set_codes.add(code)
         if self._on_code is not None:
             self._on_code(fault)
         return fault
