@@ -107,6 +107,7 @@ class GearboxSimulator:
                                f"{layout.size}: rebuild it (make setup)")
         self._layout, self._con = layout, con
         self._st = np.zeros(layout.size)
+        self._engine_values = None   # the engine's states last written into it
         self._spans = {name: layout.span(name) for name in (
             "x", "obs", "u", "u_prev", "T", "mu", "mu_prev", "p", "dir", "armed", "needed",
             "p_end", "engine", "drag")}
@@ -153,9 +154,14 @@ class GearboxSimulator:
 
     def set_engine_state(self, values):
         """The engine's states for the compiled step (:func:`step_kernel.engine_state`): set
-        before each step, after the engine's states have advanced."""
-        if self._kernel is not None:
+        before each step, after the engine's states have advanced (written where they
+        changed: the kernel only reads them)."""
+        if self._kernel is None:
+            return
+        values = list(values)
+        if values != self._engine_values:
             self._st[self._spans["engine"]] = values
+            self._engine_values = values
 
     @property
     def kernel(self):
