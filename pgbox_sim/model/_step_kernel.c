@@ -1020,16 +1020,125 @@ static PyObject *py_road_load(PyObject *self, PyObject *const *args, Py_ssize_t 
     return PyFloat_FromDouble(force * w_out >= 0.0 ? torque / eff : torque * eff);
 }
 
+/* One value of a doubles_into source: a float (the element ignored), a list or tuple of
+ * floats, or a float64 buffer; 0, or -1 with an exception set. */
+static int source_value(PyObject *src, const Py_buffer *view, Py_ssize_t e, double *out)
+{
+    if (view != NULL) {
+        if (e < 0 || e >= view->len / 8)
+            goto range;
+        *out = ((const double *)view->buf)[e];
+        return 0;
+    }
+    PyObject *item = src;
+    if (PyList_Check(src) || PyTuple_Check(src)) {
+        if (e < 0 || e >= PySequence_Fast_GET_SIZE(src))
+            goto range;
+        item = PySequence_Fast_GET_ITEM(src, e);
+    }
+    *out = PyFloat_AsDouble(item);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+range:
+    PyErr_Format(PyExc_IndexError, "doubles_into: element %zd outside its source", e);
+    return -1;
+}
+
+/* doubles_into(buf, plan, sources): for each row (source, element, offset, a, b, c) of the
+ * float64 plan, the element of sources[source] (source -1: the double at byte `element` of
+ * buf itself) as ((value * a) / b) / c into buf at byte `offset`, little endian, in the
+ * plan's order (a factor of 1 changes no bit: the plant's outputs as their Python forms
+ * compute them). */
+static PyObject *py_doubles_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 3 || !PyTuple_Check(args[2])) {
+        PyErr_SetString(PyExc_TypeError, "doubles_into(buf, plan, sources: a tuple)");
+        return NULL;
+    }
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+    PyErr_SetString(PyExc_RuntimeError, "doubles_into writes little-endian values: this host "
+                    "is big endian");
+    return NULL;
+#endif
+    enum { MAX_SOURCES = 16 };
+    PyObject *sources = args[2];
+    const Py_ssize_t ns = PyTuple_GET_SIZE(sources);
+    if (ns > MAX_SOURCES) {
+        PyErr_Format(PyExc_ValueError, "doubles_into: at most %d sources", MAX_SOURCES);
+        return NULL;
+    }
+    Py_buffer vbuf, vplan, views[MAX_SOURCES];
+    const Py_buffer *view_of[MAX_SOURCES];
+    Py_ssize_t got = 0;
+    PyObject *result = NULL;
+    if (PyObject_GetBuffer(args[0], &vbuf, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+        return NULL;
+    if (get_doubles(args[1], &vplan, 0, 0, "plan") < 0) {
+        PyBuffer_Release(&vbuf);
+        return NULL;
+    }
+    for (Py_ssize_t k = 0; k < ns; k++) {   /* float64 buffers among the sources */
+        PyObject *src = PyTuple_GET_ITEM(sources, k);
+        view_of[k] = NULL;
+        if (PyFloat_Check(src) || PyList_Check(src) || PyTuple_Check(src)
+                || !PyObject_CheckBuffer(src))
+            continue;
+        if (get_doubles(src, &views[got], 0, 0, "source") < 0)
+            goto release;
+        view_of[k] = &views[got++];
+    }
+    const double *plan = (const double *)vplan.buf;
+    const Py_ssize_t rows = vplan.len / 8 / 6;
+    if (vplan.len / 8 != 6 * rows) {
+        PyErr_SetString(PyExc_ValueError, "doubles_into: plan rows of 6 (source, element, "
+                        "offset, a, b, c)");
+        goto release;
+    }
+    char *buf = (char *)vbuf.buf;
+    for (Py_ssize_t r = 0; r < rows; r++) {
+        const double *row = plan + 6 * r;
+        const Py_ssize_t source = (Py_ssize_t)row[0], e = (Py_ssize_t)row[1],
+                         at = (Py_ssize_t)row[2];
+        double value;
+        if (at < 0 || at + 8 > vbuf.len || source < -1 || source >= ns) {
+            PyErr_Format(PyExc_ValueError, "doubles_into: plan row %zd: source %zd of %zd, "
+                         "offset %zd in a buffer of %zd bytes", r, source, ns, at, vbuf.len);
+            goto release;
+        }
+        if (source == -1) {
+            if (e < 0 || e + 8 > vbuf.len) {
+                PyErr_Format(PyExc_ValueError, "doubles_into: plan row %zd reads byte %zd of "
+                             "a buffer of %zd bytes", r, e, vbuf.len);
+                goto release;
+            }
+            memcpy(&value, buf + e, sizeof value);
+        } else if (source_value(PyTuple_GET_ITEM(sources, source), view_of[source], e,
+                                &value) < 0) {
+            goto release;
+        }
+        value = value * row[3] / row[4] / row[5];
+        memcpy(buf + at, &value, sizeof value);
+    }
+    Py_INCREF(Py_None);
+    result = Py_None;
+release:
+    for (Py_ssize_t k = 0; k < got; k++)
+        PyBuffer_Release(&views[k]);
+    PyBuffer_Release(&vplan);
+    PyBuffer_Release(&vbuf);
+    return result;
+}
+
 static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
                          DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
                          SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
                          HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT, "NOUT", NOUT,
                          "STATE_DRAG", 1, "TYRE", 1, "LOSSES", 1,
-                         "ROAD_LOAD", 1);
+                         "ROAD_LOAD", 1, "DOUBLES_INTO", 1);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)
@@ -1069,6 +1178,11 @@ static PyMethodDef methods[] = {
     {"road_load", (PyCFunction)(void (*)(void))py_road_load, METH_FASTCALL,
      "road_load(vehicle, w_out, grade): the road load at the gearbox output [N*m] (see "
      "pgbox_sim.model.vehicle.VehicleData.load_torque)."},
+    {"doubles_into", (PyCFunction)(void (*)(void))py_doubles_into, METH_FASTCALL,
+     "doubles_into(buf, plan, sources): doubles gathered from sources (floats, lists or tuples "
+     "of floats, float64 buffers; -1: buf itself) into the writable bytes buf, each as "
+     "((value * a) / b) / c by the float64 plan's rows (source, element, byte offset, a, b, c) "
+     "(see PowertrainSimulator.output_writer)."},
     {"constants", py_constants, METH_NOARGS, "The thresholds and layout constants compiled in."},
     {"state_size", py_state_size, METH_O, "Length of the flat state vector for constants con."},
     {NULL, NULL, 0, NULL},

@@ -20,6 +20,7 @@ from .hydraulics import ActuatorBank
 from .powertrain import TCC
 from .sensors import TemperatureSensor, make_sensors
 from .simulator import GearboxSimulator
+from . import step_kernel
 from .step_kernel import OUTPUT_FIELDS, engine_state
 from .thermal import ThermalNetwork
 from .validate import ConfigError
@@ -484,9 +485,10 @@ class PowertrainSimulator:
         plates_at = [plates_at + 8 * i for i in thermal.index] \
             if thermal is not None and plates_at is not None else []
         # the driveline's (constant NaN without a vehicle: not written)
-        feel_at = _runs([offsets.get(name) for name in DRIVELINE_OUTPUTS]
-                        if vehicle is not None else [])
-        actuated, plates_at = _runs(actuated), _runs(plates_at)
+        feel_at = [offsets.get(name) for name in DRIVELINE_OUTPUTS] if vehicle is not None else []
+        if step_kernel.doubles_into is not None:
+            return self._compiled_writer(write_box, offsets, actuated, plates_at, feel_at)
+        actuated, plates_at, feel_at = _runs(actuated), _runs(plates_at), _runs(feel_at)
 
         def write(buf, t=0.0):
             write_box(buf, t)
@@ -513,6 +515,71 @@ class PowertrainSimulator:
                 feel = self.driveline_outputs()
                 for run, at, a, b in feel_at:
                     run.pack_into(buf, at, *feel[a:b])
+        return write
+
+    def _compiled_writer(self, write_box, offsets, actuated, plates_at, feel_at):
+        """:meth:`output_writer`'s ``write`` as one call of :func:`step_kernel.doubles_into`
+        after `write_box` (the gearbox's fields): a plan of where each of the powertrain's
+        doubles comes from, made here, and the values it reads handed over each call. The
+        vehicle's and the wheels' speeds are the output's and the wheels' member speeds just
+        written, over the same factors as :meth:`VehicleData.speed
+        <pgbox_sim.model.vehicle.VehicleData.speed>` and :meth:`driveline_outputs` (a factor
+        of 1 changes no bit)."""
+        nc, pt = self.powertrain.gearbox.n_clutches, self.powertrain
+        vehicle, thermal = pt.vehicle, self.thermal
+        # the sources handed over each call, by their place in its tuple
+        nan_, one, act, setpoints, plates, acceleration, atf, jerk, feel, buf = \
+            0, 1, 2, 3, 4, 5, 6, 7, 8, -1
+        rows = []
+
+        def put(source, element, at, a=1.0, b=1.0, c=1.0):
+            rows.append((source, element, at, a, b, c))
+
+        for j, at in enumerate(actuated):   # the pistons' pressures: state[4 j + 1]
+            put(act, 4 * j + 1, at)
+        if offsets.get("setpoints") is not None:
+            for i in range(nc):
+                put(setpoints, i, offsets["setpoints"] + 8 * i)
+        if offsets.get("fill") is not None and len(self.actuators):
+            filled = dict(zip(self.actuators.index, range(len(self.actuators))))
+            for i in range(nc):   # a piston's fill: state[4 j]; 1 without hydraulics
+                if i in filled:
+                    put(act, 4 * filled[i], offsets["fill"] + 8 * i)
+                else:
+                    put(one, 0, offsets["fill"] + 8 * i)
+        speeds_at = offsets.get("speeds")
+        if vehicle is not None and offsets.get("vehicle_speed") is not None:
+            put(buf, speeds_at + 8 * self._body_at, offsets["vehicle_speed"],
+                vehicle.wheel_radius, vehicle.final_drive)
+        if vehicle is not None and offsets.get("acceleration") is not None:
+            put(acceleration, 0, offsets["acceleration"])
+        if thermal is not None and offsets.get("atf_temperature") is not None:
+            put(atf, 0, offsets["atf_temperature"])
+        for k, at in enumerate(plates_at):
+            put(plates, k, at)
+        # the driveline's: worked out in Python with a tyre (or without the speeds written)
+        by_python = pt.tyre is not None or speeds_at is None
+        for k, at in enumerate(feel_at):
+            if at is None:
+                continue
+            if by_python:
+                put(feel, k, at)
+            elif DRIVELINE_OUTPUTS[k] == "vehicle_jerk":
+                put(jerk, 0, at)
+            elif DRIVELINE_OUTPUTS[k] == "wheel_speed":
+                put(buf, speeds_at + 8 * self._wheels_at, at, 1.0, vehicle.final_drive)
+            else:   # the tyre's: none
+                put(nan_, 0, at)
+        plan = np.array(rows, dtype=float).reshape(-1)
+        gather, nan, no_feel = step_kernel.doubles_into, math.nan, ()
+
+        def write(buf, t=0.0):
+            write_box(buf, t)
+            gather(buf, plan, (
+                nan, 1.0, self.actuators.state, self.setpoints,
+                thermal.plate_temperatures if thermal is not None else no_feel,
+                self.acceleration, thermal.atf_temperature if thermal is not None else nan,
+                self.jerk, self.driveline_outputs() if by_python and feel_at else no_feel))
         return write
 
     # read every tick: properties, not the delegation below (a failed lookup first)

@@ -9,6 +9,8 @@ import pytest
 from pgbox_sim.model import step_kernel
 from pgbox_sim.model.run import run_scenario, write_table_csv
 from pgbox_sim.model.scenario import load_scenario
+from pgbox_sim.model.powertrain_sim import (DRIVELINE_OUTPUTS, POWERTRAIN_OUTPUTS,
+                                            PowertrainSimulator)
 from pgbox_sim.model.simulator import GearboxSimulator
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -235,3 +237,87 @@ def test_the_road_load_compiled_is_the_python_one_to_the_last_bit():
         / vehicle.efficiency
     with pytest.raises(TypeError, match="9 floats"):
         step_kernel.road_load((1.0, 2.0), 0.0, 0.0)
+
+
+def _writer_layout(gb):
+    """Byte offsets of every output a powertrain's writer takes, one after the other."""
+    nc, nw = gb.n_clutches, len(gb.inertia_names)
+    sizes = {"speeds": 8 * nw, "slips": 8 * nc, "torques": 8 * nc, "capacities": 8 * nc,
+             "pressures": 8 * nc, "locked": nc, "stamp": 8, "gear": 1, "setpoints": 8 * nc,
+             "fill": 8 * nc, "clutch_temperatures": 8 * nc}
+    offsets, at = {}, 0
+    for name in (*step_kernel.OUTPUT_FIELDS, *POWERTRAIN_OUTPUTS):
+        offsets[name], at = at, at + sizes.get(name, 8)
+    return offsets, at
+
+
+@pytest.mark.parametrize("name", ["zf_8hp70_car", "zf_8hp70_car_driveline"])
+def test_the_powertrains_outputs_written_by_one_call_are_the_python_writers_bytes(
+        name, monkeypatch):
+    """The powertrain's output writer, its own doubles gathered by one compiled call
+    (doubles_into), against its Python path writing the same into a buffer of the same
+    content, at every step of a launch and a 1->2 upshift (pistons filling, the plates
+    heating, the car's driveline ringing); both read as what outputs() gives."""
+    from pgbox_sim.model.powertrain import load_powertrain
+    pt = load_powertrain(name)
+    gb = pt.gearbox
+    sim = PowertrainSimulator(pt, 1e-3)
+    hold = [1.6e6 if i in gb.gears[1] and not gb.free_direction[i] else 0.0
+            for i in range(gb.n_clutches)]
+    sim.reset(1, 80.0, engine_speed=80.0, setpoints=hold, atf_temperature=60.0)
+    offsets, size = _writer_layout(gb)
+    compiled = sim.output_writer(offsets)
+    monkeypatch.setattr(step_kernel, "doubles_into", None)
+    python = sim.output_writer(offsets)
+    monkeypatch.undo()
+    assert compiled.__qualname__ != python.__qualname__   # two paths, not one twice
+    onto = sorted(set(gb.gears[2]) - set(gb.gears[1]))
+    sim.set_inputs(pedal=0.6, brake=0.0)
+    ours, theirs = bytearray(b"\xff" * size), bytearray(b"\xff" * size)
+    slipping = 0
+    for k in range(1500):
+        sp = list(hold)
+        if k >= 700:   # the upshift: the on-coming element filled, the off-going let go
+            for i in onto:
+                sp[i] = 1.6e6
+            for i in set(gb.gears[1]) - set(gb.gears[2]):
+                sp[i] = max(0.0, 1.6e6 * (1.0 - (k - 700) / 150.0))
+        sim.step(sp)
+        compiled(ours, sim.t)
+        python(theirs, sim.t)
+        assert ours == theirs, f"step {k}"
+        slipping += not all(sim.locked[i] for i in onto)
+    out = sim.outputs()
+    row = np.frombuffer(bytes(ours), dtype=np.uint8)
+
+    def doubles(field, n=1):
+        return np.frombuffer(row[offsets[field]:offsets[field] + 8 * n].tobytes(), "<f8")
+
+    nc = gb.n_clutches
+    for field in ("pressures", "setpoints", "fill", "clutch_temperatures"):
+        assert doubles(field, nc).tolist() == pytest.approx(out[field], nan_ok=True), field
+    for field in ("vehicle_speed", "acceleration", "atf_temperature", *DRIVELINE_OUTPUTS):
+        assert doubles(field)[0] == pytest.approx(out[field], nan_ok=True), field
+    assert out["vehicle_speed"] > 1.0 and slipping > 50 and sim.gear == 2
+
+
+def test_doubles_into_gathers_scales_and_refuses_what_is_outside():
+    buf = bytearray(8 * 5)
+    plan = np.array([0, 0, 0, 1.0, 1.0, 1.0,       # a float as it is
+                           1, 2, 8, 3.0, 2.0, 1.0,       # a list's third, x 3 / 2
+                           -1, 8, 16, 1.0, 4.0, 2.0,     # the buffer's own second, / 4 / 2
+                           2, 3, 24, 1.0, 1.0, 1.0,      # a float64 array's fourth
+                           3, 1, 32, 10.0, 1.0, 1.0])    # a tuple's second, x 10
+    step_kernel.doubles_into(buf, plan, (0.1, [1.0, 2.0, 3.0], np.arange(4.0), (5, 7)))
+    assert np.frombuffer(bytes(buf), "<f8").tolist() == [0.1, 3.0 * 3.0 / 2.0,
+                                                        3.0 * 3.0 / 2.0 / 4.0 / 2.0, 3.0, 70.0]
+    with pytest.raises(IndexError, match="element 5"):
+        step_kernel.doubles_into(buf, np.array([0, 5, 0, 1.0, 1.0, 1.0]), ([1.0],))
+    with pytest.raises(ValueError, match="offset 40"):
+        step_kernel.doubles_into(buf, np.array([0, 0, 40, 1.0, 1.0, 1.0]), (1.0,))
+    with pytest.raises(ValueError, match="source 1 of 1"):
+        step_kernel.doubles_into(buf, np.array([1, 0, 0, 1.0, 1.0, 1.0]), (1.0,))
+    with pytest.raises(ValueError, match="rows of 6"):
+        step_kernel.doubles_into(buf, np.zeros(5), (1.0,))
+    with pytest.raises(TypeError, match="a tuple"):
+        step_kernel.doubles_into(buf, np.zeros(6), [1.0])

@@ -85,15 +85,18 @@ def test_the_layout_refuses_a_path_that_is_not_a_field():
 
 
 @pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
-@pytest.mark.parametrize("name", sorted(bundled_gearboxes()) + ["zf_8hp70_car"])
+@pytest.mark.parametrize("name", sorted(bundled_gearboxes()) + ["zf_8hp70_car",
+                                                                "zf_8hp70_car_driveline"])
 def test_the_state_rewritten_in_place_each_tick_is_the_state_packed_anew(name, compiled,
                                                                           monkeypatch):
     """The hot path writes the simulator's outputs into the last message's bytes (from the
-    compiled step's state where that is current): every tick through a whole upshift, the
-    lock included (a step of the Python path), it equals the state packed from scratch; with
-    the kernel off, the writer's Python path does the same."""
+    compiled step's state where that is current, the powertrain's own in one compiled call):
+    every tick through a whole upshift, the lock included (a step of the Python path), it
+    equals the state packed from scratch; with the kernel off, the writer's Python path does
+    the same."""
     if not compiled:
         monkeypatch.setattr(step_kernel, "available", lambda: False)
+        monkeypatch.setattr(step_kernel, "doubles_into", None)
     pt, sim = _sim_in_a_shift(name)
     gb = pt.gearbox
     messages = StateMessages(gb)
