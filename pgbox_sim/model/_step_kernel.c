@@ -1020,6 +1020,85 @@ static PyObject *py_road_load(PyObject *self, PyObject *const *args, Py_ssize_t 
     return PyFloat_FromDouble(force * w_out >= 0.0 ? torque / eff : torque * eff);
 }
 
+/* heat_step(con, plate_temperatures, heat, dt, pump_speed, atf_temperature) -> (ATF
+ * temperature, heat in, heat out, [plate temperatures]): ThermalNetwork.advance_heat
+ * (thermal.py), the same operations in the same order, with the heat [J] of each plate and
+ * the ATF's taken from the float64 `heat` (plates, then the ATF; zeroed here). con: (n, the
+ * ATF's heat capacity, the cooler's conductance, the ambient temperature, each plate's
+ * conductance, conductance per flow and heat capacity, the cooling flow's table). */
+static PyObject *py_heat_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    enum { MAX_PLATES = 64 };
+    if (nargs != 6 || !(PyList_Check(args[1]) || PyTuple_Check(args[1]))) {
+        PyErr_SetString(PyExc_TypeError, "heat_step(con, plate_temperatures: a list or tuple, "
+                        "heat, dt, pump_speed, atf_temperature)");
+        return NULL;
+    }
+    const double dt = PyFloat_AsDouble(args[3]), pump_speed = PyFloat_AsDouble(args[4]),
+                 t_old = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred())
+        return NULL;
+    Py_buffer vcon, vheat;
+    if (get_doubles(args[0], &vcon, 4, 0, "con") < 0)
+        return NULL;
+    const double *con = (const double *)vcon.buf;
+    const Py_ssize_t n = (Py_ssize_t)con[0];
+    PyObject *result = NULL, *plates = NULL;
+    if (n < 0 || n > MAX_PLATES || vcon.len / 8 < 4 + 3 * n + 1
+            || vcon.len / 8 < 4 + 3 * n + 1 + 2 * (Py_ssize_t)con[4 + 3 * n]
+            || PySequence_Fast_GET_SIZE(args[1]) != n) {
+        PyErr_Format(PyExc_ValueError, "heat_step: con for %zd plates (at most %d) and "
+                     "their %zd temperatures do not match", n, MAX_PLATES,
+                     PySequence_Fast_GET_SIZE(args[1]));
+        PyBuffer_Release(&vcon);
+        return NULL;
+    }
+    if (get_doubles(args[2], &vheat, n + 1, 1, "heat") < 0) {
+        PyBuffer_Release(&vcon);
+        return NULL;
+    }
+    double *heat = (double *)vheat.buf;
+    const double c_atf = con[1], g_cool = con[2], ambient = con[3];
+    const double q = table(con + 4 + 3 * n, fabs(pump_speed));
+    const double atf_heat = heat[n];
+    double num = c_atf / dt * t_old + atf_heat / dt + g_cool * ambient;
+    double den = c_atf / dt + g_cool;
+    double sources = atf_heat / dt;
+    double alpha[MAX_PLATES], beta[MAX_PLATES];
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const double t = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(args[1], k));
+        if (t == -1.0 && PyErr_Occurred())
+            goto release;
+        const double g = con[4 + 3 * k] + con[5 + 3 * k] * q, c = con[6 + 3 * k] / dt;
+        const double power = heat[k] / dt;
+        sources += power;
+        alpha[k] = (c * t + power) / (c + g);
+        beta[k] = g / (c + g);
+        num += g * alpha[k];
+        den += g * (1.0 - beta[k]);
+    }
+    const double t_atf = num / den;
+    plates = PyList_New(n);
+    if (plates == NULL)
+        goto release;
+    for (Py_ssize_t k = 0; k < n; k++) {
+        PyObject *v = PyFloat_FromDouble(alpha[k] + beta[k] * t_atf);
+        if (v == NULL)
+            goto release;
+        PyList_SET_ITEM(plates, k, v);
+    }
+    for (Py_ssize_t k = 0; k <= n; k++)
+        heat[k] = 0.0;
+    result = Py_BuildValue("(dddO)", t_atf, sources * dt, g_cool * (t_atf - ambient) * dt,
+                           plates);
+release:
+    Py_XDECREF(plates);
+    PyBuffer_Release(&vheat);
+    PyBuffer_Release(&vcon);
+    return result;
+}
+
 /* One value of a doubles_into source: a float (the element ignored), a list or tuple of
  * floats, or a float64 buffer; 0, or -1 with an exception set. */
 static int source_value(PyObject *src, const Py_buffer *view, Py_ssize_t e, double *out)
@@ -1133,12 +1212,12 @@ static PyObject *py_constants(PyObject *self, PyObject *noargs)
 {
     (void)self;
     (void)noargs;
-    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
+    return Py_BuildValue("{s:d,s:d,s:d,s:d,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:i}", "DIRECTION_DEADBAND",
                          DIRECTION_DEADBAND, "CAPACITY_MARGIN", CAPACITY_MARGIN, "SAME_INSTANT",
                          SAME_INSTANT, "CONVERTER_SPEED_FLOOR", CONVERTER_SPEED_FLOOR, "HEAD",
                          HEAD, "CAND_SHIFT", CAND_SHIFT, "BRK_SHIFT", BRK_SHIFT, "NOUT", NOUT,
                          "STATE_DRAG", 1, "TYRE", 1, "LOSSES", 1,
-                         "ROAD_LOAD", 1, "DOUBLES_INTO", 1);
+                         "ROAD_LOAD", 1, "DOUBLES_INTO", 1, "HEAT_STEP", 1);
 }
 
 static PyObject *py_state_size(PyObject *self, PyObject *con_obj)
@@ -1178,6 +1257,10 @@ static PyMethodDef methods[] = {
     {"road_load", (PyCFunction)(void (*)(void))py_road_load, METH_FASTCALL,
      "road_load(vehicle, w_out, grade): the road load at the gearbox output [N*m] (see "
      "pgbox_sim.model.vehicle.VehicleData.load_torque)."},
+    {"heat_step", (PyCFunction)(void (*)(void))py_heat_step, METH_FASTCALL,
+     "heat_step(con, plate_temperatures, heat, dt, pump_speed, atf_temperature) -> (ATF "
+     "temperature, heat in, heat out, plate temperatures): one step of the thermal network "
+     "with the heat accumulated in heat, then zeroed (see ThermalNetwork.take_heat)."},
     {"doubles_into", (PyCFunction)(void (*)(void))py_doubles_into, METH_FASTCALL,
      "doubles_into(buf, plan, sources): doubles gathered from sources (floats, lists or tuples "
      "of floats, float64 buffers; -1: buf itself) into the writable bytes buf, each as "

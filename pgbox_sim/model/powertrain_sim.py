@@ -269,10 +269,8 @@ class PowertrainSimulator:
         if self._since < self._every:
             return
         dt = self._since * self.dt
-        n = len(th.index)
-        plates = heat[:n + 1].tolist()
-        th.advance_heat(dt, plates[:-1], plates[-1], pump_speed)
-        heat[:n + 1], self._since = 0.0, 0
+        th.take_heat(heat, dt, pump_speed)
+        self._since = 0
         self._apply_temperatures()
         if self.atf_sensor is not None:
             self.atf_sensor.advance(th.atf_temperature, dt)

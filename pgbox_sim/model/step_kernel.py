@@ -185,7 +185,8 @@ def _check_extension(ext):
             "SAME_INSTANT": SAME_INSTANT, "CONVERTER_SPEED_FLOOR": CONVERTER_SPEED_FLOOR,
             "HEAD": CON_HEAD, "CAND_SHIFT": _CAND_SHIFT, "BRK_SHIFT": _BRK_SHIFT,
             "NOUT": len(OUTPUT_FIELDS), "STATE_DRAG": 1, "TYRE": 1,
-            "LOSSES": 1, "ROAD_LOAD": 1, "DOUBLES_INTO": 1}
+            "LOSSES": 1, "ROAD_LOAD": 1, "DOUBLES_INTO": 1,
+            "HEAT_STEP": 1}
     if built != ours:
         raise ImportError(f"pgbox_sim.model._step_kernel was built with {built}, the Python "
                           f"path has {ours}: rebuild it (make setup)")
@@ -201,9 +202,10 @@ if _step_kernel is not None:
     accumulate_losses = _step_kernel.accumulate_losses
     road_load = _step_kernel.road_load
     doubles_into = _step_kernel.doubles_into
+    heat_step = _step_kernel.heat_step
 else:
     nominal_step = state_row_into = run_steps = outputs_into = actuators_advance = None
-    accumulate_losses = road_load = doubles_into = None
+    accumulate_losses = road_load = doubles_into = heat_step = None
 
 
 def available():

@@ -24,6 +24,9 @@ x ``fill_flow_factor(T_atf)`` and its pressure lag's time constant x
 """
 from dataclasses import dataclass
 
+import numpy as np
+
+from . import step_kernel
 from .tables import Table
 from .validate import ConfigError, celsius, mapping, non_negative, positive
 
@@ -132,6 +135,12 @@ class ThermalNetwork:
         self.index = list(index)
         self.names = list(data.plates)
         self._plates = [data.plates[n] for n in self.names]
+        flow = data.cooling_flow   # the constants of step_kernel.heat_step
+        self._con = np.array([len(self._plates), data.atf_heat_capacity,
+                              data.cooler_conductance, data.ambient_temperature,
+                              *(v for p in self._plates for v in (
+                                  p.conductance, p.conductance_per_flow, p.heat_capacity)),
+                              len(flow.xs), *flow.xs, *flow.ys], dtype=float)
         self.reset(atf_temperature)
 
     def reset(self, atf_temperature=None):
@@ -150,6 +159,23 @@ class ThermalNetwork:
         return (d.atf_heat_capacity * (self.atf_temperature - reference)
                 + sum(p.heat_capacity * (t - reference)
                       for p, t in zip(self._plates, self.plate_temperatures)))
+
+    def take_heat(self, heat, dt, pump_speed):
+        """:meth:`advance_heat` with the heat [J] accumulated in `heat` (float64: each plate's
+        in ``index`` order, then the ATF's), which is zeroed: one compiled call
+        (:func:`step_kernel.heat_step`, the same operations in the same order) where the
+        kernel is built."""
+        if step_kernel.heat_step is not None:
+            t_atf, gained, lost, self.plate_temperatures = step_kernel.heat_step(
+                self._con, self.plate_temperatures, heat, dt, pump_speed, self.atf_temperature)
+            self.atf_temperature = t_atf
+            self.heat_in += gained
+            self.heat_out += lost
+            return
+        n = len(self._plates)
+        taken = heat[:n + 1].tolist()
+        heat[:n + 1] = 0.0
+        self.advance_heat(dt, taken[:-1], taken[-1], pump_speed)
 
     def advance_heat(self, dt, plate_heat, atf_heat, pump_speed):
         """One step of `dt` [s] taking the heat [J] each plate (``index`` order) and the ATF

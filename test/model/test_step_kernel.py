@@ -321,3 +321,46 @@ def test_doubles_into_gathers_scales_and_refuses_what_is_outside():
         step_kernel.doubles_into(buf, np.zeros(5), (1.0,))
     with pytest.raises(TypeError, match="a tuple"):
         step_kernel.doubles_into(buf, np.zeros(6), [1.0])
+
+
+def test_the_thermal_step_compiled_is_the_python_ones_to_the_last_bit(monkeypatch):
+    """ThermalNetwork.take_heat by the kernel (heat_step) against its Python path, two networks
+    of the car side by side: plates heated unevenly, the ATF too, the pump below, inside and
+    above the cooling flow's table, steps of 5 ms and 1 ms; the heat taken is zeroed and the
+    heat in and out add up as the network's energy balance says."""
+    from pgbox_sim.model.powertrain import load_powertrain
+    from pgbox_sim.model.thermal import ThermalNetwork
+    pt = load_powertrain("zf_8hp70_car")
+    data = pt.thermal
+    index = list(range(len(data.plates)))
+    ours, theirs = ThermalNetwork(data, index, 20.0), ThermalNetwork(data, index, 20.0)
+    rng = np.random.default_rng(5)
+    flow_xs = data.cooling_flow.xs
+    pumps = [0.0, -50.0, flow_xs[0] - 1.0, *flow_xs, flow_xs[-1] + 100.0,
+             *rng.uniform(-100.0, 700.0, 200)]
+    before = ours.stored_heat(0.0)
+    n = len(index)
+    for k, pump in enumerate(pumps):
+        heat = np.zeros(2 * (n + 1))
+        heat[:n + 1] = rng.uniform(0.0, 400.0, n + 1) * (rng.uniform(size=n + 1) < 0.7)
+        heat[n + 1:] = 7.0   # the losses at the last step's end: not the heat's, untouched
+        twin = heat.copy()
+        dt = 5e-3 if k % 3 else 1e-3
+        ours.take_heat(heat, dt, pump)
+        monkeypatch.setattr(step_kernel, "heat_step", None)
+        theirs.take_heat(twin, dt, pump)
+        monkeypatch.undo()
+        assert heat.tolist() == twin.tolist() == [0.0] * (n + 1) + [7.0] * (n + 1)
+        assert ours.plate_temperatures == theirs.plate_temperatures, f"step {k}"
+        assert (ours.atf_temperature, ours.heat_in, ours.heat_out) == \
+            (theirs.atf_temperature, theirs.heat_in, theirs.heat_out), f"step {k}"
+    assert max(ours.plate_temperatures) > 30.0
+    assert ours.stored_heat(0.0) - before == pytest.approx(ours.heat_in - ours.heat_out,
+                                                           rel=1e-12)
+    with pytest.raises(ValueError, match="plates"):
+        step_kernel.heat_step(ours._con, ours.plate_temperatures[:-1], np.zeros(n + 1), 1e-3,
+                              0.0, 20.0)
+    with pytest.raises(ValueError, match="heat"):
+        step_kernel.heat_step(ours._con, ours.plate_temperatures, np.zeros(n), 1e-3, 0.0, 20.0)
+    with pytest.raises(TypeError, match="list or tuple"):
+        step_kernel.heat_step(ours._con, np.zeros(n), np.zeros(n + 1), 1e-3, 0.0, 20.0)
