@@ -111,6 +111,7 @@ class GearboxSimulator:
         self._spans = {name: layout.span(name) for name in (
             "x", "obs", "u", "u_prev", "T", "mu", "mu_prev", "p", "dir", "armed", "needed",
             "p_end", "engine", "drag")}
+        self._views = {name: self._st[span] for name, span in self._spans.items()}
         self._kernel = step_kernel.nominal_step
         self._row_kernel = step_kernel.state_row_into
         self._loss_kernel = step_kernel.accumulate_losses
@@ -222,7 +223,7 @@ class GearboxSimulator:
             return getattr(self, self._NOW[name])
         got = self._now_lists.get(name)   # made once a step (read only, here and by callers)
         if got is None:
-            got = self._now_lists[name] = self._st[self._spans[name]].tolist()
+            got = self._now_lists[name] = self._views[name].tolist()
         return got
 
     # ---- set-up -------------------------------------------------------------------------
