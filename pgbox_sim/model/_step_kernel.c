@@ -624,6 +624,18 @@ static PyObject *py_state_row_into(PyObject *self, PyObject *const *args, Py_ssi
 enum { O_SPEEDS, O_SLIPS, O_TORQUES, O_CAPACITIES, O_PRESSURES, O_LOCKED, O_SHAFT, O_INPUT,
        O_LOAD, O_STAMP, O_GEAR };
 
+/* The writers of a state's bytes write little-endian values: refused on a big-endian host. */
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#define REFUSE_BIG_ENDIAN(name)                                                          \
+    do {                                                                                 \
+        PyErr_SetString(PyExc_RuntimeError, name " writes little-endian values: this "   \
+                        "host is big endian");                                           \
+        return NULL;                                                                     \
+    } while (0)
+#else
+#define REFUSE_BIG_ENDIAN(name) ((void)0)
+#endif
+
 static void put_doubles(char *buf, int64_t at, const double *v, Py_ssize_t n)
 {
     if (at >= 0)
@@ -639,11 +651,7 @@ static PyObject *py_outputs_into(PyObject *self, PyObject *const *args, Py_ssize
                         "outputs_into(st, con, mask, buf, offsets, copies, t, gear)");
         return NULL;
     }
-#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
-    PyErr_SetString(PyExc_RuntimeError, "outputs_into writes little-endian values: this host "
-                    "is big endian");
-    return NULL;
-#endif
+    REFUSE_BIG_ENDIAN("outputs_into");
     const int64_t mask = PyLong_AsLongLong(args[2]);
     const double t = PyFloat_AsDouble(args[6]);
     const long gear = PyLong_AsLong(args[7]);
@@ -1134,11 +1142,7 @@ static PyObject *py_doubles_into(PyObject *self, PyObject *const *args, Py_ssize
         PyErr_SetString(PyExc_TypeError, "doubles_into(buf, plan, sources: a tuple)");
         return NULL;
     }
-#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
-    PyErr_SetString(PyExc_RuntimeError, "doubles_into writes little-endian values: this host "
-                    "is big endian");
-    return NULL;
-#endif
+    REFUSE_BIG_ENDIAN("doubles_into");
     enum { MAX_SOURCES = 16 };
     PyObject *sources = args[2];
     const Py_ssize_t ns = PyTuple_GET_SIZE(sources);
