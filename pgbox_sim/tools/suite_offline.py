@@ -13,6 +13,7 @@ events (``ShiftEvent``: ``t, kind, from_gear, to_gear, message``).
 import collections
 import copy
 import functools
+import math
 from pathlib import Path
 
 import yaml
@@ -160,8 +161,10 @@ def run_case(suite, case):
               atf_temperature=atf if atf > ABSOLUTE_ZERO and pt.thermal else None)
     runner = ScriptRunner(case.steps, 0.0)
     events, requests, diagnostics = [], [], []
+    quiet = -math.inf   # [s] the script acts on no state before it (quiet_until)
 
     def on_event(ev):
+        nonlocal quiet
         if ev.kind == "fault":   # a fault code of the controller's diagnosis
             diagnostics.append((ev.t, getattr(ev, "level", "") or "ERROR", getattr(ev, "code", ""),
                                 ev.message))
@@ -171,6 +174,7 @@ def run_case(suite, case):
             requests.append((ev.request_time if ev.request_time is not None else ev.t,
                              ev.from_gear, ev.to_gear))
         runner.on_status(ev.kind, ev.to_gear, ev.message)
+        quiet = -math.inf   # the script may act at once
 
     ctl = make_controller(suite, on_event)
     load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))
@@ -209,7 +213,13 @@ def run_case(suite, case):
             if deliveries.pending:
                 deliveries.due(t)
             v = vehicle.speed(w[i_body]) if vehicle is not None else None
-            actions = tick_script(runner, step_times, t, w[i_in], w[i_out], v, gear)
+            # before quiet_until the script's tick returns nothing and changes nothing; a
+            # status it acts on comes while it waits on the controller, ticked every state
+            if t >= quiet:
+                actions = tick_script(runner, step_times, t, w[i_in], w[i_out], v, gear)
+                quiet = runner.quiet_until()
+            else:
+                actions = ()
             for kind, value in actions:
                 if kind == "request":
                     ctl.request(int(value))

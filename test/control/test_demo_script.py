@@ -108,3 +108,44 @@ def test_quiet_until_is_the_first_time_the_runner_can_act():
     assert r.quiet_until() == pytest.approx(4.1, abs=1e-6)
     assert r.tick(4.1) == [("pedal", 0.0)] and r.finished
     assert r.quiet_until() == float("inf")
+
+
+def test_a_runner_ticked_only_from_quiet_until_acts_as_one_ticked_every_state():
+    """The offline bench ticks the script only at states from quiet_until() on (and at the
+    next state after a status event): the actions, the states they come at, the retries
+    after a refusal and the dwell after a shift are those of a runner ticked at every
+    state."""
+    steps = [Step(pedal=0.3), Step(gear=2, wait=0.5, retry_for=0.6), Step(pedal=0.6, wait=1.0),
+             Step(gear=3, at_input_speed=300.0), Step(brake=1.0, wait=0.2)]
+
+    def drive(skip):
+        r, quiet, out = ScriptRunner(steps, dwell=0.3), -float("inf"), []
+        refusals, done_at = 2, None   # (the state at which the shift is done)
+        for k in range(5000):
+            t = k * 1e-3
+            if not skip or t >= quiet:
+                actions = r.tick(t, input_speed=100.0 + 60.0 * t)
+                quiet = r.quiet_until()
+            else:
+                actions = []
+            out += [(k, a) for a in actions]
+            for kind, gear in actions:
+                if kind != "request":
+                    continue
+                if refusals:   # the controller refuses the first two, then shifts
+                    refusals -= 1
+                    r.on_status("refused", gear, "busy")
+                else:
+                    r.on_status("accepted", gear, "shift")
+                    done_at = k + 400
+                quiet = -float("inf")
+            if done_at == k:
+                r.on_status("done", r.step.gear, "done")
+                quiet = -float("inf")
+        return out, [o[1:] for o in r.outcomes]
+
+    every, skipped = drive(False), drive(True)
+    assert skipped == every
+    assert [a for _, a in every[0]] == [("pedal", 0.3), ("request", 2), ("request", 2),
+                                        ("request", 2), ("pedal", 0.6), ("request", 3),
+                                        ("brake", 1.0)]
