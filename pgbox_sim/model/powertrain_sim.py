@@ -21,7 +21,7 @@ from .powertrain import TCC
 from .sensors import TemperatureSensor, make_sensors
 from .simulator import GearboxSimulator
 from . import step_kernel
-from .step_kernel import OUTPUT_FIELDS, engine_state
+from .step_kernel import OUTPUT_FIELDS
 from .thermal import ThermalNetwork
 from .validate import ConfigError
 from .vehicle import BRAKE, BRAKE_PRESSURE
@@ -229,7 +229,7 @@ class PowertrainSimulator:
         w = sim.speeds
         if self.engine is not None:
             self.engine.advance(self.dt, w[self._engine_at])
-            sim.set_engine_state(engine_state(self.engine))
+            sim.set_engine_state(self.engine.torque_state())
         if pt.vehicle is not None:
             load_torque = pt.vehicle.load_torque(w[self._body_at], self.grade)
         sim.step(clamp, input_torque, load_torque)

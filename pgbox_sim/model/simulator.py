@@ -153,16 +153,17 @@ class GearboxSimulator:
         """The factor on element `i`'s friction (:meth:`set_capacity_factor`; 1.0: healthy)."""
         return self._capacity_factors[i]
 
-    def set_engine_state(self, values):
-        """The engine's states for the compiled step (:func:`step_kernel.engine_state`): set
-        before each step, after the engine's states have advanced (written where they
-        changed: the kernel only reads them)."""
-        if self._kernel is None:
+    def set_engine_state(self, torque_state):
+        """What the engine's torque depends on besides its speed, for the compiled step:
+        :meth:`Engine.torque_state <pgbox_sim.model.engine.Engine.torque_state>`'s (pedal,
+        governor torque [N*m], reduction in force [N*m], fuel cut), set before each step,
+        after the engine's states have advanced; written as the kernel reads them where they
+        changed (the kernel only reads them)."""
+        if self._kernel is None or torque_state == self._engine_values:
             return
-        values = list(values)
-        if values != self._engine_values:
-            self._st[self._spans["engine"]] = values
-            self._engine_values = values
+        self._engine_values = torque_state
+        pedal, governor, reduction, fuel_cut = torque_state
+        self._views["engine"][:] = (pedal, governor, reduction, 1.0 if fuel_cut else 0.0)
 
     @property
     def kernel(self):

@@ -152,12 +152,6 @@ def _table(table):
     return [len(table.xs)] + list(table.xs) + list(table.ys)
 
 
-def engine_state(engine):
-    """What the engine's torque depends on besides its speed, as the kernel reads it."""
-    pedal, governor, reduction, fuel_cut = engine.torque_state()
-    return [pedal, governor, reduction, 1.0 if fuel_cut else 0.0]
-
-
 def decode(code):
     """(status, lock candidates, breakaway candidates) of a kernel's return value; the
     candidates as sets of element indices."""
