@@ -353,7 +353,9 @@ class Gearbox:
         Returns None where the gear leaves more than one degree of freedom (neutral).
         Each gear's is worked out once (an SVD) and kept: a controller asks every tick.
         """
-        cache = self.__dict__.setdefault("_ratio_cache", {})   # (frozen: not a field)
+        cache = self.__dict__.get("_ratio_cache")   # (frozen: not a field)
+        if cache is None:
+            cache = self.__dict__["_ratio_cache"] = {}
         if gear not in cache:
             basis = self.rigid_speed_basis(self.gears[gear])
             if basis.shape[1] != 1:
