@@ -237,6 +237,8 @@ class ShiftController:
             for i in (*filling, *unused):
                 commanded[i] = 0.0
         warned, limited = self.plates.update(t, slips, commanded)
+        if not (warned or limited):   # (nothing crossed a threshold: every state but a few)
+            return
         prm, names = self.temperature, self.gearbox.clutch_names
         for i in sorted(warned):
             self.diagnosis.set(t, "CLUTCH_HOT", f"{names[i]} plates at "
