@@ -427,10 +427,12 @@ class PowertrainSimulator:
         <pgbox_sim.model.simulator.GearboxSimulator.output_writer>` with the powertrain's
         outputs as :meth:`outputs` gives them: ``pressures`` actual, and the fields of
         :data:`POWERTRAIN_OUTPUTS` (the speeds among them read from ``speeds``, which must then
-        be written too). What this powertrain keeps constant (NaN without an engine or a
-        vehicle, the fill of elements without hydraulics) is not written: the buffer holds a
-        whole state written once before (a message packed from :meth:`outputs`). Without
-        parts this is one compiled call, the setpoints and turbine speed copied in it.
+        be written too). What this powertrain keeps constant (NaN without an engine, a
+        vehicle or a thermal section) is not written: the buffer holds a whole state written
+        once before (a message packed from :meth:`outputs`). Without parts this is one
+        compiled call, the setpoints and turbine speed copied in it; with parts, two (the
+        plant's own doubles gathered by :func:`step_kernel.doubles_into`) where the kernel is
+        built.
 
         Parameters
         ----------
@@ -526,7 +528,8 @@ class PowertrainSimulator:
         nc, pt = self.powertrain.gearbox.n_clutches, self.powertrain
         vehicle, thermal = pt.vehicle, self.thermal
         # the sources handed over each call, by their place in its tuple
-        nan_, one, act, setpoints, plates, acceleration, atf, jerk, feel, buf = \
+        # (the buffer itself: -1)
+        nan_, one, act, setpoints, plates, acceleration, atf, jerk, feel, written = \
             0, 1, 2, 3, 4, 5, 6, 7, 8, -1
         rows = []
 
@@ -547,7 +550,7 @@ class PowertrainSimulator:
                     put(one, 0, offsets["fill"] + 8 * i)
         speeds_at = offsets.get("speeds")
         if vehicle is not None and offsets.get("vehicle_speed") is not None:
-            put(buf, speeds_at + 8 * self._body_at, offsets["vehicle_speed"],
+            put(written, speeds_at + 8 * self._body_at, offsets["vehicle_speed"],
                 vehicle.wheel_radius, vehicle.final_drive)
         if vehicle is not None and offsets.get("acceleration") is not None:
             put(acceleration, 0, offsets["acceleration"])
@@ -565,7 +568,7 @@ class PowertrainSimulator:
             elif DRIVELINE_OUTPUTS[k] == "vehicle_jerk":
                 put(jerk, 0, at)
             elif DRIVELINE_OUTPUTS[k] == "wheel_speed":
-                put(buf, speeds_at + 8 * self._wheels_at, at, 1.0, vehicle.final_drive)
+                put(written, speeds_at + 8 * self._wheels_at, at, 1.0, vehicle.final_drive)
             else:   # the tyre's: none
                 put(nan_, 0, at)
         plan = np.array(rows, dtype=float).reshape(-1)
