@@ -1054,6 +1054,7 @@ static PyObject *py_heat_step(PyObject *self, PyObject *const *args, Py_ssize_t 
     const Py_ssize_t n = (Py_ssize_t)con[0];
     PyObject *result = NULL, *plates = NULL;
     if (n < 0 || n > MAX_PLATES || vcon.len / 8 < 4 + 3 * n + 1
+            || con[4 + 3 * n] < 1.0
             || vcon.len / 8 < 4 + 3 * n + 1 + 2 * (Py_ssize_t)con[4 + 3 * n]
             || PySequence_Fast_GET_SIZE(args[1]) != n) {
         PyErr_Format(PyExc_ValueError, "heat_step: con for %zd plates (at most %d) and "
