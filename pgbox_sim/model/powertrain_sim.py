@@ -469,26 +469,38 @@ class PowertrainSimulator:
         write_box = self.sim.output_writer(box, list(copies) + moves, no_gear)
         if bare:
             return write_box
-        per_element = struct.Struct(f"<{nc}d")
         pressures_at = offsets.get("pressures")
-        actuated = [pressures_at + 8 * i for i in self.actuators.index
-                    ] if pressures_at is not None else []
-        setpoints_at = offsets.get("setpoints")
-        fill_at = offsets.get("fill") if len(self.actuators) else None
-        vehicle = pt.vehicle
-        vehicle_at = offsets.get("vehicle_speed") if vehicle is not None else None
-        output_at = speeds_at + 8 * self._body_at if speeds_at is not None else None
-        acceleration_at = offsets.get("acceleration") if vehicle is not None else None
-        thermal = self.thermal
-        atf_at = offsets.get("atf_temperature") if thermal is not None else None
+        thermal, vehicle = self.thermal, pt.vehicle
         plates_at = offsets.get("clutch_temperatures")
-        plates_at = [plates_at + 8 * i for i in thermal.index] \
-            if thermal is not None and plates_at is not None else []
-        # the driveline's (constant NaN without a vehicle: not written)
-        feel_at = [offsets.get(name) for name in DRIVELINE_OUTPUTS] if vehicle is not None else []
+        # where each of the plant's doubles goes (None, []: not written), for either writer
+        where = dict(
+            speeds=speeds_at,
+            actuated=[pressures_at + 8 * i for i in self.actuators.index]
+            if pressures_at is not None else [],
+            setpoints=offsets.get("setpoints"),
+            fill=offsets.get("fill") if len(self.actuators) else None,
+            vehicle=offsets.get("vehicle_speed") if vehicle is not None else None,
+            output=speeds_at + 8 * self._body_at if speeds_at is not None else None,
+            acceleration=offsets.get("acceleration") if vehicle is not None else None,
+            atf=offsets.get("atf_temperature") if thermal is not None else None,
+            plates=[plates_at + 8 * i for i in thermal.index]
+            if thermal is not None and plates_at is not None else [],
+            # the driveline's (constant NaN without a vehicle: not written)
+            feel=[offsets.get(name) for name in DRIVELINE_OUTPUTS] if vehicle is not None
+            else [])
         if step_kernel.doubles_into is not None:
-            return self._compiled_writer(write_box, offsets, actuated, plates_at, feel_at)
-        actuated, plates_at, feel_at = _runs(actuated), _runs(plates_at), _runs(feel_at)
+            return self._compiled_writer(write_box, where)
+        return self._python_writer(write_box, where)
+
+    def _python_writer(self, write_box, where):
+        """:meth:`output_writer`'s ``write`` without the kernel: `write_box` (the gearbox's
+        fields), then the plant's doubles packed at the byte offsets `where` names, each run
+        of consecutive doubles by one pack."""
+        per_element = struct.Struct(f"<{self.powertrain.gearbox.n_clutches}d")
+        vehicle, thermal = self.powertrain.vehicle, self.thermal
+        setpoints_at, fill_at, vehicle_at, output_at, acceleration_at, atf_at = (
+            where[k] for k in ("setpoints", "fill", "vehicle", "output", "acceleration", "atf"))
+        actuated, plates_at, feel_at = (_runs(where[k]) for k in ("actuated", "plates", "feel"))
 
         def write(buf, t=0.0):
             write_box(buf, t)
@@ -517,14 +529,14 @@ class PowertrainSimulator:
                     run.pack_into(buf, at, *feel[a:b])
         return write
 
-    def _compiled_writer(self, write_box, offsets, actuated, plates_at, feel_at):
+    def _compiled_writer(self, write_box, where):
         """:meth:`output_writer`'s ``write`` as one call of :func:`step_kernel.doubles_into`
-        after `write_box` (the gearbox's fields): a plan of where each of the powertrain's
-        doubles comes from, made here, and the values it reads handed over each call. The
-        vehicle's and the wheels' speeds are the output's and the wheels' member speeds just
-        written, over the same factors as :meth:`VehicleData.speed
-        <pgbox_sim.model.vehicle.VehicleData.speed>` and :meth:`driveline_outputs` (a factor
-        of 1 changes no bit)."""
+        after `write_box` (the gearbox's fields): a plan of where each of the plant's doubles
+        comes from and goes (the byte offsets `where` names), made here, and the values it
+        reads handed over each call. The vehicle's and the wheels' speeds are the output's
+        and the wheels' member speeds just written, over the same factors as
+        :meth:`VehicleData.speed <pgbox_sim.model.vehicle.VehicleData.speed>` and
+        :meth:`driveline_outputs` (a factor of 1 changes no bit)."""
         nc, pt = self.powertrain.gearbox.n_clutches, self.powertrain
         vehicle, thermal = pt.vehicle, self.thermal
         # the sources handed over each call, by their place in its tuple
@@ -536,29 +548,29 @@ class PowertrainSimulator:
         def put(source, element, at, a=1.0, b=1.0, c=1.0):
             rows.append((source, element, at, a, b, c))
 
-        for j, at in enumerate(actuated):   # the pistons' pressures: state[4 j + 1]
+        for j, at in enumerate(where["actuated"]):   # the pistons' pressures: state[4 j + 1]
             put(act, 4 * j + 1, at)
-        if offsets.get("setpoints") is not None:
+        if where["setpoints"] is not None:
             for i in range(nc):
-                put(setpoints, i, offsets["setpoints"] + 8 * i)
-        if offsets.get("fill") is not None and len(self.actuators):
+                put(setpoints, i, where["setpoints"] + 8 * i)
+        if where["fill"] is not None:
             filled = dict(zip(self.actuators.index, range(len(self.actuators))))
             for i in range(nc):   # a piston's fill: state[4 j]; 1 without hydraulics
                 if i in filled:
-                    put(act, 4 * filled[i], offsets["fill"] + 8 * i)
+                    put(act, 4 * filled[i], where["fill"] + 8 * i)
                 else:
-                    put(one, 0, offsets["fill"] + 8 * i)
-        speeds_at = offsets.get("speeds")
-        if vehicle is not None and offsets.get("vehicle_speed") is not None:
-            put(written, speeds_at + 8 * self._body_at, offsets["vehicle_speed"],
-                vehicle.wheel_radius, vehicle.final_drive)
-        if vehicle is not None and offsets.get("acceleration") is not None:
-            put(acceleration, 0, offsets["acceleration"])
-        if thermal is not None and offsets.get("atf_temperature") is not None:
-            put(atf, 0, offsets["atf_temperature"])
-        for k, at in enumerate(plates_at):
+                    put(one, 0, where["fill"] + 8 * i)
+        if where["vehicle"] is not None:
+            put(written, where["output"], where["vehicle"], vehicle.wheel_radius,
+                vehicle.final_drive)
+        if where["acceleration"] is not None:
+            put(acceleration, 0, where["acceleration"])
+        if where["atf"] is not None:
+            put(atf, 0, where["atf"])
+        for k, at in enumerate(where["plates"]):
             put(plates, k, at)
         # the driveline's: worked out in Python with a tyre (or without the speeds written)
+        speeds_at, feel_at = where["speeds"], where["feel"]
         by_python = pt.tyre is not None or speeds_at is None
         for k, at in enumerate(feel_at):
             if at is None:
