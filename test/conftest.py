@@ -65,6 +65,49 @@ def spin_until(executor, predicate, timeout):
     return False
 
 
+def settle_replies(node, client, spin_once, timeout=20.0):
+    """Until the server of `client` (a service client of `node`) answers `node`, so that its
+    answers to `client` are not dropped; `spin_once()` spins the node's executor a little.
+
+    rmw_fastrtps drops an answer to a client whose reply reader the server has not matched yet
+    ("client will not receive response" in the server's log); ``wait_for_service`` sees only
+    the client's side of the match, and on a loaded machine the first call after it went
+    unanswered. A query of the server node's parameters (it changes nothing), from a client
+    made after `client` and sent again each second until one is answered, settles it: a node
+    matches another's readers in the order they were announced, so once the later client's
+    reply reader is matched, the earlier one's is too (the test bench's probe does the same).
+    """
+    from rcl_interfaces.srv import GetParameters
+    server = client.srv_name.rsplit("/", 1)[0]   # the node's fully qualified name
+    assert client.wait_for_service(timeout_sec=timeout), f"no service {client.srv_name}"
+    probe = node.create_client(GetParameters, f"{server}/get_parameters")
+    try:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            future, sent = probe.call_async(GetParameters.Request(names=[])), time.monotonic()
+            while not future.done() and time.monotonic() < min(end, sent + 1.0):
+                spin_once()
+            if future.done():
+                return
+        raise AssertionError(f"{server} answered no query in {timeout:g} s")
+    finally:
+        node.destroy_client(probe)
+
+
+def call_service(node, client, request, spin_once, timeout=20.0):
+    """The answer of `client`'s service (a client of `node`) to `request`, spinning with
+    `spin_once()`; None if none came within `timeout` [s]. The client's first call waits for
+    its reply path to be settled (:func:`settle_replies`)."""
+    if not getattr(client, "_replies_settled", False):
+        settle_replies(node, client, spin_once, timeout)
+        client._replies_settled = True
+    future = client.call_async(request)
+    end = time.monotonic() + timeout
+    while not future.done() and time.monotonic() < end:
+        spin_once()
+    return future.result() if future.done() else None
+
+
 @pytest.fixture
 def context():
     """An rclpy context of the test's own, shut down after it."""

@@ -61,7 +61,9 @@ def node_start_s(box):
         "t0 = float(sys.argv[1])\n"
         "assert c.wait_for_service(timeout_sec=30.0)\n"
         "while n.count_publishers('/bench_boxes/state') < 1: rclpy.spin_once(n, timeout_sec=0.01)\n"
-        "f = c.call_async(Step.Request(ticks=1)); rclpy.spin_until_future_complete(n, f)\n"
+        # the state, not the answer, is waited for: an answer to a client not matched yet is
+        # dropped (rmw_fastrtps), the tick's state is not
+        "c.call_async(Step.Request(ticks=1))\n"
         "while not got: rclpy.spin_once(n, timeout_sec=0.01)\n"
         "print(time.time() - t0)\n")
     t0 = time.time()

@@ -19,11 +19,9 @@ CAR = ("clock_mode:=lockstep", "gearbox_config:=zf_8hp70_car", "initial_gear:=3"
 
 
 def _call(ctl, client, request):
-    assert client.wait_for_service(timeout_sec=20.0)
-    future = client.call_async(request)
-    ctl.executor.spin_until_future_complete(future, timeout_sec=20.0)
-    assert future.done()
-    return future.result()
+    res = ctl.call(client, request)
+    assert res is not None, f"{client.srv_name} did not answer"
+    return res
 
 
 def _step(ctl, ticks):

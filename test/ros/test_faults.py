@@ -24,7 +24,7 @@ from pgbox_sim.ros.polled import hand_back, polled_subscription, take_queued  # 
 from pgbox_sim.ros.stamps import seconds  # noqa: E402
 from pgbox_sim.tools.bench_faults import SUBSCRIBERS  # noqa: E402   (the 50 readers' process)
 from pgbox_sim.tools.proc_stats import rss_mib  # noqa: E402
-from conftest import spin_until  # noqa: E402
+from conftest import call_service, spin_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
@@ -112,11 +112,11 @@ class Probe:
         pv = ParameterValue(type=kind[type(value)])
         setattr(pv, {bool: "bool_value", int: "integer_value", float: "double_value",
                      str: "string_value"}[type(value)], value)
-        assert self.params.wait_for_service(timeout_sec=10.0)
-        future = self.params.call_async(SetParameters.Request(
-            parameters=[Parameter(name=name, value=pv)]))
-        assert self.wait_for(future.done, 10.0)
-        return future.result().results[0]
+        request = SetParameters.Request(parameters=[Parameter(name=name, value=pv)])
+        res = call_service(self.node, self.params, request,
+                           lambda: self.wait_for(lambda: False, 0.005))
+        assert res is not None, "gearbox_sim/set_parameters did not answer"
+        return res.results[0]
 
     def missing(self, since=0.0):
         """Steps missing from the stamps received after monotonic time `since`."""

@@ -25,6 +25,7 @@ from pgbox_sim.ros.polled import (hand_back, polled_subscription, take_queued,  
                                   wait_for_messages)
 from pgbox_sim.ros.lockstep_inputs import SentInputs  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, EVENT_QOS, STATE_QOS  # noqa: E402
+from conftest import call_service  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
@@ -82,13 +83,10 @@ class Driver:
         return predicate()
 
     def call(self, client, request, timeout=20.0):
-        assert client.wait_for_service(timeout_sec=20.0), f"no service {client.srv_name}"
-        fut = client.call_async(request)
-        end = time.monotonic() + timeout
-        while not fut.done() and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.005)
-        assert fut.done(), f"{client.srv_name} did not answer"
-        return fut.result()
+        res = call_service(self.node, client, request,
+                           lambda: self.executor.spin_once(timeout_sec=0.005), timeout)
+        assert res is not None, f"{client.srv_name} did not answer"
+        return res
 
     def step(self, ticks):
         end = time.monotonic() + 20.0

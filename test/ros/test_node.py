@@ -21,7 +21,7 @@ from pgbox_sim.ros.lockstep_inputs import SentInputs  # noqa: E402
 from pgbox_sim.ros.qos import COMMAND_QOS, STATE_QOS  # noqa: E402
 from pgbox_sim.model.run import run_scenario  # noqa: E402
 from pgbox_sim.model.scenario import scenario_from_dict  # noqa: E402
-from conftest import spin_until  # noqa: E402
+from conftest import call_service, spin_until  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = dict(os.environ)  # the session's DDS domain, on loopback (conftest.py)
@@ -55,6 +55,11 @@ class Controller:
 
     def wait_for(self, predicate, timeout=10.0):
         return spin_until(self.executor, predicate, timeout)
+
+    def call(self, client, request, timeout=20.0):
+        """The answer of `client`'s service to `request`, or None after `timeout` [s]."""
+        return call_service(self.node, client, request,
+                            lambda: self.executor.spin_once(timeout_sec=0.005), timeout)
 
     def wait_matched(self, clock=False, timeout=20.0):
         """Until DDS has matched us with the node: state to us, our commands (and /clock) to
@@ -213,15 +218,14 @@ def lockstep_drive(ctl, changes, ticks, proc=None):
     k = 0
     for tick, values in sorted(changes.items()) + [(ticks, None)]:
         if tick > k:
-            fut = ctl.step.call_async(ctl.step_request(tick - k))
-            ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
-            if fut.result() is None:
+            res = ctl.call(ctl.step, ctl.step_request(tick - k))
+            if res is None:
                 code = proc.poll() if proc is not None else None
                 raise AssertionError(
                     f"~/step ({tick - k} ticks from tick {k}) had no answer in 20 s; "
                     + ("gearbox_sim is still running" if code is None else
                        f"gearbox_sim exited {code}: {proc.stdout.read()[-3000:]}"))
-            assert fut.result().success
+            assert res.success
             k = tick
         if values is not None:
             ctl.command(CLUTCHES, values)   # taken before the next step's first tick
@@ -313,9 +317,7 @@ def _set_string_param(ctl, name, value):
     assert client.wait_for_service(timeout_sec=10.0)
     p = Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
                                                   string_value=value))
-    fut = client.call_async(SetParameters.Request(parameters=[p]))
-    ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
-    return fut.result().results[0]
+    return ctl.call(client, SetParameters.Request(parameters=[p])).results[0]
 
 
 def test_stale_commands_released_when_the_policy_is_switched_at_run_time(node_factory):
@@ -353,21 +355,18 @@ def test_clock_held_until_enough_subscribers_match(node_factory):
 def test_lockstep_step_refused_until_enough_subscribers_match(node_factory):
     proc, ctl = node_factory("/ls_hold", "clock_mode:=lockstep", "start_after_subscribers:=2")
     assert ctl.step.wait_for_service(timeout_sec=10.0)
-    fut = ctl.step.call_async(Step.Request(ticks=5))
-    ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
-    res = fut.result()
+    res = ctl.call(ctl.step, Step.Request(ticks=5))
     assert not res.success and res.message.startswith("not started") and "of the 2" in res.message
     assert res.sim_time == 0.0
     second = []
     ctl.node.create_subscription(GearboxState, "state", second.append, STATE_QOS)
     end = time.monotonic() + 10.0
     while time.monotonic() < end:
-        fut = ctl.step.call_async(Step.Request(ticks=5))
-        ctl.executor.spin_until_future_complete(fut, timeout_sec=10.0)
-        if fut.result().success:
+        res = ctl.call(ctl.step, Step.Request(ticks=5))
+        if res.success:
             break
         ctl.spin(0.05)
-    assert fut.result().success and fut.result().sim_time == pytest.approx(5e-3)
+    assert res.success and res.sim_time == pytest.approx(5e-3)
     assert ctl.wait_for(lambda: len(second) == 5 and len(ctl.states) == 5)
 
 
@@ -381,9 +380,7 @@ def test_lockstep_step_awaits_the_inputs_it_names(node_factory):
     assert ctl.step.wait_for_service(timeout_sec=10.0)
 
     def call(request):
-        fut = ctl.step.call_async(request)
-        ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
-        return fut.result()
+        return ctl.call(ctl.step, request)
     assert call(Step.Request(ticks=2)).success
     late = [0.0, 1.0e6, 0.0, 1.0e6, 0.0, 4.0e4]
     request = Step.Request(ticks=3, awaited_topics=["clutch_pressures"], awaited_counts=[1])
@@ -478,9 +475,7 @@ def test_lockstep_8hp70_through_one_to_eight_equals_the_offline_closed_loop(node
         if p is not None:
             ctl.command(names, p)   # the step awaits it: in force from its first tick
             commanded.append((k, list(p)))
-        fut = ctl.step.call_async(ctl.step_request(every))
-        ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
-        assert fut.result().success
+        assert ctl.call(ctl.step, ctl.step_request(every)).success
     assert ctl.wait_for(lambda: len(ctl.states) >= ticks, timeout=10.0)
     states = ctl.states[:ticks]
     # every command was in force from the tick after it: the pressures each state shows
@@ -560,9 +555,7 @@ def test_the_node_drives_a_car_powertrain(node_factory):
         for _ in range(n // 100):
             end = time.monotonic() + 20.0   # refused until the node's writer has matched us
             while True:
-                fut = ctl.step.call_async(ctl.step_request(100))
-                ctl.executor.spin_until_future_complete(fut, timeout_sec=20.0)
-                res = fut.result()
+                res = ctl.call(ctl.step, ctl.step_request(100))
                 if res.success or not res.message.startswith("not started") \
                         or time.monotonic() > end:
                     break
