@@ -138,6 +138,7 @@ class GearboxSimNode(Node):
         self._publish_handle = (self._state_handle.publish_raw if self._serialized
                                 else self._state_handle.publish)
         self._publish_state = self._publish_inline
+        self._pending_states = []   # states kept for a block (publish_states_in_blocks)
         # realtime mode: the bytes go to the middleware from a thread of their own, outside
         # the GIL (state_publisher: a write held up by the middleware held up the loop)
         self._state_thread = None
@@ -471,6 +472,43 @@ class GearboxSimNode(Node):
         with self._state_handle:   # the publisher's own call: rclpy's wrapper checks types
             self._publish_handle(msg)
 
+    def publish_states_in_blocks(self, ticks):
+        """Lockstep whose controller is handed each state in this process (a companion):
+        give the states to the middleware `ticks` at a time, and the rest of a ``~/step``
+        call's before its answer, instead of each as its tick ends. Each state is still
+        published, in order, with the same bytes; only their subscribers in other processes
+        (the bench, a recorder) get them in bursts.
+
+        Why: a state published on its own woke the subscriber's receiving thread for each
+        one, and the publish cost about 34 us of wall time a state at the suite's pace against
+        8 us in blocks of 10 or more (a paced publisher and a reader in another process, on
+        this project's VM); a controller in another process needs each state before the next
+        tick, so this is for companions only."""
+        if self.clock_mode != "lockstep" or not self.lockstep_companions:
+            raise ValueError("publish_states_in_blocks: for lockstep with a composed "
+                             "controller only (a controller in another process needs each "
+                             "state as its tick ends)")
+        if int(ticks) < 1:
+            raise ValueError(f"publish_states_in_blocks: ticks: {ticks} must be >= 1")
+        self._block_ticks = int(ticks)
+        self._publish_state = self._publish_later
+
+    def _publish_later(self, msg):
+        """Keep the state for the next block (:meth:`publish_states_in_blocks`)."""
+        pending = self._pending_states
+        pending.append(msg)
+        if len(pending) >= self._block_ticks:
+            self._flush_states()
+
+    def _flush_states(self):
+        """Publish the states kept for a block, oldest first."""
+        pending = self._pending_states
+        if pending:
+            with self._state_handle:
+                for msg in pending:
+                    self._publish_handle(msg)
+            pending.clear()
+
     def _subscribers_ready(self):
         """Whether the clock may run: `state` has start_after_subscribers matched
         subscriptions (checked until it first has; from then on the clock runs)."""
@@ -598,6 +636,7 @@ class GearboxSimNode(Node):
                     self._warn("lockstep_reply", response.message)
                     break
                 self._tick(take=self._replies is None)   # the wait for the reply took them
+        self._flush_states()   # every state of the call published before the answer
         response.sim_time = self.sim.t + (self._time_offset or 0.0)
         return response
 

@@ -42,6 +42,10 @@ from .shift_controller_node import ShiftControllerNode
 
 IDLE_POLL_S = 0.01   # [s] between ~/step calls: how often the controller takes what came
 SPLIT = "--controller"  # the argument between the two nodes' arguments
+#: states given to the middleware at a time (and the rest of a ~/step call's before its
+#: answer): the controller has each handed over as its tick ends, the bench and a recorder
+#: in other processes get them in bursts (GearboxSimNode.publish_states_in_blocks)
+STATE_BLOCK_TICKS = 20
 
 
 def split_arguments(argv):
@@ -81,6 +85,7 @@ def compose(gearbox, controller):
     controller.hand_states()
     controller.reply_sink = gearbox.hand_over
     gearbox.lockstep_companions.append(Companion(controller))
+    gearbox.publish_states_in_blocks(STATE_BLOCK_TICKS)
 
 
 def make_nodes(gearbox_args, controller_args):

@@ -68,6 +68,39 @@ def test_the_composed_controller_answers_every_state_in_the_nodes_thread(context
         gearbox.destroy_node()
 
 
+def test_the_states_go_to_the_middleware_in_blocks_and_all_before_the_answer(context):
+    """Composed, the states are handed over as each tick ends and published STATE_BLOCK_TICKS
+    at a time, the rest of a call's before it answers: every one, in order, the bytes
+    handed over; a node whose controller is not a companion refuses to publish that way."""
+    from pgbox_sim.ros.lockstep_container import STATE_BLOCK_TICKS
+    gearbox, controller, companion, handled = _composed(context)
+    published = []   # (states handed over by then, the bytes)
+    publish = gearbox._publish_handle
+    gearbox._publish_handle = lambda data: (published.append((len(handled), data)),
+                                            publish(data))
+    alone = GearboxSimNode(context=context, cli_args=GEARBOX_ARGS[:2] + ["__ns:=/alone"]
+                           + GEARBOX_ARGS[3:], use_global_arguments=False)
+    try:
+        ticks = 2 * STATE_BLOCK_TICKS + 5
+        response = gearbox._on_step(Step.Request(ticks=ticks), Step.Response())
+        assert response.success, response.message
+        assert [data for _, data in published] == handled and len(handled) == ticks
+        # a block goes out as its last tick ends, before that state is handed over; the
+        # call's last five before the answer
+        by_then = [n for n, _ in published]
+        assert by_then == ([STATE_BLOCK_TICKS - 1] * STATE_BLOCK_TICKS
+                           + [2 * STATE_BLOCK_TICKS - 1] * STATE_BLOCK_TICKS + [ticks] * 5)
+        assert gearbox._pending_states == []
+        with pytest.raises(ValueError, match="composed controller"):
+            alone.publish_states_in_blocks(10)
+        with pytest.raises(ValueError, match="ticks: 0"):
+            gearbox.publish_states_in_blocks(0)
+    finally:
+        alone.destroy_node()
+        controller.destroy_node()
+        gearbox.destroy_node()
+
+
 def test_replies_are_published_once_another_node_subscribes_them(context):
     """Handed over while gearbox_sim's subscription is their only one; once another node
     subscribes clutch_pressures (and the route is counted again, REPLY_ROUTE_S later) the
