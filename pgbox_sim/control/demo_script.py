@@ -20,6 +20,10 @@ ACTIONS = ("gear", "load_torque", "input_torque", "pedal", "brake", "grade", "fa
 _NUMBERS = STEP_FIELDS[1:STEP_FIELDS.index("note")]
 #: The actions that are a value sent at once (all but a gear request), by field.
 VALUE_ACTIONS = ("load_torque", "input_torque", "pedal", "brake", "grade")
+#: what a step can wait on besides its time (:meth:`Step.ready`): speeds [rad/s], the car's
+#: speed [m/s], the gear
+CONDITIONS = ("at_input_speed", "until_input_below", "at_output_speed", "until_output_below",
+              "at_vehicle_speed", "until_vehicle_below", "until_gear")
 
 
 @dataclass
@@ -65,10 +69,13 @@ class Step:
     @property
     def conditional(self):
         """Whether the step waits on a speed or the gear as well as on its time."""
-        return any(v is not None for v in (
-            self.at_input_speed, self.until_input_below, self.at_output_speed,
-            self.until_output_below, self.at_vehicle_speed, self.until_vehicle_below,
-            self.until_gear))
+        return any(getattr(self, name) is not None for name in CONDITIONS)
+
+    @property
+    def conditions(self):
+        """The step's conditions besides its time: ``{name: value}`` of :data:`CONDITIONS`."""
+        return {name: getattr(self, name) for name in CONDITIONS
+                if getattr(self, name) is not None}
 
     def ready(self, input_speed, output_speed, vehicle_speed=None, gear=None):
         """Whether the step's speed conditions hold (speeds [rad/s], vehicle [m/s]; None: not
@@ -249,6 +256,17 @@ class ScriptRunner:
         if self.wait is not None or self.step.conditional:
             return self._t
         return self._since + self.step.wait - 1e-9
+
+    def awaited_step(self):
+        """The step whose speed or gear conditions alone the script waits on (its time has
+        come, no answer or shift pending), or None: until the first state at which they hold
+        (:meth:`Step.ready`) :meth:`tick` returns nothing and no status event changes what
+        it will do."""
+        if self.finished or self.wait is not None or not self.step.conditional:
+            return None
+        if self._t < self._since + self.step.wait - 1e-9:
+            return None
+        return self.step
 
     def _next(self, t):
         self.index += 1

@@ -51,6 +51,7 @@ from .realtime_loop import RealtimeLoop
 from .stamps import seconds
 from .state_message import StateMessages
 from .state_publisher import state_publisher
+from .step_stop import condition_reader, step_stop
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
 REPLY_WAIT_S = 0.05    # [s] lockstep: the longest wait on the commands between checks
@@ -134,6 +135,11 @@ class GearboxSimNode(Node):
             self.get_logger().warning("the state's packed bytes differ from rclpy's "
                                       "serialization here: publishing message objects")
         self._state_of = self._messages.serialized if self._serialized else self._messages.fill
+        self._last_state = None   # the state the last tick published (bytes or message)
+        # what a ~/step call's stop_when reads of it (step_stop)
+        self._condition_values = condition_reader(
+            self._messages.layout, self.gearbox.input_index, self.gearbox.output_index,
+            self.powertrain.vehicle is not None, GearboxState.GEAR_NONE)
         self._state_handle = self.state_pub.handle
         self._publish_handle = (self._state_handle.publish_raw if self._serialized
                                 else self._state_handle.publish)
@@ -439,7 +445,7 @@ class GearboxSimNode(Node):
                 sim.step(pressures, in_cmd, load)
             self._ticks += 1
             stamp = sim.t + (self._time_offset or 0.0)
-            msg = self._state_of(sim, stamp)
+            msg = self._last_state = self._state_of(sim, stamp)
             readings = self._messages.sensors(sim, stamp) if self.sensor_pub else None
         t_stepped = time.perf_counter()
         self._publish_state(msg)   # chosen once: the publisher thread's queue, or inline
@@ -608,9 +614,17 @@ class GearboxSimNode(Node):
         return None
 
     def _on_step(self, request, response):
+        stop = bad = None
+        try:
+            stop = step_stop(request)
+        except ValueError as exc:
+            bad = str(exc)
         if request.ticks < 1:
             response.success, response.message = False, f"ticks: {request.ticks} must be >= 1"
             self._reject("step", response.message)
+        elif bad is not None:
+            response.success, response.message = False, bad
+            self._reject("step", bad)
         elif not self._subscribers_ready():
             response.success = False
             response.message = (f"not started: state has {self.state_pub.get_subscription_count()}"
@@ -627,7 +641,8 @@ class GearboxSimNode(Node):
                 self._warn("lockstep_inputs", missing[1])
         else:
             response.success, response.message = True, ""
-            for _ in range(request.ticks):
+            read = self._condition_values if stop is not None else None
+            for k in range(1, request.ticks + 1):
                 if self._replies is not None and not self._await_reply():
                     response.success = False
                     response.message = (f"no reply from the controller to the state at t = "
@@ -636,6 +651,9 @@ class GearboxSimNode(Node):
                     self._warn("lockstep_reply", response.message)
                     break
                 self._tick(take=self._replies is None)   # the wait for the reply took them
+                response.ticks = k
+                if read is not None and stop.due(k) and stop.holds(read(self._last_state)):
+                    break   # the state the client waits for (stop_when)
         self._flush_states()   # every state of the call published before the answer
         response.sim_time = self.sim.t + (self._time_offset or 0.0)
         return response

@@ -7,7 +7,9 @@ controller's reply to the state ``lockstep_delay_ticks`` back, however long the 
 takes. The bench advances it :data:`BENCH_STEP_TICKS` ticks per ``~/step`` call and applies
 the script's steps between the calls (the steps' times are multiples of that; where the
 script waits on time alone a call spans up to :data:`QUIET_STEP_TICKS`, ending at the state
-a 10-tick call would have acted at); what it sends
+a 10-tick call would have acted at, and where it waits on a speed or the gear alone a call of
+as many names the condition, which gearbox_sim checks every 10 ticks and ends the call at:
+``stop_when``); what it sends
 (pedal, brake, grade, torques) it publishes before the next call, and a gear request waits
 for the controller's answer (``shift_status``; ANSWER_TIMEOUT_S from a controller that sends
 none). The ``~/step`` call names how many messages the bench has sent on each of
@@ -202,7 +204,7 @@ class _Bench:
     """The bench's node under the case's namespace: the driver, the state and status takes,
     the bag."""
 
-    def __init__(self, context, ns, bag_dir):
+    def __init__(self, context, ns, bag_dir, gearbox=None, has_vehicle=False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from pgbox_msgs.msg import GearboxState, ShiftStatus
@@ -256,6 +258,7 @@ class _Bench:
                                                           GEARBOX_TOPICS[topic][0],
                                                           typestore=store)
                           for key, topic in SENT_TOPICS.items()}
+        self.gearbox, self.has_vehicle = gearbox, has_vehicle   # what stop conditions read
         self.last_raw, self.states, self.events = None, 0, []
         self.answers_lost = 0   # ~/step answers that did not come for calls that ran
         self.received = 0       # messages taken (states, statuses, reports)
@@ -336,21 +339,28 @@ class _Bench:
         from rclpy.serialization import deserialize_message
         return deserialize_message(self.last_raw, self.GearboxState)
 
-    def step(self, ticks, timeout, dead=None, silence_s=math.inf):
+    def step(self, ticks, timeout, dead=None, silence_s=math.inf, stop=None):
         """Advance `ticks` in lockstep; the response: None if the call timed out, if neither
         a state nor the answer came for `silence_s` [s] (a live call publishes a state each
         tick, or answers once its waits time out), or at once when `dead()`, polled every
-        0.1 s, says a process it waits on has ended.
+        0.1 s, says a process it waits on has ended. With `stop`, a script step whose
+        conditions end the call early (at the first state of every BENCH_STEP_TICKS-th that
+        meets them: ``stop_when``), the answer's ``ticks`` says how many ran.
 
         An answer lost on the way (rmw_fastrtps drops one to a client whose reply reader the
         server has not matched yet: "client will not receive response" in the node's log) is
-        not waited for: when every state of the call has come and no answer for
-        ANSWER_TIMEOUT_S more, the call ran, and a success is returned
-        (:attr:`answers_lost` counts them)."""
-        future = self.step_client.call_async(self.sent.step_request(ticks))
+        not waited for: when every state of the call has come (or, with `stop`, the states
+        end at one that meets its conditions) and no answer for ANSWER_TIMEOUT_S more, the
+        call ran, and a success is returned (:attr:`answers_lost` counts them)."""
+        request = self.sent.step_request(ticks)
+        if stop is not None:
+            request.stop_every = BENCH_STEP_TICKS
+            request.stop_when = list(stop.conditions)
+            request.stop_values = [float(v) for v in stop.conditions.values()]
+        future = self.step_client.call_async(request)
         end = time.monotonic() + timeout
         polled = heard = time.monotonic()
-        last_state = self.states + ticks   # the count once the call's states have all come
+        first = self.states   # the count before the call's states
         while not future.done() and time.monotonic() < end:
             self.spin(0.01)
             # the states as they come: Fast DDS inserts each sample into the reader's queue
@@ -358,9 +368,9 @@ class _Bench:
             now = time.monotonic()
             if self.take():
                 heard = now
-            elif self.states >= last_state and now - heard > ANSWER_TIMEOUT_S:
+            elif now - heard > ANSWER_TIMEOUT_S and self._ran(first, ticks, stop):
                 self.answers_lost += 1
-                return SimpleNamespace(success=True, message="",
+                return SimpleNamespace(success=True, message="", ticks=self.states - first,
                                        sim_time=stamp_s(self.newest().header))
             elif now - heard > silence_s:
                 return None
@@ -369,6 +379,20 @@ class _Bench:
                 if dead() is not None:
                     return None
         return future.result() if future.done() else None
+
+    def _ran(self, first, ticks, stop):
+        """Whether the states since the count `first` are those of a whole call of `ticks`
+        (with `stop`, one that ended early at a state meeting its conditions)."""
+        ran = self.states - first
+        if ran >= ticks:
+            return True
+        if stop is None or ran == 0 or ran % BENCH_STEP_TICKS:
+            return False
+        state, gb = self.newest(), self.gearbox
+        w = state.speed
+        vehicle = state.vehicle_speed if self.has_vehicle else None
+        gear = None if state.gear == self.GearboxState.GEAR_NONE else int(state.gear)
+        return stop.ready(w[gb.input_index], w[gb.output_index], vehicle, gear)
 
     def send(self, kind, value):
         """Publish a script action (a pedal or a brake goes with the other's value held)."""
@@ -544,7 +568,7 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     rclpy.init(context=context, domain_id=int(env.get("ROS_DOMAIN_ID", "0")))
     bench = None
     try:
-        bench = _Bench(context, ns, bag_dir)
+        bench = _Bench(context, ns, bag_dir, gb, needs_vehicle)
         bench.brake = float(case.initial.get("brake", suite.node.get("initial_brake", 0.0)))
         if composed(suite, realtime):
             procs.start("gearbox_sim_and_controller", _container_command(suite, case, ns))
@@ -616,13 +640,19 @@ def _drive(bench, procs, suite, case, realtime):
                 continue
             done = bench.states
         else:
-            n = min(_quiet_ticks(runner, t, period), n_total - done)
-            resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead, silence)
+            # a step that waits on a speed or the gear alone: one call that the node ends at
+            # the first state of a 10-tick call's at which the conditions hold (stop_when)
+            awaited = runner.awaited_step()
+            n = min(QUIET_STEP_TICKS if awaited is not None else
+                    _quiet_ticks(runner, t, period), n_total - done)
+            resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead, silence,
+                              stop=awaited)
             start_end = time.monotonic() + suite.start_timeout
             while done == 0 and resp is not None and not resp.success and \
                     resp.message.startswith("not started") and time.monotonic() < start_end:
                 bench.spin(0.01)   # the node's side of the matches is still under way
-                resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead, silence)
+                resp = bench.step(n, REPLY_TIMEOUT_S * n + 30.0, procs.dead, silence,
+                                  stop=awaited)
             if resp is None or not resp.success:
                 dead = procs.dead()
                 why = (f"{dead[0]} ended with exit status {dead[1]}: {procs.tail(dead[0])}"
@@ -631,7 +661,7 @@ def _drive(bench, procs, suite, case, realtime):
                                      f"for {silence:g} s (its answer lost? its log: "
                                      f"{procs.log_dir})"))
                 raise CaseRunError(f"at t = {done * period:.3f} s: {why}")
-            done += n
+            done += resp.ticks
             # every state of the call has come (the node published them before it answered)
             end = time.monotonic() + ANSWER_TIMEOUT_S
             while bench.take() or bench.states < done:

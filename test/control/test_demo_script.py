@@ -110,6 +110,31 @@ def test_quiet_until_is_the_first_time_the_runner_can_act():
     assert r.quiet_until() == float("inf")
 
 
+def test_awaited_step_is_the_step_a_speed_or_the_gear_alone_holds_back():
+    """What the ROS bench has gearbox_sim stop a ~/step call on (stop_when): a step waiting
+    on its conditions alone, once its time has come; not one whose time is still to come,
+    not while an answer or a shift is awaited, not a step without conditions."""
+    steps = [Step(gear=2), Step(brake=0.6, wait=1.0, until_vehicle_below=2.0, until_gear=1),
+             Step(pedal=0.0)]
+    r = ScriptRunner(steps, dwell=0.5)
+    assert r.awaited_step() is None   # a request without conditions
+    assert r.tick(0.0, vehicle_speed=10.0) == [("request", 2)]
+    assert r.awaited_step() is None   # its answer is awaited
+    r.on_status("accepted", 2, "shift")
+    assert r.tick(0.1, vehicle_speed=10.0) == [] and r.awaited_step() is None   # the shift
+    r.on_status("done", 2, "done")
+    assert r.tick(0.6, vehicle_speed=10.0) == [] and r.awaited_step() is None   # its time
+    assert r.tick(1.59, vehicle_speed=10.0) == [] and r.awaited_step() is None
+    assert r.tick(1.6, vehicle_speed=10.0, gear=1) == []
+    step = r.awaited_step()
+    assert step is steps[1] and step.conditions == {"until_vehicle_below": 2.0, "until_gear": 1}
+    # a status event then changes nothing; the first state meeting both conditions acts
+    r.on_status("done", 3, "another shift")
+    assert r.tick(1.7, vehicle_speed=1.9, gear=2) == [] and r.awaited_step() is step
+    assert r.tick(1.8, vehicle_speed=1.9, gear=1) == [("brake", 0.6), ("pedal", 0.0)]
+    assert r.finished and r.awaited_step() is None
+
+
 def test_a_runner_ticked_only_from_quiet_until_acts_as_one_ticked_every_state():
     """The offline bench ticks the script only at states from quiet_until() on (and at the
     next state after a status event): the actions, the states they come at, the retries

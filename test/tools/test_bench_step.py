@@ -52,6 +52,35 @@ def test_a_call_short_of_its_states_is_not_taken_for_done(monkeypatch):
     assert bench.answers_lost == 0
 
 
+def _stopping_bench(states_per_take, vehicle_speed):
+    """A bench as :func:`_bench` whose newest state has the car at `vehicle_speed` [m/s]."""
+    from pgbox_msgs.msg import GearboxState
+    bench = _bench(states_per_take)
+    stamp = SimpleNamespace(sec=0, nanosec=20_000_000)
+    bench.newest = lambda: SimpleNamespace(header=SimpleNamespace(stamp=stamp),
+                                           speed=[100.0, 50.0], vehicle_speed=vehicle_speed,
+                                           gear=GearboxState.GEAR_NONE)
+    bench.gearbox, bench.has_vehicle = SimpleNamespace(input_index=0, output_index=1), True
+    bench.GearboxState = GearboxState
+    return bench
+
+
+def test_a_call_stopped_where_its_condition_holds_ran_though_its_answer_was_lost(monkeypatch):
+    """With a stop condition, states that end at a state of the 10-tick grid meeting it are a
+    whole call (20 of 1000 ticks ran); ending at one that does not meet it, or off the grid,
+    they are not (the silence ends it)."""
+    from pgbox_sim.control.demo_script import Step
+    monkeypatch.setattr(suite_ros, "ANSWER_TIMEOUT_S", 0.2)
+    stop = Step(brake=0.6, until_vehicle_below=2.0)
+    resp = _stopping_bench([10, 10], 1.9).step(1000, timeout=60.0, silence_s=30.0, stop=stop)
+    assert resp is not None and resp.success and resp.ticks == 20
+    assert resp.sim_time == pytest.approx(0.02)
+    for takes, speed in (([10, 10], 2.1), ([10, 5], 1.9)):
+        bench = _stopping_bench(takes, speed)
+        assert bench.step(1000, timeout=60.0, silence_s=0.5, stop=stop) is None
+        assert bench.answers_lost == 0
+
+
 def test_a_call_that_sends_nothing_is_given_up_after_the_silence():
     bench = _bench([])
     t0 = time.monotonic()

@@ -77,28 +77,44 @@ def _count(bag, topic):
         return sum(c.msgcount for c in reader.connections if c.topic.endswith(topic))
 
 
+def _stamps(bag, topic):
+    """The log times [ns] of the messages of the topic ending in `topic` in `bag`."""
+    from rosbags.rosbag2 import Reader
+    with Reader(bag) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith(topic)]
+        return [t for _, t, _ in reader.messages(connections=conns)]
+
+
 def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_verdicts(
         tmp_path, monkeypatch):
     """A launch on the car with the example controller as a ROS 2 node: two lockstep runs,
     one with the controller composed with gearbox_sim in one process and ~/step calls that
-    span the script's waits (the defaults), one with the controller as a process of its own
-    and every call 10 ticks, give the same bag to the last digit, and the verdicts of the
-    in-process run."""
+    span the script's waits, a wait on the car's speed one call that gearbox_sim ends where
+    the speed is reached (the defaults), one with the controller as a process of its own and
+    every call 10 ticks, give the same bag to the last digit (the step that waited on the
+    speed applied at the same state), and the verdicts of the in-process run."""
+    from pgbox_sim.control.demo_script import ScriptRunner
     from pgbox_sim.tools import suite_ros
     case = {"name": "launch", "initial": {"gear": 1, "input_speed": 0.0, "engine_speed": 78.5,
                                           "brake": 1.0},
-            "duration": 4.5, "steps": [{"brake": 0.0, "wait": 0.5}, {"pedal": 0.5, "wait": 0.5}],
+            "duration": 4.5, "steps": [{"brake": 0.0, "wait": 0.5}, {"pedal": 0.5, "wait": 0.5},
+                                       {"pedal": 0.5, "at_vehicle_speed": 1.5}],
             "expect": [{"within": 4.0, "gear": 2}, {"never": "shift_failed"},
                        {"shifts": "1->2", "shift_time": {"max": 0.6}},
                        {"always": "engine_speed", "max": 300.0}]}
     suite = suite_from_dict({"name": "car", "plant": "zf_8hp70_car",
                              "node": {"holding_pressure": 1.6e6},
                              "controller": {"example": "zf_8hp70_car"}, "cases": [case]})
+    stops, step = [], suite_ros._Bench.step
+    monkeypatch.setattr(suite_ros._Bench, "step", lambda bench, ticks, *args, stop=None:
+                        (stops.append(stop), step(bench, ticks, *args, stop=stop))[1])
     runs = [run_one(suite, suite.cases[0], tmp_path / "bag0")]
     assert sorted(p.name for p in (tmp_path / "bag0_logs").iterdir()) == \
         ["gearbox_sim_and_controller.log"]   # one process: the container
+    assert [s.conditions for s in stops if s is not None] == [{"at_vehicle_speed": 1.5}]
     suite.compose = False
     monkeypatch.setattr(suite_ros, "QUIET_STEP_TICKS", suite_ros.BENCH_STEP_TICKS)
+    monkeypatch.setattr(ScriptRunner, "awaited_step", lambda runner: None)
     runs.append(run_one(suite, suite.cases[0], tmp_path / "bag1"))
     assert sorted(p.name for p in (tmp_path / "bag1_logs").iterdir()) == \
         ["controller.log", "gearbox_sim.log"]
@@ -115,6 +131,13 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     assert bags[0]["requests"] == bags[1]["requests"] and len(bags[0]["requests"]) >= 1
     assert _count(tmp_path / "bag0", "shift_status") == _count(tmp_path / "bag1",
                                                                 "shift_status") > 2
+    # the bench's driver inputs at the same states: the last, once the car is at 1.5 m/s
+    sent = [_stamps(tmp_path / f"bag{k}", "driver_input") for k in range(2)]
+    assert sent[0] == sent[1] and len(sent[0]) == 3
+    t = a["t"]
+    at = int(np.searchsorted(t, sent[0][-1] * 1e-9 - 1e-6))   # the state it follows
+    assert a["vehicle_speed"][at] >= 1.5 and round(t[at] * 1e3) % 10 == 0
+    assert a["vehicle_speed"][at - 10] < 1.5
     for va, vb in zip(*(r.verdicts for r in runs)):
         assert (va.message, va.value, va.worst) == (vb.message, vb.value, vb.worst) or \
             np.isnan(va.value)
