@@ -96,8 +96,11 @@ class _RowPlan:
         return values[self._sec] + values[self._nsec] * 1e-9
 
     def rows(self, block):
-        """The rows of the states whose values are `block` (a list of tuples)."""
-        v = np.array(block, dtype=float)
+        """The rows of the states whose bytes are `block` (each of the plan's layout), or
+        None where one's sequence lengths are not the layout's."""
+        v = self.layout.numbers(block)
+        if v is None:
+            return None
         v = np.concatenate([v, np.full((len(v), 1), np.nan), np.ones((len(v), 1))], axis=1)
         out = np.empty((len(v), 1 + len(self._cols)))
         out[:, 0] = v[:, self._sec] + v[:, self._nsec] * 1e-9
@@ -108,8 +111,14 @@ class _RowPlan:
 
 
 def _flush(rows, block, plan):
+    """Add the rows of the states in `block`; False where they are not all of `plan`'s
+    layout (the caller reads them another way)."""
     if block:
-        rows.append(plan.rows(block))
+        got = plan.rows(block)
+        if got is None:
+            return False
+        rows.append(got)
+    return True
 
 
 def read_run(path, namespace=None, layouts=True):
@@ -158,42 +167,56 @@ def read_run(path, namespace=None, layouts=True):
         rows, names, requests, quality, faults = [], None, [], [], []
         fast = RowReader(reader.typestore.fielddefs, state_type,
                          lambda raw: reader.deserialize(raw, state_type)) if layouts else None
-        block, plan = [], None   # the states read by one layout since it came, its plan
+        block, plan = [], None   # the states' bytes of one layout since it came, its plan
+        box = n_w = None
+
+        def by_message(raw):   # a state deserialized: its row, and its faults where new
+            nonlocal names, n_w, box
+            msg = reader.deserialize(raw, state_type)
+            if names is None:
+                names, n_w, box = list(msg.clutch_name), len(msg.speed), msg.header.frame_id
+            rows.append(_state_row(msg, names)[None, :])
+            # (a bag recorded before states named their faults has none)
+            labels = list(getattr(msg, "active_faults", ()))
+            if labels != (faults[-1][1] if faults else []):
+                faults.append((rows[-1][0, 0], labels))
+
+        def flush():   # the block's rows; by message where a length was not the layout's
+            if not _flush(rows, block, plan):
+                for raw in block:
+                    by_message(raw)
         for conn, _, raw in reader.messages(connections=conns):
             if conn.topic == topic:
-                got = fast.read(raw) if fast is not None else None
-                if got is not None:
-                    layout, values = got
+                layout = fast.layout_of(raw) if fast is not None else None
+                first = None
+                if layout is not None and (plan is None or plan.layout is not layout
+                                           or not block):
+                    first = layout.values(raw)   # a block's first: its time, its faults
+                    if first is None:
+                        layout = None
+                if layout is not None:
                     if plan is None or plan.layout is not layout:
-                        _flush(rows, block, plan)
+                        flush()
                         block, plan = [], _RowPlan(layout)
                         if names is None:
                             names, n_w, box = plan.names, plan.n_w, plan.frame_id
-                    block.append(values)
-                    if len(block) == 1 and plan.faults != (faults[-1][1] if faults else []):
-                        faults.append((plan.t_of(values), plan.faults))
+                    block.append(raw)
+                    if first is not None and plan.faults != (faults[-1][1] if faults else []):
+                        faults.append((plan.t_of(first), plan.faults))
                     continue
-                _flush(rows, block, plan)
+                flush()
                 block, plan = [], None
+                by_message(raw)
+                continue
             msg = reader.deserialize(raw, conn.msgtype)
-            if conn.topic == topic:
-                if names is None:
-                    names = list(msg.clutch_name)
-                    n_w = len(msg.speed)
-                    box = msg.header.frame_id
-                rows.append(_state_row(msg, names)[None, :])
-                # (a bag recorded before states named their faults has none)
-                labels = list(getattr(msg, "active_faults", ()))
-                if labels != (faults[-1][1] if faults else []):
-                    faults.append((rows[-1][0, 0], labels))
-            elif conn.topic.endswith("shift_status"):
+            if conn.topic.endswith("shift_status"):
                 if msg.event == "accepted":
                     requests.append((float(msg.request_time),
                                      None if msg.from_gear == GEAR_NONE else int(msg.from_gear),
                                      int(msg.to_gear)))
             else:
                 quality.append(msg)
-        _flush(rows, block, plan)
+        flush()
     if not rows:
         raise ValueError(f"{path}: {topic} holds no messages")
     data = np.concatenate(rows)

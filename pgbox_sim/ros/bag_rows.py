@@ -15,7 +15,11 @@ middlewares write for these types); :meth:`RowReader.read` gives None for anythi
 for bytes that do not hold a whole message, and the caller deserializes those as before.
 """
 import operator
+import re
 import struct
+
+import numpy as np
+from numpy.lib.recfunctions import structured_to_unstructured
 
 from .state_wire import ENCAPSULATION
 
@@ -27,6 +31,24 @@ PRIMITIVES = {"bool": ("?", 1), "byte": ("B", 1), "char": ("B", 1), "uint8": ("B
               "float64": ("d", 8)}
 BASE, NAME, ARRAY, SEQUENCE = 1, 2, 3, 4   # rosbags' Nodetype values
 _LENGTH = struct.Struct("<I")
+_TOKEN = re.compile(r"(\d*)([a-zA-Z?])")
+
+
+def _numbers_dtype(fmt, size):
+    """A numpy record of the numbers of a message unpacked by the struct codes `fmt` (after
+    the encapsulation header), `size` bytes with the header: one field per code, its
+    repeat count the field's shape, the pad bytes (``x``) skipped."""
+    names, formats, offsets, at = [], [], [], len(ENCAPSULATION)
+    for count, code in _TOKEN.findall("".join(fmt)):
+        n = int(count) if count else 1
+        width = struct.calcsize("<" + code)
+        if code != "x":
+            names.append(f"v{len(names)}")
+            formats.append((np.dtype("<" + code), (n,)) if n != 1 else np.dtype("<" + code))
+            offsets.append(at)
+        at += n * width
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                     "itemsize": size})
 
 
 class NotPlain(ValueError):
@@ -58,7 +80,29 @@ class Layout:
         at = [k for k, _ in lengths]   # the lengths, unpacked with the numbers
         self._lengths = operator.itemgetter(*at) if at else None
         self._expected = lengths[0][1] if len(at) == 1 else tuple(n for _, n in lengths)
+        self._length_at, self._length_is = at, [n for _, n in lengths]
         self.index, self.strings = index, strings
+        self._dtype = _numbers_dtype(fmt, size)
+
+    def matches(self, data):
+        """Whether `data` has this layout's size and constant bytes (its lengths are
+        checked by :meth:`numbers`)."""
+        if len(data) != self.size:
+            return False
+        for start, end, chunk in self._constant:
+            if data[start:end] != chunk:
+                return False
+        return True
+
+    def numbers(self, datas):
+        """The numbers of the messages `datas` (each :meth:`matches`) as one row of floats a
+        message, the values :meth:`values` gives, in one read of them all; None where a
+        message's sequence lengths are not this layout's."""
+        rows = structured_to_unstructured(np.frombuffer(b"".join(datas), dtype=self._dtype),
+                                          dtype=float)
+        if self._length_at and not np.all(rows[:, self._length_at] == self._length_is):
+            return None
+        return rows
 
     def values(self, data):
         """The numbers of the message in `data` (in the message's order, its sequences'
@@ -225,6 +269,16 @@ class RowReader:
                 return None
             self.layout = layout
         return layout, values
+
+    def layout_of(self, data):
+        """The layout of the message in `data` (as :meth:`read` finds it, without unpacking
+        a message of the last one: its lengths are checked by :meth:`Layout.numbers`), or
+        None for bytes it does not read."""
+        layout = self.layout
+        if self.usable and layout is not None and layout.matches(data):
+            return layout
+        got = self.read(data)
+        return None if got is None else got[0]
 
     @staticmethod
     def _agrees(layout, values, msg):

@@ -109,3 +109,42 @@ def test_the_benchmark_reads_each_bag_both_ways_and_finds_them_the_same(tmp_path
     out = capsys.readouterr().out
     assert out.startswith("2 bags, 24 states:") and "the same results" in out
     assert bench_read_run.main([str(tmp_path / "none")]) == 2
+
+
+def test_a_layouts_numbers_of_many_messages_are_their_values_and_lengths_are_checked(
+        tmp_path, monkeypatch):
+    """Layout.numbers reads a block of messages at once: the rows are each message's values
+    (NaN, booleans and the gear among them); a message with this layout's size and strings
+    but another length is refused (None), and read_run then reads that block by message,
+    to the same stream."""
+    import struct
+    store = typestore()
+    datas = [bytes(store.serialize_cdr(_state(store, k, gear=-128 if k == 2 else k), STATE))
+             for k in range(5)]
+    r = RowReader(store.fielddefs, STATE, lambda raw: store.deserialize_cdr(raw, STATE))
+    layout, _ = r.read(datas[0])
+    assert all(r.layout_of(d) is layout for d in datas)
+    rows = layout.numbers(datas)
+    want = np.array([layout.values(d) for d in datas], dtype=float)
+    assert rows.shape == want.shape and np.array_equal(rows, want, equal_nan=True)
+    # the speed sequence's length (before its first number, 8-aligned after the 4-byte
+    # header) patched: the same size and strings
+    speed = layout.values(datas[0])[layout.index["speed"].start]
+
+    def first_number(o):
+        return o + 4 + (4 if o % 8 == 4 else 0)   # (o + 4 - 4) % 8: the pad before a double
+    offset = next(o for o in range(4, len(datas[0]) - 16, 4)
+                  if struct.unpack_from("<I", datas[0], o)[0] == 3
+                  and struct.unpack_from("<d", datas[0], first_number(o))[0] == speed)
+    odd = bytearray(datas[1])
+    struct.pack_into("<I", odd, offset, 2)
+    assert layout.matches(bytes(odd)) and layout.values(bytes(odd)) is None
+    assert layout.numbers([datas[0], bytes(odd)]) is None
+    # read_run falls back to the deserializer for a block refused so
+    _bag(tmp_path / "b", store, [_state(store, k) for k in range(30)])
+    fast = bag.read_run(tmp_path / "b")
+    monkeypatch.setattr(type(layout), "numbers", lambda self, datas: None)
+    by_message = bag.read_run(tmp_path / "b")
+    for k in fast["stream"]:
+        assert np.array_equal(fast["stream"][k], by_message["stream"][k], equal_nan=True), k
+    assert fast["faults"] == by_message["faults"]
