@@ -202,9 +202,10 @@ def _controller_command(suite, ns):
 
 class _Bench:
     """The bench's node under the case's namespace: the driver, the state and status takes,
-    the bag."""
+    the bag; `gearbox` and `has_vehicle` (whether the plant has a vehicle) say what the
+    script's step conditions read of a state (:meth:`seen`)."""
 
-    def __init__(self, context, ns, bag_dir, gearbox=None, has_vehicle=False):
+    def __init__(self, context, ns, bag_dir, gearbox, has_vehicle):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from pgbox_msgs.msg import GearboxState, ShiftStatus
@@ -388,11 +389,15 @@ class _Bench:
             return True
         if stop is None or ran == 0 or ran % BENCH_STEP_TICKS:
             return False
-        state, gb = self.newest(), self.gearbox
-        w = state.speed
-        vehicle = state.vehicle_speed if self.has_vehicle else None
-        gear = None if state.gear == self.GearboxState.GEAR_NONE else int(state.gear)
-        return stop.ready(w[gb.input_index], w[gb.output_index], vehicle, gear)
+        return stop.ready(*self.seen(self.newest()))
+
+    def seen(self, state):
+        """What a script's step conditions read of `state` (a message): ``(input speed,
+        output speed [rad/s], vehicle speed [m/s] or None, gear or None)``."""
+        gb, w = self.gearbox, state.speed
+        return (w[gb.input_index], w[gb.output_index],
+                state.vehicle_speed if self.has_vehicle else None,
+                None if state.gear == self.GearboxState.GEAR_NONE else int(state.gear))
 
     def send(self, kind, value):
         """Publish a script action (a pedal or a brake goes with the other's value held)."""
@@ -616,7 +621,6 @@ def _quiet_ticks(runner, t, period):
 
 def _drive(bench, procs, suite, case, realtime):
     """The script against the running node; the times its steps were applied."""
-    gb = suite.powertrain.gearbox
     runner = ScriptRunner(case.steps, 0.0)
     step_times = [None] * len(case.steps)
     seen = 0
@@ -675,10 +679,7 @@ def _drive(bench, procs, suite, case, realtime):
             if ev[1] != "phase":
                 runner.on_status(ev[1], ev[3], ev[4])
         seen = len(bench.events)
-        gear = None if state.gear == bench.GearboxState.GEAR_NONE else int(state.gear)
-        w = state.speed
-        actions = tick_script(runner, step_times, t, w[gb.input_index], w[gb.output_index],
-                              state.vehicle_speed if suite.powertrain.vehicle else None, gear)
+        actions = tick_script(runner, step_times, t, *bench.seen(state))
         for kind, value in actions:
             if kind == "request":
                 answer = bench.request(int(value))
