@@ -482,9 +482,10 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, probe=Fals
     to the state and every topic is matched on the bench's side (`timeout` [s] of wall
     time), then the other side's matches, which are seen only in the other process: the
     controller's writers to the bench's readers, and ~/step's reply writer to the bench's
-    client, without which the first answer is dropped. With `probe` (a lockstep container,
-    which holds its clock until the controller's writers have matched) until gearbox_sim
-    answers the bench's probe (:meth:`_Bench.answered_probe`), else SETTLE_S."""
+    client, without which the first answer is dropped: SETTLE_S for the controller's writers
+    unless `probe` (a lockstep container, which holds its clock until the controller's
+    writers have matched), then until gearbox_sim answers the bench's probe
+    (:meth:`_Bench.answered_probe`)."""
     end = time.monotonic() + timeout
     node = bench.node
 
@@ -516,12 +517,13 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, probe=Fals
         if what is None:
             if not probe:
                 bench.spin(SETTLE_S)   # the last matches seen from the other side as well
-            else:
-                while not bench.answered_probe(PROBE_ANSWER_S):
-                    if time.monotonic() > end:
-                        raise CaseRunError(f"the controller did not start: gearbox_sim did not "
-                                           f"answer the bench's parameter request in "
-                                           f"{timeout:g} s (start_timeout)")
+            # and gearbox_sim's replies to the bench's clients (~/step, the fault services)
+            # will come: it has answered the probe, made after them
+            while not bench.answered_probe(PROBE_ANSWER_S):
+                if time.monotonic() > end:
+                    raise CaseRunError(f"the controller did not start: gearbox_sim did not "
+                                       f"answer the bench's parameter request in "
+                                       f"{timeout:g} s (start_timeout)")
             bench.subscribe_state()
             return
         bench.spin(0.05)
