@@ -67,29 +67,16 @@ def spin_until(executor, predicate, timeout):
 
 def settle_replies(node, client, spin_once, timeout=20.0):
     """Until the server of `client` (a service client of `node`) answers `node`, so that its
-    answers to `client` are not dropped; `spin_once()` spins the node's executor a little.
-
-    rmw_fastrtps drops an answer to a client whose reply reader the server has not matched yet
-    ("client will not receive response" in the server's log); ``wait_for_service`` sees only
-    the client's side of the match, and on a loaded machine the first call after it went
-    unanswered. A query of the server node's parameters (it changes nothing), from a client
-    made after `client` and sent again each second until one is answered, settles it: a node
-    matches another's readers in the order they were announced, so once the later client's
-    reply reader is matched, the earlier one's is too (the test bench's probe does the same).
-    """
-    from rcl_interfaces.srv import GetParameters
-    server = client.srv_name.rsplit("/", 1)[0]   # the node's fully qualified name
+    answers to `client` are not dropped (:mod:`pgbox_sim.ros.service_replies`: a query of the
+    server node's parameters from a client made after `client`, sent again each second);
+    `spin_once()` spins the node's executor a little."""
+    from pgbox_sim.ros.service_replies import probe_answered, reply_probe
+    server = client.srv_name.rsplit("/", 1)[0]   # the node's name
     assert client.wait_for_service(timeout_sec=timeout), f"no service {client.srv_name}"
-    probe = node.create_client(GetParameters, f"{server}/get_parameters")
+    probe = reply_probe(node, server)
     try:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            future, sent = probe.call_async(GetParameters.Request(names=[])), time.monotonic()
-            while not future.done() and time.monotonic() < min(end, sent + 1.0):
-                spin_once()
-            if future.done():
-                return
-        raise AssertionError(f"{server} answered no query in {timeout:g} s")
+        assert probe_answered(probe, spin_once, timeout, 1.0), \
+            f"{server} answered no query in {timeout:g} s"
     finally:
         node.destroy_client(probe)
 

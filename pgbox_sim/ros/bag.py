@@ -110,17 +110,6 @@ class _RowPlan:
         return out
 
 
-def _flush(rows, block, plan):
-    """Add the rows of the states in `block`; False where they are not all of `plan`'s
-    layout (the caller reads them another way)."""
-    if block:
-        got = plan.rows(block)
-        if got is None:
-            return False
-        rows.append(got)
-    return True
-
-
 def read_run(path, namespace=None, layouts=True):
     """Read a bag of a gearbox run.
 
@@ -182,27 +171,28 @@ def read_run(path, namespace=None, layouts=True):
                 faults.append((rows[-1][0, 0], labels))
 
         def flush():   # the block's rows; by message where a length was not the layout's
-            if not _flush(rows, block, plan):
+            got = plan.rows(block) if block else None
+            if got is not None:
+                rows.append(got)
+            else:
                 for raw in block:
                     by_message(raw)
         for conn, _, raw in reader.messages(connections=conns):
             if conn.topic == topic:
                 layout = fast.layout_of(raw) if fast is not None else None
-                first = None
-                if layout is not None and (plan is None or plan.layout is not layout
-                                           or not block):
-                    first = layout.values(raw)   # a block's first: its time, its faults
+                if layout is not None and (plan is None or plan.layout is not layout):
+                    first = layout.values(raw)   # a new block's first: its time, its faults
                     if first is None:
                         layout = None
-                if layout is not None:
-                    if plan is None or plan.layout is not layout:
+                    else:
                         flush()
                         block, plan = [], _RowPlan(layout)
                         if names is None:
                             names, n_w, box = plan.names, plan.n_w, plan.frame_id
+                        if plan.faults != (faults[-1][1] if faults else []):
+                            faults.append((plan.t_of(first), plan.faults))
+                if layout is not None:
                     block.append(raw)
-                    if first is not None and plan.faults != (faults[-1][1] if faults else []):
-                        faults.append((plan.t_of(first), plan.faults))
                     continue
                 flush()
                 block, plan = [], None

@@ -51,7 +51,7 @@ from .realtime_loop import RealtimeLoop
 from .stamps import seconds
 from .state_message import StateMessages
 from .state_publisher import state_publisher
-from .step_stop import condition_reader, step_stop
+from .step_stop import ConditionValues, step_stop
 
 WARN_THROTTLE_S = 1.0  # at most one warning per kind of rejection per second
 REPLY_WAIT_S = 0.05    # [s] lockstep: the longest wait on the commands between checks
@@ -137,9 +137,10 @@ class GearboxSimNode(Node):
         self._state_of = self._messages.serialized if self._serialized else self._messages.fill
         self._last_state = None   # the state the last tick published (bytes or message)
         # what a ~/step call's stop_when reads of it (step_stop)
-        self._condition_values = condition_reader(
-            self._messages.layout, self.gearbox.input_index, self.gearbox.output_index,
-            self.powertrain.vehicle is not None, GearboxState.GEAR_NONE)
+        self._condition_values = ConditionValues(
+            self.gearbox.input_index, self.gearbox.output_index,
+            self.powertrain.vehicle is not None, GearboxState.GEAR_NONE,
+        ).reader(self._messages.layout)
         self._state_handle = self.state_pub.handle
         self._publish_handle = (self._state_handle.publish_raw if self._serialized
                                 else self._state_handle.publish)

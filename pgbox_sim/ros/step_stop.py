@@ -62,24 +62,40 @@ def step_stop(request):
     return StepStop(every, Step(**dict(zip(names, values))))
 
 
-def condition_reader(layout, input_index, output_index, has_vehicle, gear_none):
-    """A function of a published state (its CDR bytes, laid out by `layout`, a
-    :class:`~pgbox_sim.ros.state_wire.CdrLayout` of ``GearboxState``, or the message) that
-    gives what the conditions read: ``(input speed, output speed, vehicle speed or None (no
-    vehicle), gear or None (`gear_none`))``."""
-    at = layout.offsets
-    speed = struct.Struct("<d")
-    w_in, w_out = at["speed"] + 8 * input_index, at["speed"] + 8 * output_index
-    v_at, gear_at = at["vehicle_speed"], at["gear"]
+class ConditionValues:
+    """What the step conditions read of a ``GearboxState`` of one plant: ``(input speed,
+    output speed [rad/s], vehicle speed [m/s] or None (no vehicle), gear or None
+    (`gear_none`))``, the arguments of :meth:`Step.ready`; the node reads them from the
+    state it publishes, the bench from the state it took."""
 
-    def read(state):
-        if isinstance(state, (bytes, bytearray)):
-            w, v = speed.unpack_from(state, w_in)[0], speed.unpack_from(state, v_at)[0]
-            out = speed.unpack_from(state, w_out)[0]
-            gear = struct.unpack_from("<b", state, gear_at)[0]
-        else:
-            w, out, v = state.speed[input_index], state.speed[output_index], \
-                state.vehicle_speed
-            gear = state.gear
-        return (w, out, v if has_vehicle else None, None if gear == gear_none else int(gear))
-    return read
+    def __init__(self, input_index, output_index, has_vehicle, gear_none):
+        self.input_index, self.output_index = input_index, output_index
+        self.has_vehicle, self.gear_none = has_vehicle, gear_none
+
+    def _values(self, w_in, w_out, vehicle_speed, gear):
+        return (w_in, w_out, vehicle_speed if self.has_vehicle else None,
+                None if gear == self.gear_none else int(gear))
+
+    def of_message(self, state):
+        """The values of the message `state`."""
+        w = state.speed
+        return self._values(w[self.input_index], w[self.output_index], state.vehicle_speed,
+                            state.gear)
+
+    def reader(self, layout):
+        """A function of a state, its CDR bytes (laid out by `layout`, a
+        :class:`~pgbox_sim.ros.state_wire.CdrLayout` of ``GearboxState``) or the message,
+        that gives its values."""
+        at = layout.offsets
+        double, int8 = struct.Struct("<d"), struct.Struct("<b")
+        w_in, w_out = at["speed"] + 8 * self.input_index, at["speed"] + 8 * self.output_index
+        v_at, gear_at = at["vehicle_speed"], at["gear"]
+
+        def read(state):
+            if not isinstance(state, (bytes, bytearray)):
+                return self.of_message(state)
+            return self._values(double.unpack_from(state, w_in)[0],
+                                double.unpack_from(state, w_out)[0],
+                                double.unpack_from(state, v_at)[0],
+                                int8.unpack_from(state, gear_at)[0])
+        return read

@@ -47,7 +47,9 @@ from ..control.shift_quality import shift_reports
 from ..model.config_files import config_path
 from ..ros import gearbox_params
 from ..ros.lockstep_inputs import SentInputs
+from ..ros.service_replies import probe_answered, reply_probe
 from ..ros.stamps import seconds as stamp_s
+from ..ros.step_stop import ConditionValues
 from . import preloaded_nodes
 from .suite_offline import CaseRunError, tick_script
 
@@ -242,10 +244,8 @@ class _Bench:
         self.clear_client = node.create_client(ClearFaults, "gearbox_sim/clear_faults")
         self.InjectFault, self.ClearFaults = InjectFault, ClearFaults
         # made after the other clients: its answer shows that gearbox_sim's process has
-        # matched the readers of the bench announced before it (answered_probe)
-        from rcl_interfaces.srv import GetParameters
-        self.GetParameters = GetParameters
-        self.probe_client = node.create_client(GetParameters, "gearbox_sim/get_parameters")
+        # matched the readers of the bench announced before it (ros/service_replies.py)
+        self.probe_client = reply_probe(node, "gearbox_sim")
         store = typestore()
         self.writer = Writer(bag_dir, version=9, storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
@@ -393,11 +393,10 @@ class _Bench:
 
     def seen(self, state):
         """What a script's step conditions read of `state` (a message): ``(input speed,
-        output speed [rad/s], vehicle speed [m/s] or None, gear or None)``."""
-        gb, w = self.gearbox, state.speed
-        return (w[gb.input_index], w[gb.output_index],
-                state.vehicle_speed if self.has_vehicle else None,
-                None if state.gear == self.GearboxState.GEAR_NONE else int(state.gear))
+        output speed [rad/s], vehicle speed [m/s] or None, gear or None)``, as gearbox_sim
+        reads them for ``stop_when`` (:class:`~pgbox_sim.ros.step_stop.ConditionValues`)."""
+        return ConditionValues(self.gearbox.input_index, self.gearbox.output_index,
+                               self.has_vehicle, self.GearboxState.GEAR_NONE).of_message(state)
 
     def send(self, kind, value):
         """Publish a script action (a pedal or a brake goes with the other's value held)."""
@@ -455,14 +454,6 @@ class _Bench:
         result = future.result()
         return None if result.success else result.message
 
-    def answered_probe(self, timeout_s):
-        """Whether gearbox_sim answered a parameter request within `timeout_s` [s] of wall
-        time. A service drops its answer to a client whose reply reader it has not matched,
-        and the bench's readers are announced in the order they were made: an answer to this
-        client, the last made, means that the ~/step client's was matched before it."""
-        return self._call(self.probe_client, self.GetParameters.Request(names=["rate_hz"]),
-                          timeout_s, 0.005).done()
-
     def _call(self, client, request, timeout_s, spin_s):
         """Call the service of `client` and spin (`spin_s` [s] at a time) until it has
         answered or `timeout_s` [s] of wall time have passed; the call's future."""
@@ -485,7 +476,8 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, probe=Fals
     client, without which the first answer is dropped: SETTLE_S for the controller's writers
     unless `probe` (a lockstep container, which holds its clock until the controller's
     writers have matched), then until gearbox_sim answers the bench's probe
-    (:meth:`_Bench.answered_probe`)."""
+    (:func:`~pgbox_sim.ros.service_replies.probe_answered`, asked again every
+    PROBE_ANSWER_S)."""
     end = time.monotonic() + timeout
     node = bench.node
 
@@ -519,11 +511,11 @@ def _wait_started(bench, procs, ns, needs_vehicle, realtime, timeout, probe=Fals
                 bench.spin(SETTLE_S)   # the last matches seen from the other side as well
             # and gearbox_sim's replies to the bench's clients (~/step, the fault services)
             # will come: it has answered the probe, made after them
-            while not bench.answered_probe(PROBE_ANSWER_S):
-                if time.monotonic() > end:
-                    raise CaseRunError(f"the controller did not start: gearbox_sim did not "
-                                       f"answer the bench's parameter request in "
-                                       f"{timeout:g} s (start_timeout)")
+            if not probe_answered(bench.probe_client, lambda: bench.spin(0.005),
+                                  max(end - time.monotonic(), PROBE_ANSWER_S), PROBE_ANSWER_S):
+                raise CaseRunError(f"the controller did not start: gearbox_sim did not "
+                                   f"answer the bench's parameter request in "
+                                   f"{timeout:g} s (start_timeout)")
             bench.subscribe_state()
             return
         bench.spin(0.05)
