@@ -19,8 +19,12 @@ def config_files():
 
 # The nominal model step in C (pgbox_sim/model/step_kernel.py). Optional: where it cannot be
 # built, the package installs without it and the simulator runs its Python path.
+# -ffp-contract=off: no fused multiply-add, whatever CFLAGS or compiler (clang fuses within a
+# statement by default): each operation rounds as Python's does, so that the compiled twins
+# of the Python paths give the same doubles on any host (test/model/test_step_kernel.py).
 STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel", ["pgbox_sim/model/_step_kernel.c"],
-                        extra_compile_args=["-O2", "-std=c99", "-fno-fast-math"], optional=True)
+                        extra_compile_args=["-O2", "-std=c99", "-fno-fast-math",
+                                            "-ffp-contract=off"], optional=True)
 
 # The state's publisher thread in C (pgbox_sim/ros/state_publisher.py). Optional as well: the
 # node falls back to a Python thread.

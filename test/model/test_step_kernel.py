@@ -1,6 +1,14 @@
 """The compiled nominal step (pgbox_sim/model/_step_kernel.c) against the Python path of the same
 simulator: the same results to round-off on every bundled scenario and the reference ones, the
-same located events, and the kernel really taking the nominal steps."""
+same located events, and the kernel really taking the nominal steps.
+
+Where a test says "to the last bit", both sides truly share the path: the compiled twin and the
+Python form make the same IEEE operations in the same order and call the same libm functions
+(glibc's exp, atan, sin, cos, which both reach in one process, whichever variant the CPU picks),
+and the C is built with -ffp-contract=off (setup.py), so no multiply and add are fused. A
+closed form the test composes itself is compared within a few ulps instead, the count and why
+beside it: glibc's pow and exp differ in their last bit between hosts, and a formula written
+as physics rounds in another order than the kernel's."""
 from pathlib import Path
 
 import numpy as np
@@ -212,10 +220,13 @@ def test_bad_loss_arguments_raise_instead_of_crashing():
     acc[3:] = np.nan   # no losses yet: the first step's count for both its ends
     call(sim._st, sim._con, sim._mask, sim.loss_spec([0, 1]), 0.01, 5e-4, acc)
     # element 0 slips with no pressure: no friction, its drag 0.01 s^2 into the ATF; element
-    # 1 is locked and loses nothing
+    # 1 is locked and loses nothing. The closed form is written here as physics, not in the
+    # kernel's order ((0.01 s) s against 0.01 s^2, a pow): each side rounds two or three
+    # times, so they may differ by a couple of ulps on any host; 4 ulps allowed.
     drag = 0.01 * sim.slips[0] ** 2
     assert sim.slips[0] != 0.0 and sim.locked[1]
-    assert acc.tolist() == [0.0, 0.0, 5e-4 * (drag + drag), 0.0, 0.0, drag]
+    np.testing.assert_array_max_ulp(acc, np.array([0.0, 0.0, 5e-4 * (drag + drag), 0.0, 0.0,
+                                                   drag]), maxulp=4)
 
 
 def test_the_road_load_compiled_is_the_python_one_to_the_last_bit():
@@ -231,10 +242,12 @@ def test_the_road_load_compiled_is_the_python_one_to_the_last_bit():
     python = [vehicle.load_torque_python(float(w), float(g)) for w in speeds for g in grades]
     assert compiled == python
     # driven uphill at speed: the road load plus the climb, through the final drive's losses
+    # (the closed form composed here, not the kernel's path: within 2 ulps)
     w, g = 300.0, 0.15
     force = vehicle.wheel_force(vehicle.speed(w), g)
-    assert vehicle.load_torque(w, g) == force * vehicle.wheel_radius / vehicle.final_drive \
-        / vehicle.efficiency
+    np.testing.assert_array_max_ulp(
+        vehicle.load_torque(w, g),
+        force * vehicle.wheel_radius / vehicle.final_drive / vehicle.efficiency, maxulp=2)
     with pytest.raises(TypeError, match="9 floats"):
         step_kernel.road_load((1.0, 2.0), 0.0, 0.0)
 
