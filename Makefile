@@ -56,7 +56,7 @@ $(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_
 # importlib.metadata's entry-point search, 30 ms a process); setup.py builds the C step kernel
 # in place (pgbox_sim/model/_step_kernel.c). colcon installs put the scripts in lib/pgbox_sim.
 $(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile pgbox_sim/model/_step_kernel.c \
-    pgbox_sim/ros/_state_sender.c
+    pgbox_sim/node/_state_sender.c
 	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 	    --use-pep517 -e .
 	$(PY) -m pgbox_sim.model.step_kernel
@@ -69,10 +69,10 @@ test: setup
 # The whole loop: gearbox_sim in real time, shift_controller and pgbox-record as processes:
 # a car with the 8HP70 (GEARBOX=zf_8hp70: the bare box's drive; demo-paper: the paper's box).
 demo: setup
-	$(PY) -m pgbox_sim.tools.demo --out $(OUT)/demo$(if $(GEARBOX), --gearbox $(GEARBOX))
+	$(PY) -m pgbox_sim.cli.demo --out $(OUT)/demo$(if $(GEARBOX), --gearbox $(GEARBOX))
 
 demo-paper: setup
-	$(PY) -m pgbox_sim.tools.demo --out $(OUT)/demo-paper --gearbox six_speed
+	$(PY) -m pgbox_sim.cli.demo --out $(OUT)/demo-paper --gearbox six_speed
 
 # The model core alone: one scenario offline, CSV + plot + located events.
 offline: setup
@@ -82,15 +82,15 @@ offline: setup
 
 bench: setup
 	$(VENV)/bin/pgbox-sim bench
-	$(PY) -m pgbox_sim.tools.bench_offline
-	$(PY) -m pgbox_sim.tools.bench_boxes
-	$(PY) -m pgbox_sim.tools.bench_thermal
-	$(PY) -m pgbox_sim.tools.bench_feel
-	$(PY) -m pgbox_sim.tools.bench_tick
-	$(PY) -m pgbox_sim.tools.bench_sweep
-	$(PY) -m pgbox_sim.tools.bench_node --compare-executors --seconds $${BENCH_NODE_SECONDS:-20}
-	$(PY) -m pgbox_sim.tools.bench_faults
-	$(PY) -m pgbox_sim.tools.bench_lockstep
+	$(PY) -m benchmarks.model.bench_offline
+	$(PY) -m benchmarks.model.bench_boxes
+	$(PY) -m benchmarks.model.bench_thermal
+	$(PY) -m benchmarks.testbench.bench_feel
+	$(PY) -m benchmarks.node.bench_tick
+	$(PY) -m benchmarks.sweeps.bench_sweep
+	$(PY) -m benchmarks.node.bench_node --compare-executors --seconds $${BENCH_NODE_SECONDS:-20}
+	$(PY) -m benchmarks.node.bench_faults
+	$(PY) -m benchmarks.testbench.bench_lockstep
 
 clean:
 	rm -rf $(VENV) build $(OUT) *.egg-info

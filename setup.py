@@ -26,9 +26,9 @@ STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel", ["pgbox_sim/model/_step
                         extra_compile_args=["-O2", "-std=c99", "-fno-fast-math",
                                             "-ffp-contract=off"], optional=True)
 
-# The state's publisher thread in C (pgbox_sim/ros/state_publisher.py). Optional as well: the
+# The state's publisher thread in C (pgbox_sim/node/state_publisher.py). Optional as well: the
 # node falls back to a Python thread.
-STATE_SENDER = Extension(f"{PACKAGE}.ros._state_sender", ["pgbox_sim/ros/_state_sender.c"],
+STATE_SENDER = Extension(f"{PACKAGE}.node._state_sender", ["pgbox_sim/node/_state_sender.c"],
                          extra_compile_args=["-O2", "-std=gnu99"], extra_link_args=["-pthread"],
                          optional=True)
 
@@ -53,12 +53,12 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "pgbox-sim = pgbox_sim.tools.cli:main",
-            "gearbox_sim = pgbox_sim.ros.gearbox_node:main",
-            "shift_controller = pgbox_sim.ros.shift_controller_node:main",
-            "pgbox-record = pgbox_sim.ros.record:main",
+            "pgbox-sim = pgbox_sim.cli.main:main",
+            "gearbox_sim = pgbox_sim.node.gearbox_node:main",
+            "shift_controller = pgbox_sim.controller_node.shift_controller_node:main",
+            "pgbox-record = pgbox_sim.recording.record:main",
         ],
         # pytest SUITE.yaml: each case of a test-bench suite a test item (docs/testing.md)
-        "pytest11": ["pgbox_sim = pgbox_sim.tools.pytest_plugin"],
+        "pytest11": ["pgbox_sim = pgbox_sim.testbench.pytest_plugin"],
     },
 )

@@ -6,6 +6,7 @@ session its own), and the test bench's Fast DDS profile, set before any test mod
 rclpy; the processes the tests start inherit them.
 """
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -16,6 +17,9 @@ import yaml
 from pgbox_sim.model.gearbox_file import load_gearbox
 
 ROOT = Path(__file__).resolve().parent.parent
+# the benchmarks (benchmarks/ at the repository's root, outside the package) for their tests
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
 DATA = ROOT / "test" / "data"
 CONFIG = ROOT / "config"
 SHARED_REFERENCE = ROOT.parent / "shared" / "reference"
@@ -28,7 +32,7 @@ os.environ.update(ROS_DOMAIN_ID=str(_DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOC
 # the test bench's Fast DDS profile for every process of the session, unless one is set:
 # announcements every 0.25 s, the reliable writers' heartbeat every 0.1 s, so that a reader
 # that fell behind a burst (a recorder starved of CPU beside the other worker) has the rest
-# resent within a heartbeat, not up to 3 s later (python -m pgbox_sim.tools.bench_resend)
+# resent within a heartbeat, not up to 3 s later (python -m benchmarks.node.bench_resend)
 os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(CONFIG / "dds" / "fastdds_bench.xml"))
 
 
@@ -36,8 +40,8 @@ os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(CONFIG / "dds" / "fa
 # one xdist worker, one after another as before (the demos look for their processes
 # machine-wide, the realtime ones want a core), and the offline tests on the other core, with
 # the colcon build (a cmake build; its node runs in that worker's own DDS domain).
-ROS_GROUP = ("ros/", "tools/test_suite_ros.py", "tools/test_preloaded_nodes.py",
-             "tools/test_bench_state_queue.py")
+ROS_GROUP = ("node/", "recording/", "controller_node/", "testbench/test_suite_ros.py", "testbench/test_preloaded_nodes.py",
+             "benchmarks/test_bench_state_queue.py")
 COLCON_GROUP = ("test_colcon.py",)
 
 
@@ -67,10 +71,10 @@ def spin_until(executor, predicate, timeout):
 
 def settle_replies(node, client, spin_once, timeout=20.0):
     """Until the server of `client` (a service client of `node`) answers `node`, so that its
-    answers to `client` are not dropped (:mod:`pgbox_sim.ros.service_replies`: a query of the
+    answers to `client` are not dropped (:mod:`pgbox_sim.node.service_replies`: a query of the
     server node's parameters from a client made after `client`, sent again each second);
     `spin_once()` spins the node's executor a little."""
-    from pgbox_sim.ros.service_replies import probe_answered, reply_probe
+    from pgbox_sim.node.service_replies import probe_answered, reply_probe
     server = client.srv_name.rsplit("/", 1)[0]   # the node's name
     assert client.wait_for_service(timeout_sec=timeout), f"no service {client.srv_name}"
     probe = reply_probe(node, server)

@@ -87,7 +87,7 @@ def test_the_installed_node_starts_and_publishes_from_the_colcon_install_alone(w
 
     import rclpy
     from pgbox_msgs.msg import GearboxState
-    from pgbox_sim.ros.qos import STATE_QOS
+    from pgbox_sim.node.qos import STATE_QOS
     node_proc = _in_workspace(ws, "exec install/pgbox_sim/lib/pgbox_sim/gearbox_sim "
                                   "--ros-args -r __ns:=/colcon", env,
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

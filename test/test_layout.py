@@ -10,10 +10,18 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "pgbox_sim"
-SUBPACKAGES = ("model", "control", "ros", "tools")
+#: The floors of the house, lowest first: a module imports from its own subpackage and from
+#: the floors below; two rooms on one floor do not import each other (the test bench and the
+#: sweeps stand side by side, each on the model and the control logic).
+FLOORS = (("model",), ("control", "analysis"), ("node",), ("recording", "controller_node"),
+          ("testbench", "sweeps"), ("cli",))
+SUBPACKAGES = tuple(sub for floor in FLOORS for sub in floor)
+FLOOR = {sub: level for level, floor in enumerate(FLOORS) for sub in floor}
 #: What each subpackage may import of pgbox_sim (itself included).
-ALLOWED = {"model": {"model"}, "control": {"model", "control"},
-           "ros": {"model", "control", "ros"}, "tools": set(SUBPACKAGES)}
+ALLOWED = {sub: {sub} | {other for other in SUBPACKAGES if FLOOR[other] < FLOOR[sub]}
+           for sub in SUBPACKAGES}
+#: Files at the package's top: its __init__ and the old import paths' finder.
+TOP_LEVEL = ["__init__.py", "_moved.py"]
 ROS_MODULES = ("rclpy", "rosbags", "pgbox_msgs", "rcl_interfaces", "std_msgs", "std_srvs",
                "diagnostic_msgs", "rosgraph_msgs", "builtin_interfaces", "launch", "launch_ros")
 
@@ -137,15 +145,15 @@ def test_no_two_modules_import_each_other():
     """No circle in the import graph, however long, and whether the imports are at the top
     or inside functions: each module imports only what lies below it."""
     graph = import_graph()
-    assert len(graph) > 50 and graph["ros.gearbox_node"] >= {"ros.realtime_loop",
-                                                             "model.powertrain_sim"}
+    assert len(graph) > 50 and graph["node.gearbox_node"] >= {"node.realtime_loop",
+                                                              "model.powertrain_sim"}
     assert import_circles(graph) == []
 
 
 def test_the_circle_check_finds_a_circle_of_two_and_of_three():
     graph = {"model.a": {"model.b"}, "model.b": {"model.a"}, "model.c": {"model.a"},
-             "ros.x": {"ros.y"}, "ros.y": {"ros.z"}, "ros.z": {"ros.x", "model.c"}}
-    assert import_circles(graph) == [["model.a", "model.b"], ["ros.x", "ros.y", "ros.z"]]
+             "node.x": {"node.y"}, "node.y": {"node.z"}, "node.z": {"node.x", "model.c"}}
+    assert import_circles(graph) == [["model.a", "model.b"], ["node.x", "node.y", "node.z"]]
 
 
 def test_the_circle_check_reads_function_level_and_relative_imports(tmp_path):
@@ -153,10 +161,10 @@ def test_the_circle_check_reads_function_level_and_relative_imports(tmp_path):
         (tmp_path / sub).mkdir()
     (tmp_path / "model" / "first.py").write_text("def f():\n    from .second import g\n")
     (tmp_path / "model" / "second.py").write_text("from . import first\n")
-    (tmp_path / "ros" / "node.py").write_text("from ..model import first\n"
-                                             "import pgbox_sim.model.second\n")
+    (tmp_path / "node" / "tick.py").write_text("from ..model import first\n"
+                                              "import pgbox_sim.model.second\n")
     graph = import_graph(tmp_path)
-    assert graph["ros.node"] == {"model.first", "model.second"}
+    assert graph["node.tick"] == {"model.first", "model.second"}
     assert import_circles(graph) == [["model.first", "model.second"]]
 
 
@@ -188,18 +196,67 @@ def _imports(path):
     return internal, external
 
 
-@pytest.mark.parametrize("sub", SUBPACKAGES)
-def test_each_subpackage_imports_only_what_lies_below_it(sub):
-    for path in sorted((PACKAGE / sub).glob("*.py")):
-        internal, external = _imports(path)
-        assert internal <= ALLOWED[sub], f"{path.name} imports pgbox_sim.{internal - ALLOWED[sub]}"
-        if sub in ("model", "control"):
-            ros = external & set(ROS_MODULES)
-            assert not ros, f"{path.name} imports {ros}: model/ and control/ run without ROS"
+def upward_imports(package=PACKAGE):
+    """(module, subpackage) for every import of `package`'s subpackages that reaches above the
+    module's floor or sideways into another room of its floor; and ROS imported by model/ or
+    control/."""
+    found = []
+    for sub in SUBPACKAGES:
+        for path in sorted((package / sub).glob("*.py")):
+            internal, external = _imports(path)
+            found += [(f"{sub}.{path.stem}", other) for other in sorted(internal - ALLOWED[sub])]
+            if sub in ("model", "control"):
+                found += [(f"{sub}.{path.stem}", ros) for ros in sorted(external & set(ROS_MODULES))]
+    return found
+
+
+def test_each_subpackage_imports_only_what_lies_below_it():
+    assert upward_imports() == []
+
+
+def test_the_floor_check_finds_an_upward_and_a_sideways_import(tmp_path):
+    """The check above is not vacuous: the model importing the node, the test bench importing
+    the sweeps (the same floor) and control importing rclpy are each caught."""
+    for sub in SUBPACKAGES:
+        (tmp_path / sub).mkdir()
+    (tmp_path / "model" / "up.py").write_text("from ..node import gearbox_node\n")
+    (tmp_path / "testbench" / "side.py").write_text("from ..sweeps.sweep_case import run_case\n")
+    (tmp_path / "control" / "leak.py").write_text("def f():\n    import rclpy\n")
+    (tmp_path / "cli" / "fine.py").write_text("from ..testbench import suite_run\n"
+                                              "from ..model.gearbox import Gearbox\n")
+    assert upward_imports(tmp_path) == [("model.up", "node"), ("control.leak", "rclpy"),
+                                        ("testbench.side", "sweeps")]
+
+
+def test_the_package_imports_nothing_of_the_benchmarks():
+    """benchmarks/ lies outside the package: an installed pgbox_sim runs without it."""
+    for path in PACKAGE.rglob("*.py"):
+        _, external = _imports(path)
+        assert "benchmarks" not in external, path
+
+
+BAG_READING = """
+import sys
+for name in ("rclpy", "pgbox_msgs", "rcl_interfaces", "std_msgs", "diagnostic_msgs"):
+    sys.modules[name] = None   # any import of it raises ImportError
+from pgbox_sim.recording import bag, bag_repair, bag_rows, bag_types
+print("ok")
+"""
+
+
+def test_bag_reading_imports_no_rclpy():
+    """Reading a bag back (recording/bag*.py) needs rosbags only: with rclpy and the generated
+    messages unimportable, its modules import (read_run itself is run so in the tests of
+    recording/)."""
+    proc = subprocess.run([sys.executable, "-c", BAG_READING], capture_output=True, text=True,
+                          cwd=PACKAGE.parent)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-3000:]
 
 
 def test_every_module_lives_in_a_subpackage_with_a_docstring():
-    assert sorted(p.name for p in PACKAGE.glob("*.py")) == ["__init__.py"]
+    assert sorted(p.name for p in PACKAGE.glob("*.py")) == TOP_LEVEL
+    assert sorted(p.name for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"
+                  and not p.name.endswith(".egg-info")) == sorted(SUBPACKAGES)
     for sub in SUBPACKAGES:
         doc = ast.get_docstring(ast.parse((PACKAGE / sub / "__init__.py").read_text()))
         assert doc and "\n" not in doc.strip(), f"{sub}/__init__.py: a one-line docstring"

@@ -6,7 +6,7 @@
   Why: a participant that starts after another is often not found by its initial
   announcements, and is found only by its next periodic one, 3 s later by default: on this
   project's VM a node's service was seen by a running process after 0.3 s or after 3.0 s,
-  about half the time each (python -m pgbox_sim.tools.bench_lockstep, docs/measured.md).
+  about half the time each (python -m benchmarks.testbench.bench_lockstep, docs/measured.md).
   Every case of a suite starts gearbox_sim and the controller anew, so that wait was most of
   a short case's wall time. Announcing every 0.25 s bounds it; the lease (how long a silent
   participant is held alive) stays the default 20 s.

@@ -1,4 +1,4 @@
-# The standard sweep of the scale figures (python -m pgbox_sim.tools.bench_sweep): the car with
+# The standard sweep of the scale figures (python -m benchmarks.sweeps.bench_sweep): the car with
 # the ZF 8HP70, two upshifts (3->4, 4->5) x 50 part-to-part variants of the clutches' static
 # friction and the pistons' return-spring pressure (the kiss point), a Latin hypercube.
 name: zf_8hp70_standard

@@ -1,1 +1,1 @@
-"""Transmission control without ROS: the shift logic, the example controller, shift-quality metrics and the demo script runner."""
+"""Transmission control without ROS, for whoever writes or studies a controller: the shift logic, the example controller, shift-quality metrics, the demo script runner and the loading of a user's controller class."""

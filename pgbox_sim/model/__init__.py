@@ -1,1 +1,1 @@
-"""The model core, no ROS: the gearbox as data, per-mode matrices, the fixed-step simulator and its lock logic, scenarios, offline runs and the CSV contract."""
+"""The model core, no ROS, for whoever simulates a box or a plant: the gearbox as data, per-mode matrices, the fixed-step simulator and its lock logic, the powertrain around it, scenarios, offline runs and the CSV contract."""

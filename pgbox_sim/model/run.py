@@ -10,7 +10,7 @@ from .simulator import GearboxSimulator
 
 #: From this many values on, a CSV is written by polars: its import (about 0.15 s) pays for
 #: itself. Measured once on the 60 s shift cycle's 1.8 million values: polars 80 ms, Python's
-#: repr 0.6 s, numpy's savetxt 0.38 s; the whole-process effect is in tools/bench_offline.
+#: repr 0.6 s, numpy's savetxt 0.38 s; the whole-process effect is in benchmarks/model/bench_offline.py
 POLARS_MIN_VALUES = 1_000_000
 
 

@@ -1,5 +1,5 @@
 """The example controller's anti-shuffle (docs/controller.md) on the car with its driveline,
-the demo's drive offline (tools/bench_feel.py): the lock-up held through upshifts, the damping
+the demo's drive offline (benchmarks/testbench/bench_feel.py): the lock-up held through upshifts, the damping
 through the torque request one-sided and only in its window, and the driveline's ringing after
 the power-on upshifts smaller with it than without."""
 import numpy as np
@@ -9,9 +9,9 @@ from pgbox_sim.control.shift_control import ShiftController, run_closed_loop
 from pgbox_sim.control.shift_plan import ShiftParams
 from pgbox_sim.model.powertrain import load_powertrain
 from pgbox_sim.model.powertrain_sim import PowertrainSimulator
-from pgbox_sim.tools.bench_feel import PLANT, demo_drive
-from pgbox_sim.tools.suite_offline import example_params
-from pgbox_sim.tools.verdicts import power_on, shift_direction
+from benchmarks.testbench.bench_feel import PLANT, demo_drive
+from pgbox_sim.testbench.suite_offline import example_params
+from pgbox_sim.testbench.verdicts import power_on, shift_direction
 
 
 @pytest.fixture(scope="module")

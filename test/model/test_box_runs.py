@@ -7,8 +7,8 @@ import pytest
 from conftest import CONFIG, energy_balance
 from pgbox_sim.model.run import run_scenario
 from pgbox_sim.model.scenario import load_scenario
-from pgbox_sim.tools.bdf import run_bdf
-from pgbox_sim.tools.scoring import score
+from pgbox_sim.analysis.bdf import run_bdf
+from pgbox_sim.analysis.scoring import score
 
 BOXES = ("zf_6hp26", "zf_8hp70", "zf_8hp45", "zf_3hp22", "ford_10r80")
 SCENARIOS = sorted(p for box in BOXES for p in (CONFIG / "scenarios" / box).glob("*.yaml"))

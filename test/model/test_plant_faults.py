@@ -12,7 +12,7 @@ from pgbox_sim.model.faults import KINDS, fault_from_dict
 from pgbox_sim.model.powertrain import load_powertrain
 from pgbox_sim.model.powertrain_sim import PowertrainSimulator
 from pgbox_sim.model.validate import ConfigError
-from pgbox_sim.tools.suite_offline import example_params
+from pgbox_sim.testbench.suite_offline import example_params
 
 DT = 1e-3
 

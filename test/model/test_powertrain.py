@@ -272,7 +272,7 @@ def test_a_launch_scenario_on_the_car_through_fill_and_lock_up(tmp_path):
     """The bundled car scenario: the brake lets go, the car launches on the converter, the
     1->2 swaps C for E on their hydraulics, the lock-up clutch closes in 2nd; every actual
     pressure lags its setpoint, and the on-coming clutch carries nothing before it is full."""
-    from pgbox_sim.tools.cli import main
+    from pgbox_sim.cli.main import main
     out = tmp_path / "car.csv"
     assert main(["run", str(CONFIG / "scenarios" / "zf_8hp70_car" / "launch_1_2.yaml"),
                  "--out", str(out)]) == 0

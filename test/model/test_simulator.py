@@ -11,7 +11,7 @@ from pgbox_sim.model.simulator import GearboxSimulator
 from pgbox_sim.model.run import run_scenario
 from pgbox_sim.model.scenario import load_scenario
 from pgbox_sim.model.run_csv import read_run_csv
-from pgbox_sim.tools.scoring import SPEED_TOL_PCT, score
+from pgbox_sim.analysis.scoring import SPEED_TOL_PCT, score
 
 
 @pytest.fixture(scope="module")

@@ -158,8 +158,8 @@ def test_csv_reads_back_exactly(polars_from, tmp_path, monkeypatch):
 def test_a_closed_loop_sweep_case_scores_the_same(monkeypatch):
     """A sweep case (the car, the example controller, an upshift) through the compiled step
     and through the Python path: the same shift-quality figures."""
-    from pgbox_sim.tools.sweep_case import run_case
-    from pgbox_sim.tools.sweep_file import case_input, load_sweep
+    from pgbox_sim.sweeps.sweep_case import run_case
+    from pgbox_sim.sweeps.sweep_file import case_input, load_sweep
     sweep = load_sweep(ROOT / "config/sweeps/zf_8hp70_standard.yaml")
     spec = dict(case_input(sweep, sweep.cases()[0]), key="k")
     compiled = run_case(spec)
@@ -178,8 +178,8 @@ def test_the_losses_compiled_are_the_python_paths_to_the_last_bit(monkeypatch):
     thermal network's input) from the compiled step's state against the same from the
     Python path's lists, at every step of a kick-down of the car (the converter open, the
     elements slipping in the shift and locked before and after)."""
-    from pgbox_sim.tools.suite_file import load_suite
-    from pgbox_sim.tools.suite_offline import run_case
+    from pgbox_sim.testbench.suite_file import load_suite
+    from pgbox_sim.testbench.suite_offline import run_case
     original = GearboxSimulator.accumulate_losses
     seen = {"compiled": 0, "slipping": 0}
 

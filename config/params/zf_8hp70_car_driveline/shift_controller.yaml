@@ -7,7 +7,7 @@
 # - the anti-shuffle: for 1 s after a power-on upshift's lock, a torque reduction of 20 N*m
 #   per rad/s the output speed swings above its trend (damping through the torque request,
 #   one-sided: the engine can only be asked for less).
-# What each gives on the demo's drive: python -m pgbox_sim.tools.bench_feel (docs/measured.md).
+# What each gives on the demo's drive: python -m benchmarks.testbench.bench_feel (docs/measured.md).
 # Every other value is the car's set's.
 /**/shift_controller:
   ros__parameters:

@@ -1,0 +1,1 @@
+"""The command line, for every user: pgbox-sim and its subcommands, and the live demo behind make demo."""
