@@ -54,8 +54,9 @@ $(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_
 
 # pgbox_sim itself, editable (PEP 660: pip's plain launchers in .venv/bin start without
 # importlib.metadata's entry-point search, 30 ms a process); setup.py builds the C step kernel
-# in place (pgbox_sim/model/_step_kernel.c). colcon installs put the scripts in lib/pgbox_sim.
-$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile pgbox_sim/model/_step_kernel.c \
+# in place (pgbox_sim/model/kernel/*.c). colcon installs put the scripts in lib/pgbox_sim.
+KERNEL_FILES := $(wildcard pgbox_sim/model/kernel/*.c pgbox_sim/model/kernel/*.h)
+$(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile $(KERNEL_FILES) \
     pgbox_sim/node/_state_sender.c
 	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 	    --use-pep517 -e .

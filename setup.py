@@ -22,9 +22,15 @@ def config_files():
 # -ffp-contract=off: no fused multiply-add, whatever CFLAGS or compiler (clang fuses within a
 # statement by default): each operation rounds as Python's does, so that the compiled twins
 # of the Python paths give the same doubles on any host (test/model/test_step_kernel.py).
-STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel", ["pgbox_sim/model/_step_kernel.c"],
+# Its parts stand beside their Python twins (pgbox_sim/model/kernel/): the gearbox step and the
+# module, the state's outputs, the hydraulics, the thermal network, the road load.
+KERNEL_PARTS = ["gearbox_step", "outputs", "hydraulics", "thermal", "vehicle"]
+STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel",
+                        [f"pgbox_sim/model/kernel/{part}.c" for part in KERNEL_PARTS],
+                        depends=glob("pgbox_sim/model/kernel/*.h"),
                         extra_compile_args=["-O2", "-std=c99", "-fno-fast-math",
-                                            "-ffp-contract=off"], optional=True)
+                                            "-ffp-contract=off"],
+                        optional=True)
 
 # The state's publisher thread in C (pgbox_sim/node/state_publisher.py). Optional as well: the
 # node falls back to a Python thread.

@@ -7,7 +7,7 @@ the reactions corrected for it, the event search of
 :meth:`ClutchLocks.locate <pgbox_sim.model.lock_logic.ClutchLocks.locate>`, the accept and
 :meth:`ClutchLocks.follow_slips <pgbox_sim.model.lock_logic.ClutchLocks.follow_slips>`) spends
 its time in the interpreter, not in arithmetic. Here the same operations, in the same order,
-are a small C extension (``_step_kernel.c``, built by ``setup.py``: ``make setup``, ``colcon
+are a small C extension (``kernel/*.c``, one file beside each Python twin, built by ``setup.py``: ``make setup``, ``colcon
 build``) acting on one flat state vector whose layout is :class:`KernelLayout`. It was chosen
 by measurement over numba: numba's step was as fast, but importing numba and loading its
 cached kernel added 0.5 s to the start of every process (docs/measured.md).

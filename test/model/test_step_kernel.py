@@ -1,4 +1,4 @@
-"""The compiled nominal step (pgbox_sim/model/_step_kernel.c) against the Python path of the same
+"""The compiled nominal step (pgbox_sim/model/kernel/) against the Python path of the same
 simulator: the same results to round-off on every bundled scenario and the reference ones, the
 same located events, and the kernel really taking the nominal steps.
 
