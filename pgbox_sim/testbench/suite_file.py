@@ -5,6 +5,7 @@ Every failure raises :class:`~pgbox_sim.model.validate.ConfigError` naming the f
 dotted path (``cases[1].expect[2].within``) and the value, which the CLI prints as one line
 and exits 2 on.
 """
+import difflib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from ..model.config_files import config_path
 from ..model.faults import fault_from_dict
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError, load_yaml_file, mapping, number
+from .verdicts import state_fields
 
 CONTROLLER_KINDS = ("example", "command", "external", "python")
 MODES = ("lockstep", "realtime")
@@ -123,6 +125,30 @@ def _window(spec, where, out):
         raise ConfigError(f"{where}: from {out['from']:g} is after to {out['to']:g}")
 
 
+def _nearest(name, known):
+    """' (nearest: a, b)' of the names of `known` closest to `name`, or '' where none is."""
+    close = difflib.get_close_matches(str(name), list(dict.fromkeys(known)), n=3, cutoff=0.6)
+    return f" (nearest: {', '.join(close)})" if close else ""
+
+
+def _state_field(name, where, box):
+    """`name` if it is a state field of the plant with gearbox `box`, else a ConfigError
+    naming `where` and the nearest field names."""
+    known = state_fields(box)
+    if name not in known:
+        raise ConfigError(f"{where}: {name!r} is not a state field of {box.name}"
+                          f"{_nearest(name, known)}")
+    return name
+
+
+def _unknown_key(extra, where, allowed):
+    """A ConfigError naming the first key of `extra` as a key of `where` and the nearest of
+    `allowed`."""
+    key = sorted(map(str, extra))[0]
+    return ConfigError(f"{where}.{key}: not a key here ({', '.join(allowed)})"
+                       f"{_nearest(key, allowed)}")
+
+
 def _expectation(spec, where, n_steps, box):
     if not isinstance(spec, dict):
         raise ConfigError(f"{where}: expected a mapping, got {spec!r}")
@@ -138,21 +164,27 @@ def _expectation(spec, where, n_steps, box):
             raise ConfigError(f"{where}.always: expected a state field name, got {field_name!r}")
         extra = set(spec) - {"always", "min", "max", "from", "to"}
         if extra:
-            raise ConfigError(f"{where}: unknown key {sorted(extra)[0]!r} for always")
+            raise _unknown_key(extra, where, ("always", "min", "max", "from", "to"))
+        _state_field(field_name, f"{where}.always", box)
+        if "min" not in spec and "max" not in spec:
+            raise ConfigError(f"{where}: always {field_name} needs min and/or max")
         out.update(_limits({k: spec[k] for k in ("min", "max") if k in spec}, where))
         _window(spec, where, out)
     elif kind == "never":
         name = spec["never"]
         extra = set(spec) - {"never", "min", "max", "from", "to"}
         if extra:
-            raise ConfigError(f"{where}: unknown key {sorted(extra)[0]!r} for never")
+            raise _unknown_key(extra, where, ("never", "min", "max", "from", "to"))
         if not isinstance(name, str):
             raise ConfigError(f"{where}.never: expected a condition name, got {name!r}")
         if "min" in spec or "max" in spec:
+            _state_field(name, f"{where}.never", box)
             out.update(_limits({k: spec[k] for k in ("min", "max") if k in spec}, where))
         elif name not in NAMED_CONDITIONS:
+            hint = ("; a field needs min or max" if name in state_fields(box)
+                    else _nearest(name, NAMED_CONDITIONS))
             raise ConfigError(f"{where}.never: {name!r} is not a named condition "
-                              f"({', '.join(NAMED_CONDITIONS)}); a field needs min or max")
+                              f"({', '.join(NAMED_CONDITIONS)}){hint}")
         _window(spec, where, out)
     elif kind == "within":
         out["within"] = number(spec["within"], f"{where}.within")
@@ -165,6 +197,12 @@ def _expectation(spec, where, n_steps, box):
                                   f"(0..{n_steps - 1})")
             out["after_step"] = k
         conditions = {k: v for k, v in spec.items() if k not in ("within", "after_step")}
+        keys = ("gear", "occurs", "diagnostic")
+        for key in conditions:   # a key that is neither a condition nor a field: a typo
+            if key not in keys and key not in state_fields(box):
+                raise ConfigError(f"{where}.{key}: not a key of within (within, after_step, "
+                                  f"{', '.join(keys)}) nor a state field of {box.name}"
+                                  f"{_nearest(key, (*keys, 'after_step', *state_fields(box)))}")
         if len(conditions) != 1:
             raise ConfigError(f"{where}: within takes one condition (gear: N, occurs: a named "
                               f"condition, diagnostic: {{level, code}}, or a field with "
@@ -205,8 +243,8 @@ def _expectation(spec, where, n_steps, box):
         known = set(SHIFT_METRICS) | {f"energy_{c}" for c in box.clutch_names}
         for name, value in metrics.items():
             if name not in known:
-                raise ConfigError(f"{where}.{name}: not a shift metric "
-                                  f"({', '.join(sorted(known))})")
+                raise ConfigError(f"{where}.{name}: not a key of shifts nor a shift metric "
+                                  f"({', '.join(sorted(known))}){_nearest(name, known)}")
             out[name] = _limits(value, f"{where}.{name}")
     return Expectation(kind, where, out, dict(spec))
 

@@ -27,6 +27,28 @@ ARRAY_FIELDS = {"clutch_slip": "slip_", "clutch_torque": "torque_", "clutch_lock
                 "clutch_fill": "fill_", "clutch_temperature": "temperature_"}
 
 
+#: Per-element fields of the state, as the record's column prefixes (``slip_A``, ...).
+ELEMENT_PREFIXES = ("slip_", "torque_", "locked_", "pressure_", "pressure_command_", "fill_",
+                    "temperature_")
+#: Fields of the state that are one number a tick (NaN where the plant has no such part).
+PLAIN_FIELDS = ("gear", "shaft_torque", "input_torque", "load_torque", "engine_speed",
+                "engine_torque", "turbine_speed", "vehicle_speed", "vehicle_acceleration",
+                "atf_temperature", "vehicle_jerk", "half_shaft_torque", "wheel_speed",
+                "tyre_slip")
+
+
+def state_fields(gearbox):
+    """Every state field name an expectation may take on a plant with `gearbox` (the record's
+    columns: ``engine_speed``, ``slip_A``, ``omega_3``, and their dotted forms
+    ``clutch_slip.A``, ``speed.3``), sorted."""
+    names = set(PLAIN_FIELDS)
+    names |= {f"omega_{i + 1}" for i in range(len(gearbox.inertia_names))}
+    names |= {f"speed.{i + 1}" for i in range(len(gearbox.inertia_names))}
+    names |= {p + c for p in ELEMENT_PREFIXES for c in gearbox.clutch_names}
+    names |= {f"{base}.{c}" for base in ARRAY_FIELDS for c in gearbox.clutch_names}
+    return sorted(names)
+
+
 @dataclass
 class Verdict:
     """The outcome of one expectation: pass or fail, and where and how it failed."""

@@ -85,6 +85,23 @@ def box_suite(*expect, controller="python", duration=0.5):
      ["controller_params", "python"]),
     (lambda d: d["cases"][0]["expect"].append({"shifts": "all", "shuffle_amplitude": {"max": "x"}}),
      ["cases[0].expect[1].shuffle_amplitude"]),
+    # typos in names, caught when the suite is read, with the nearest known names
+    (lambda d: d["cases"][0]["expect"].append({"always": "engine_sped", "max": 680.0}),
+     ["cases[0].expect[1].always", "'engine_sped' is not a state field", "nearest: engine_speed"]),
+    (lambda d: d["cases"][0]["expect"].append({"never": "vehicle_sped", "max": 80.0}),
+     ["cases[0].expect[1].never", "'vehicle_sped'", "nearest: vehicle_speed"]),
+    (lambda d: d["cases"][0]["expect"].append({"within": 6.0, "gaer": 2}),
+     ["cases[0].expect[1].gaer: not a key of within", "nearest: gear"]),
+    (lambda d: d["cases"][0]["expect"].append({"within": 6.0, "vehicle_sped": {"min": 1.0}}),
+     ["cases[0].expect[1].vehicle_sped", "nearest: vehicle_speed"]),
+    (lambda d: d["cases"][0]["expect"].append({"always": "engine_speed", "maxx": 600.0}),
+     ["cases[0].expect[1].maxx: not a key", "nearest: max"]),
+    (lambda d: d["cases"][0]["expect"].append({"shifts": "all", "shift_tme": {"max": 1.0}}),
+     ["cases[0].expect[1].shift_tme: not a key of shifts", "nearest: shift_time"]),
+    (lambda d: d["cases"][0]["expect"].append({"never": "shift_faild"}),
+     ["cases[0].expect[1].never", "nearest: shift_failed"]),
+    (lambda d: d["cases"][0]["expect"].append({"always": "clutch_slip.Z", "max": 1.0}),
+     ["cases[0].expect[1].always", "'clutch_slip.Z'"]),
 ])
 def test_bad_suites_name_the_field_and_the_value(edit, words):
     data = yaml.safe_load(yaml.safe_dump(car_suite()))
@@ -92,6 +109,22 @@ def test_bad_suites_name_the_field_and_the_value(edit, words):
     with pytest.raises(ConfigError) as err:
         suite_from_dict(data)
     assert all(w in str(err.value) for w in words), str(err.value)
+
+
+def test_a_misspelled_field_exits_2_before_any_case_runs(tmp_path):
+    """``{always: engine_sped}`` is a bad file (exit 2, one line naming the field and the
+    nearest names, its place said once), not a failed case after the run."""
+    data = car_suite()
+    data["cases"][0]["expect"].append({"always": "engine_sped", "max": 680.0})
+    path = tmp_path / "typo.yaml"
+    path.write_text(yaml.safe_dump(data))
+    proc = subprocess.run([PY, "-m", "pgbox_sim.cli.main", "test", str(path), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = (proc.stdout + proc.stderr).strip().splitlines()
+    assert len(lines) == 1 and "engine_sped" in lines[0] and "nearest: engine_speed" in lines[0]
+    assert lines[0].count("cases[0].expect[1]") == 1, lines[0]
+    assert not (tmp_path / "out" / "junit.xml").exists()   # nothing ran
 
 
 def test_a_bad_suite_file_exits_2_with_one_line(tmp_path):
@@ -190,8 +223,12 @@ def test_an_array_field_by_element_name_and_a_field_the_state_lacks(box):
     rec = record(box, slip_F3=lambda t: np.where(t > 1.5, 40.0, 0.0))
     v = verdict(box, rec, {"always": "clutch_slip.F3", "max": 10.0})
     assert not v.passed and v.time == pytest.approx(1.501)
-    v = verdict(box, rec, {"always": "clutch_slip.F9", "max": 10.0})
-    assert not v.passed and "'clutch_slip.F9' is not a field" in v.message
+    with pytest.raises(ConfigError, match=r"always: 'clutch_slip.F9' is not a state field of "
+                                          r"six_speed \(nearest: clutch_slip.F\d"):
+        verdict(box, rec, {"always": "clutch_slip.F9", "max": 10.0})   # caught when read
+    v = verdict(box, rec, {"always": "fill_F3", "max": 1.0})   # a field this record lacks
+    assert not v.passed and v.message.count("cases[0].expect[0]") == 1, v.message
+    assert "'fill_F3' is not a field" in v.message
 
 
 def test_never_a_range_and_never_a_named_condition(box):
