@@ -6,7 +6,9 @@ subclass) takes its parameters as :class:`~pgbox_sim.control.shift_plan.ShiftPar
 class is built as ``Class(gearbox, params)`` with the parameters as a plain mapping.
 """
 import importlib
+import sys
 from dataclasses import fields
+from pathlib import Path
 
 from .shift_plan import ShiftParams
 
@@ -15,8 +17,10 @@ class ControllerClassError(RuntimeError):
     """A controller class that cannot be imported or built; the message names the field."""
 
 
-def controller_class(spec, field="case.controller"):
-    """The class named ``module:Class`` by `spec`.
+def controller_class(spec, field="case.controller", search=()):
+    """The class named ``module:Class`` by `spec`, its module found on ``sys.path`` or in the
+    folders `search` (the suite file's folder and the working directory, as pytest's rootdir
+    finds a test's modules: they are put on ``sys.path``, behind what is there).
 
     Raises
     ------
@@ -24,13 +28,17 @@ def controller_class(spec, field="case.controller"):
         If the module cannot be imported or has no such class (naming `field` and `spec`).
     """
     module, _, cls = spec.partition(":")
+    for folder in search:
+        folder = str(Path(folder).resolve())
+        if folder not in sys.path:
+            sys.path.append(folder)
     try:
         return getattr(importlib.import_module(module), cls)
     except (ImportError, AttributeError) as exc:
         raise ControllerClassError(f"{field}: {spec!r} cannot be imported ({exc})") from None
 
 
-def make_controller(spec, gearbox, params, field="case.controller"):
+def make_controller(spec, gearbox, params, field="case.controller", search=()):
     """The controller named by `spec` for `gearbox`, built with `params` (a mapping).
 
     Raises
@@ -39,7 +47,7 @@ def make_controller(spec, gearbox, params, field="case.controller"):
         If the class cannot be found, or the example controller is given a parameter it does
         not have (naming it and the known ones).
     """
-    cls = controller_class(spec, field)
+    cls = controller_class(spec, field, search)
     from .shift_control import ShiftController
     if cls is ShiftController or issubclass(cls, ShiftController):
         known = {f.name for f in fields(ShiftParams)}

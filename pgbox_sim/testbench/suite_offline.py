@@ -30,6 +30,7 @@ from ..model.modes import ModeTable
 from ..model.powertrain_sim import PowertrainSimulator
 from ..model.validate import ABSOLUTE_ZERO, ConfigError
 from .case_record import CaseRecord, NonFiniteState
+from .controller_contract import ContractError, PressureReply, check_class, event_fields
 
 #: The node's defaults for what a case does not set (gearbox_sim's parameters).
 NODE_DEFAULTS = {"rate_hz": 1000.0, "initial_gear": 3, "initial_input_speed": 150.0,
@@ -101,12 +102,13 @@ def make_controller(suite, on_event):
                                temperature=temperature_params(values))
     if kind == "python":
         from ..control.controller_class import ControllerClassError, make_controller as build
+        search = [Path(suite.path).parent] if suite.path else []
         try:
-            ctl = build(value, gb, {}, field="controller.python")
-        except ControllerClassError as exc:
+            ctl = build(value, gb, {}, field="controller.python", search=[*search, Path.cwd()])
+            check_class(ctl, f"controller.python {value}")
+        except (ControllerClassError, ContractError) as exc:
             raise CaseRunError(str(exc)) from None
-        if hasattr(ctl, "on_event"):
-            ctl.on_event = on_event
+        ctl.on_event = on_event   # the function it calls with its events (docs/testing.md)
         return ctl
     raise CaseRunError(f"controller.{kind}: runs as a ROS 2 node; this runner takes example "
                        f"and python controllers")
@@ -165,18 +167,22 @@ def run_case(suite, case):
 
     def on_event(ev):
         nonlocal quiet
-        if ev.kind == "fault":   # a fault code of the controller's diagnosis
-            diagnostics.append((ev.t, getattr(ev, "level", "") or "ERROR", getattr(ev, "code", ""),
-                                ev.message))
+        t, kind, from_gear, to_gear, message, request_time, level, code = event_fields(
+            ev, where)
+        if kind == "fault":   # a fault code of the controller's diagnosis
+            diagnostics.append((t, level or "ERROR", code, message))
             return
-        events.append((ev.t, ev.kind, ev.from_gear, ev.to_gear, ev.message))
-        if ev.kind == "accepted":
-            requests.append((ev.request_time if ev.request_time is not None else ev.t,
-                             ev.from_gear, ev.to_gear))
-        runner.on_status(ev.kind, ev.to_gear, ev.message)
+        events.append((t, kind, from_gear, to_gear, message))
+        if kind == "accepted":
+            requests.append((request_time if request_time is not None else t,
+                             from_gear, to_gear))
+        runner.on_status(kind, to_gear, message)
         quiet = -math.inf   # the script may act at once
 
+    kind, value = suite.controller
+    where = f"controller.{kind} {value}"
     ctl = make_controller(suite, on_event)
+    reply_reader = PressureReply(gb, where)
     load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))
     in_cmd = None
     i_in, i_out = gb.input_index, gb.output_index
@@ -204,7 +210,12 @@ def run_case(suite, case):
 
     def set_pressures(p):
         nonlocal pressures
-        pressures = list(p)
+        if isinstance(p, dict):   # a mapping's elements change, the others keep theirs
+            pressures = list(pressures)
+            for i, value in p.items():
+                pressures[i] = value
+        else:
+            pressures = list(p)
 
     try:
         record_state()
@@ -240,6 +251,7 @@ def run_case(suite, case):
                                      engine_torque=box.input_torque)
             else:
                 reply = ctl.on_state(t, gear, w[i_in], w[i_out], box.slips, box.locked)
+            reply = reply_reader.read(reply, t)
             replies.append((reply, getattr(ctl, "torque_reduction", None)))
             applied = replies.popleft()
             if applied is not None:
@@ -256,7 +268,7 @@ def run_case(suite, case):
                     ctl.on_atf_temperature(sim.t, sim.atf_sensor.reading)
             record_state()
         record = states.columns()
-    except NonFiniteState as exc:
+    except (NonFiniteState, ContractError) as exc:
         raise CaseRunError(str(exc)) from None
     record["engine_torque"] = record["input_torque"]
     record.update(phase=phases, events=events, step_times=step_times, gearbox=gb,
