@@ -249,7 +249,7 @@ def _expectation(spec, where, n_steps, box):
     return Expectation(kind, where, out, dict(spec))
 
 
-def _case(data, k, plant, names, base_dir):
+def _case(data, k, plant, names, base_dir, require_expectations=True):
     where, box = f"cases[{k}]", plant.gearbox
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: expected a mapping, got {data!r}")
@@ -291,12 +291,51 @@ def _case(data, k, plant, names, base_dir):
         if step.fault is not None:
             step.fault = fault_from_dict(step.fault, plant, f"{where}.steps[{j}].fault")
     expect = data.get("expect", [])
-    if not isinstance(expect, list) or not expect:
+    if not isinstance(expect, list) or (require_expectations and not expect):
         raise ConfigError(f"{where}.expect: a case needs a list of expectations")
     return Case(name=name, requirement=str(data.get("requirement", "")), initial=dict(initial),
                 duration=duration, steps=steps,
                 expect=[_expectation(e, f"{where}.expect[{j}]", len(steps), box)
                         for j, e in enumerate(expect)])
+
+
+#: [-] how far two initial speeds given in a gear that fixes their ratio may disagree with it
+#: before they contradict each other (the bundled suites give them rounded to 0.1 rad/s)
+SPEED_RATIO_TOLERANCE = 0.02
+
+
+def initial_speeds(initial, plant, node, where):
+    """A case's `initial` values with the speeds it leaves out filled in, for a plant with a
+    vehicle: what it does not give follows from what it gives (the input speed from the output
+    speed through the gear's ratio), and at rest when it gives neither (not the node's
+    default input speed of 150 rad/s, which rolls a car at 3.5 m/s with its brake on).
+
+    Raises
+    ------
+    ConfigError
+        Where the input and output speeds given contradict the ratio of a gear that fixes it
+        (by more than :data:`SPEED_RATIO_TOLERANCE`), naming both.
+    """
+    if plant.vehicle is None:
+        return initial
+    out = dict(initial)
+    w_in = out.get("input_speed", node.get("initial_input_speed"))
+    w_out = out.get("output_speed", node.get("initial_output_speed"))
+    gear = out.get("gear", node.get("initial_gear", 3))
+    ratio = plant.gearbox.ratio(gear) if gear in plant.gearbox.gears else None
+    if w_in is None and w_out is None:
+        out["input_speed"] = 0.0            # at rest
+        if ratio is None:
+            out["output_speed"] = 0.0
+    elif w_in is None:
+        out["input_speed"] = float(w_out) * ratio if ratio is not None else 0.0
+    elif w_out is not None and ratio is not None:
+        w_in, w_out = float(w_in), float(w_out)
+        if abs(w_in - w_out * ratio) > SPEED_RATIO_TOLERANCE * max(abs(w_in), 1.0):
+            raise ConfigError(f"{where}: input_speed {w_in:g} and output_speed {w_out:g} "
+                              f"[rad/s] contradict each other in gear {gear} (ratio "
+                              f"{ratio:.4g}: {w_out * ratio:.4g} expected); give one of them")
+    return out
 
 
 def parse_controller(ctl, where):
@@ -319,7 +358,7 @@ def parse_controller(ctl, where):
     return kind, value
 
 
-def suite_from_dict(data, base_dir=None):
+def suite_from_dict(data, base_dir=None, require_expectations=True):
     """A :class:`Suite` from the file's mapping (see :func:`load_suite`); `base_dir`: where
     a case's ``replay`` bag is looked for when its path is relative (the suite file's
     directory)."""
@@ -364,7 +403,9 @@ def suite_from_dict(data, base_dir=None):
         raise ConfigError("cases: a suite needs a list of cases")
     parsed, names = [], set()
     for k, c in enumerate(cases):
-        parsed.append(_case(c, k, powertrain, names, base_dir))
+        parsed.append(_case(c, k, powertrain, names, base_dir, require_expectations))
+        parsed[-1].initial = initial_speeds(parsed[-1].initial, powertrain, node,
+                                            f"cases[{k}].initial")
         names.add(parsed[-1].name)
     return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
                  controller=(kind, value), mode=mode, cases=parsed,

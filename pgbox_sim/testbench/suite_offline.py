@@ -110,6 +110,13 @@ def make_controller(suite, on_event):
             raise CaseRunError(str(exc)) from None
         ctl.on_event = on_event   # the function it calls with its events (docs/testing.md)
         return ctl
+    if kind == "object":   # a controller object handed to the Python API (pgbox_sim.api)
+        try:
+            check_class(value, f"controller {type(value).__name__}")
+        except ContractError as exc:
+            raise CaseRunError(str(exc)) from None
+        value.on_event = on_event
+        return value
     raise CaseRunError(f"controller.{kind}: runs as a ROS 2 node; this runner takes example "
                        f"and python controllers")
 
@@ -180,7 +187,8 @@ def run_case(suite, case):
         quiet = -math.inf   # the script may act at once
 
     kind, value = suite.controller
-    where = f"controller.{kind} {value}"
+    where = (f"controller {type(value).__name__}" if kind == "object" else
+             f"controller.{kind} {value}")
     ctl = make_controller(suite, on_event)
     reply_reader = PressureReply(gb, where)
     load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))

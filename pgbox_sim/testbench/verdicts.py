@@ -345,5 +345,5 @@ def evaluate(expectation, record, gearbox):
         if expectation.kind == "within":
             return _within(expectation, record, spec)
         return _shifts(expectation, record, spec, gearbox)
-    except KeyError as exc:
-        return Verdict(expectation, False, f"{expectation.where}: {exc.args[0]}")
+    except KeyError as exc:   # (its place is said beside the message, not in it)
+        return Verdict(expectation, False, exc.args[0])

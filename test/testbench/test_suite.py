@@ -227,7 +227,7 @@ def test_an_array_field_by_element_name_and_a_field_the_state_lacks(box):
                                           r"six_speed \(nearest: clutch_slip.F\d"):
         verdict(box, rec, {"always": "clutch_slip.F9", "max": 10.0})   # caught when read
     v = verdict(box, rec, {"always": "fill_F3", "max": 1.0})   # a field this record lacks
-    assert not v.passed and v.message.count("cases[0].expect[0]") == 1, v.message
+    assert not v.passed and "cases[0].expect[0]" not in v.message, v.message   # said beside it
     assert "'fill_F3' is not a field" in v.message
 
 
