@@ -83,6 +83,7 @@ class GearboxSimNode(Node):
         self.sim = PowertrainSimulator(self.powertrain, self.period / self.substeps)
         self._lock = threading.Lock()
         self._rejected = {}
+        self._commands_rejected, self._first_rejected = 0, ""   # of the topics' commands
         self._last_warn = {}
         self._cmd_time = {"clutch_pressures": None, "input_torque": None, "load_torque": None,
                           "driver_input": None, "road_grade": None, "torque_reduction": None}
@@ -302,8 +303,16 @@ class GearboxSimNode(Node):
         self._intake.hand(topic, data)
 
     def _reject(self, kind, message):
-        """Count a rejected command of `kind` and warn (throttled per kind)."""
+        """Count a rejected command of `kind` and warn (throttled per kind). A command of a
+        topic (not a service request) is counted apart too, and the first one kept with the
+        state's time, for the test bench's verdict (``~/step``'s answer, the diagnostics)."""
         self._rejected[kind] = self._rejected.get(kind, 0) + 1
+        if kind not in SERVICE_REJECTIONS:
+            self._commands_rejected += 1
+            if not self._first_rejected:
+                offset = getattr(self, "_time_offset", None) or 0.0
+                self._first_rejected = f"t = {self.sim.t + offset:.3f} s: " \
+                                       f"{message}"
         self._warn(kind, f"rejected command ({kind}, {self._rejected[kind]} so far): "
                          f"{message}; keeping the last valid command")
 
@@ -657,6 +666,8 @@ class GearboxSimNode(Node):
                     break   # the state the client waits for (stop_when)
         self._flush_states()   # every state of the call published before the answer
         response.sim_time = self.sim.t + (self._time_offset or 0.0)
+        response.rejected_commands = self._commands_rejected
+        response.first_rejected_command = self._first_rejected
         return response
 
     # ---- messages --------------------------------------------------------------------------
@@ -707,6 +718,8 @@ class GearboxSimNode(Node):
                   "loop_collections": str(s["collections"]),
                   "loop_collection_us_max": f"{s['collect_max'] * 1e6:.0f}",
                   "rejected_commands": str(sum(self._rejected.values())),
+                  "commands_rejected": str(self._commands_rejected),
+                  "first_rejected_command": self._first_rejected,
                   "cpu_latency_request": self._cpu_latency.status(),
                   "loop_scheduling": (self._loop.scheduling() if self._loop is not None
                                       else "no loop")}
@@ -759,6 +772,10 @@ class GearboxSimNode(Node):
         if trace is not None:
             trace.close()
         return super().destroy_node()
+
+
+#: Kinds of a refusal that answer a service request, not a topic's command.
+SERVICE_REJECTIONS = ("set_gear", "step", "inject_fault", "clear_faults")
 
 
 def usage():

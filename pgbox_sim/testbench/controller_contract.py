@@ -18,6 +18,10 @@ service brake ``BRAKE``, which is the driver's) as
 import math
 from numbers import Real
 
+from ..node.commands import clutch_pressures
+
+INF = math.inf
+
 #: The vehicle's service brake, an element of a car's gearbox that no controller commands.
 SERVICE_BRAKE = "BRAKE"
 
@@ -49,15 +53,26 @@ def check_class(ctl, where):
 class PressureReply:
     """Reads what ``on_state`` returned into what the plant takes: a list of one pressure per
     element of the gearbox, or ``{element index: pressure}`` for a mapping (merged into the
-    pressures in force where it is delivered), or None. The first reply of each form is checked
-    value by value; later ones by their form and length."""
+    pressures in force where it is delivered), or None.
+
+    A reply that is no command at all (a text, a number) breaks the contract
+    (:class:`ContractError`: the case's error). A command gearbox_sim would refuse (an element
+    the controller does not command, a count that does not match, a pressure that is not
+    finite or below 0) raises gearbox_sim's own :class:`~pgbox_sim.node.commands.CommandError`
+    with its words: the runner refuses it as the node does, keeps the pressures in force and
+    counts it for the case's built-in ``{never: command_rejected}``."""
 
     def __init__(self, gearbox, where):
         self.where = where
         self.names = commanded_elements(gearbox)
         self.index = {n: gearbox.clutch_index(n) for n in self.names}
+        self.clutch_names = list(gearbox.clutch_names)
         self.n = gearbox.n_clutches
-        self._checked = set()
+        self.one_way = {c for i, c in enumerate(self.clutch_names) if gearbox.free_direction[i]}
+        self.not_commanded = ({SERVICE_BRAKE: "is the vehicle's service brake, the driver's: "
+                                              "no controller commands it"}
+                              if SERVICE_BRAKE in self.clutch_names else {})
+        self._zeros = [0.0] * self.n
 
     def expected(self):
         """What a reply may be, in words."""
@@ -70,10 +85,10 @@ class PressureReply:
         raise ContractError(f"{self.where}: on_state returned {text} at t = {t:.3f} s ({why}); "
                             f"expected {self.expected()}")
 
-    def _values(self, reply, values, t):
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v) or v < 0.0:
-                self._refuse(reply, t, f"{v!r} is not a pressure >= 0 [Pa]")
+    def _checked(self, names, values):
+        """The full pressure list of a command as gearbox_sim reads it, or CommandError."""
+        return clutch_pressures(self.clutch_names, names, values, self._zeros,
+                                one_way=self.one_way, not_commanded=self.not_commanded)
 
     def read(self, reply, t):
         """The plant's form of `reply`, the answer to the state at `t` [s].
@@ -81,42 +96,39 @@ class PressureReply:
         Raises
         ------
         ContractError
-            If `reply` is none of the forms of the contract.
+            If `reply` is no command (not a mapping, a sequence or None).
+        CommandError
+            If gearbox_sim would refuse it (its words, naming the field and the value).
         """
         if reply is None:
             return None
-        kind = type(reply)
-        if kind is list and len(reply) == self.n and kind in self._checked:
-            return reply   # the example controller's form, checked at its first state
-        if isinstance(reply, dict):
-            unknown = [k for k in reply if k not in self.index]
-            if unknown:
-                self._refuse(reply, t, f"{unknown[0]!r} is not an element it commands")
-            if dict not in self._checked:
-                self._values(reply, reply.values(), t)
-                self._checked.add(dict)
-            return {self.index[k]: float(v) for k, v in reply.items()}
-        if isinstance(reply, (str, bytes)):
-            self._refuse(reply, t, f"a {kind.__name__}")
-        try:
-            length = len(reply)
-        except TypeError:
-            self._refuse(reply, t, f"a {kind.__name__}")
-        if length == self.n:
-            if kind not in self._checked:
-                self._values(reply, reply, t)
-                self._checked.add(kind)
+        if type(reply) is list and len(reply) == self.n:   # the example controller's form
+            total = sum(reply)   # NaN or infinite where a value is; then checked one by one
+            if total == total and total != INF and min(reply) >= 0.0:
+                return reply
+            for name, v in zip(self.clutch_names, reply):
+                if not isinstance(v, Real) or not math.isfinite(v) or v < 0.0:
+                    self._checked([name], [v])   # raises gearbox_sim's words
             return list(reply)
-        if length == len(self.names):
-            if ("short", kind) not in self._checked:
-                self._values(reply, reply, t)
-                self._checked.add(("short", kind))
-            full = [0.0] * self.n
-            for name, v in zip(self.names, reply):
-                full[self.index[name]] = v
-            return full
-        self._refuse(reply, t, f"{length} values")
-        return None   # (not reached)
+        if isinstance(reply, dict):
+            for v in reply.values():
+                if isinstance(v, bool) or not isinstance(v, Real):
+                    self._refuse(reply, t, f"{v!r} is not a number")
+            names = [str(k) for k in reply]
+            self._checked(names, list(reply.values()))
+            return {self.index[k]: float(v) for k, v in zip(names, reply.values())}
+        if isinstance(reply, (str, bytes)) or not hasattr(reply, "__len__"):
+            self._refuse(reply, t, f"a {type(reply).__name__}")
+        values = list(reply)
+        for v in values:
+            if isinstance(v, bool) or not isinstance(v, Real):
+                self._refuse(reply, t, f"{v!r} is not a number")
+        if len(values) == self.n:   # every element of the gearbox, in its order
+            for name, v in zip(self.clutch_names, values):
+                if not math.isfinite(v) or v < 0.0:
+                    self._checked([name], [v])
+            return values
+        return self._checked([], values)   # the commanded ones in order, or refused
 
 
 def event_fields(ev, where):

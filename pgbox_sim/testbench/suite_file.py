@@ -17,19 +17,22 @@ from ..model.config_files import config_path
 from ..model.faults import fault_from_dict
 from ..model.powertrain import load_powertrain
 from ..model.validate import ConfigError, load_yaml_file, mapping, number
+from .rejections import BUILT_IN
 from .verdicts import state_fields
 
 CONTROLLER_KINDS = ("example", "command", "external", "python")
 MODES = ("lockstep", "realtime")
 SELECTORS = ("all", "upshifts", "downshifts", "power_on", "power_off")
 #: Conditions ``never`` takes by name (docs/testing.md defines each).
-NAMED_CONDITIONS = ("shift_failed", "shift_refused", "tie_up", "flare", "command_timeout")
+NAMED_CONDITIONS = ("shift_failed", "shift_refused", "tie_up", "flare", "command_timeout",
+                    "command_rejected")
 #: The levels a ``diagnostic`` expectation takes (diagnostic_msgs/DiagnosticStatus's).
 DIAGNOSTIC_LEVELS = ("OK", "WARN", "ERROR", "STALE")
 #: Per-shift metrics ``shifts`` expectations limit (the sweep's names, plus energy_<element>).
 SHIFT_METRICS = (*METRICS, "energy_total")
 SUITE_KEYS = ("name", "plant", "node", "controller", "mode", "cases", "lockstep_delay_ticks",
-              "offline", "start_timeout", "controller_params", "compose")
+              "offline", "start_timeout", "controller_params", "compose",
+              "allow_rejected_commands")
 CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect", "replay")
 
 
@@ -397,6 +400,9 @@ def suite_from_dict(data, base_dir=None, require_expectations=True):
     compose = data.get("compose", True)
     if not isinstance(compose, bool):
         raise ConfigError(f"compose: {compose!r}: expected true or false")
+    allow_rejected = data.get("allow_rejected_commands", False)
+    if not isinstance(allow_rejected, bool):
+        raise ConfigError(f"allow_rejected_commands: {allow_rejected!r}: expected true or false")
     extra = _controller_params(data.get("controller_params", {}), kind, value)
     cases = data.get("cases")
     if not isinstance(cases, list) or not cases:
@@ -406,6 +412,10 @@ def suite_from_dict(data, base_dir=None, require_expectations=True):
         parsed.append(_case(c, k, powertrain, names, base_dir, require_expectations))
         parsed[-1].initial = initial_speeds(parsed[-1].initial, powertrain, node,
                                             f"cases[{k}].initial")
+        written = [e.spec.get("never") for e in parsed[-1].expect if e.kind == "never"]
+        if not allow_rejected and "command_rejected" not in written:   # built in: every case
+            parsed[-1].expect.append(_expectation(dict(BUILT_IN), f"cases[{k}].built_in", 0,
+                                                  powertrain.gearbox))
         names.add(parsed[-1].name)
     return Suite(name=name, plant=plant, powertrain=powertrain, node=dict(node),
                  controller=(kind, value), mode=mode, cases=parsed,

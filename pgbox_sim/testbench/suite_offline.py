@@ -30,7 +30,10 @@ from ..model.modes import ModeTable
 from ..model.powertrain_sim import PowertrainSimulator
 from ..model.validate import ABSOLUTE_ZERO, ConfigError
 from .case_record import CaseRecord, NonFiniteState
+from ..node.commands import CommandError
+from ..node.commands import torque_reduction as check_reduction
 from .controller_contract import ContractError, PressureReply, check_class, event_fields
+from .rejections import Rejections
 
 #: The node's defaults for what a case does not set (gearbox_sim's parameters).
 NODE_DEFAULTS = {"rate_hz": 1000.0, "initial_gear": 3, "initial_input_speed": 150.0,
@@ -191,6 +194,7 @@ def run_case(suite, case):
              f"controller.{kind} {value}")
     ctl = make_controller(suite, on_event)
     reply_reader = PressureReply(gb, where)
+    rejections = Rejections()
     load = None if pt.vehicle is not None else float(_node_value(suite, case, "load_torque"))
     in_cmd = None
     i_in, i_out = gb.input_index, gb.output_index
@@ -259,8 +263,19 @@ def run_case(suite, case):
                                      engine_torque=box.input_torque)
             else:
                 reply = ctl.on_state(t, gear, w[i_in], w[i_out], box.slips, box.locked)
-            reply = reply_reader.read(reply, t)
-            replies.append((reply, getattr(ctl, "torque_reduction", None)))
+            try:
+                reply = reply_reader.read(reply, t)
+            except CommandError as exc:   # refused as gearbox_sim refuses it, counted
+                rejections.add(t, "clutch_pressures", str(exc))
+                reply = None
+            reduction = getattr(ctl, "torque_reduction", None)
+            if reduction is not None and not 0.0 <= reduction < math.inf:
+                try:
+                    check_reduction(reduction)
+                except CommandError as exc:
+                    rejections.add(t, "torque_reduction", str(exc))
+                    reduction = None
+            replies.append((reply, reduction))
             applied = replies.popleft()
             if applied is not None:
                 p, reduction = applied
@@ -279,6 +294,7 @@ def run_case(suite, case):
     except (NonFiniteState, ContractError) as exc:
         raise CaseRunError(str(exc)) from None
     record["engine_torque"] = record["input_torque"]
+    record["rejected_commands"] = rejections
     record.update(phase=phases, events=events, step_times=step_times, gearbox=gb,
                   faults=fault_log, diagnostics=diagnostics,
                   shifts=shift_reports(record, gb, requests) if requests else [])

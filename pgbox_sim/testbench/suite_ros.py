@@ -51,6 +51,7 @@ from ..node.service_replies import probe_answered, reply_probe
 from ..node.stamps import seconds as stamp_s
 from ..node.step_stop import ConditionValues
 from . import preloaded_nodes
+from .rejections import rejected_from_node
 from .suite_offline import CaseRunError, tick_script
 
 BENCH_STEP_TICKS = 10       # ticks per ~/step call (the script's time resolution)
@@ -235,6 +236,7 @@ class _Bench:
         self.diag_sub = polled_subscription(node, DiagnosticArray, "/diagnostics",
                                             QoSProfile(depth=100))
         self.diagnostics = []   # (t [s] of the state, level, code, message)
+        self.rejected = (0, "")   # commands gearbox_sim refused, and the first of them
         # what the bench sends: the recorder's topics and types (ros.record.GEARBOX_TOPICS)
         self.pubs = {key: node.create_publisher(message_class(GEARBOX_TOPICS[topic][0]), topic,
                                                 COMMAND_QOS)
@@ -300,6 +302,9 @@ class _Bench:
             received += 1
             for st in msg.status:
                 values = {kv.key: kv.value for kv in st.values}
+                if int(values.get("commands_rejected", "0") or 0) > self.rejected[0]:
+                    self.rejected = (int(values["commands_rejected"]),   # (realtime)
+                                     values.get("first_rejected_command", ""))
                 if "code" in values and "t_s" in values:   # a fault code, at a state's time
                     level = {0: "OK", 1: "WARN", 2: "ERROR", 3: "STALE"}.get(
                         int.from_bytes(st.level, "little") if isinstance(st.level, bytes)
@@ -379,7 +384,12 @@ class _Bench:
                 polled = now
                 if dead() is not None:
                     return None
-        return future.result() if future.done() else None
+        if not future.done():
+            return None
+        answer = future.result()
+        if answer.rejected_commands:   # gearbox_sim's count of the commands it refused
+            self.rejected = (int(answer.rejected_commands), answer.first_rejected_command)
+        return answer
 
     def _ran(self, first, ticks, stop):
         """Whether the states since the count `first` are those of a whole call of `ticks`
@@ -597,6 +607,7 @@ def run_case_ros(suite, case, bag_dir, realtime=False):
     record["gearbox"] = gb
     record["faults"] = run["faults"]
     record["diagnostics"] = sorted(bench.diagnostics)
+    record["rejected_commands"] = rejected_from_node(*bench.rejected)
     requests = run["requests"]
     record["shifts"] = shift_reports(record, gb, requests) if requests else []
     return record

@@ -170,7 +170,23 @@ def _named(record, name, spec):
     return np.array(times)[order], np.array(values)[order]
 
 
+def _never_rejected(exp, record):
+    """``{never: command_rejected}``: no command the plant refused (:mod:`.rejections`)."""
+    rej = record.get("rejected_commands")
+    if rej is None or not rej.count:
+        return Verdict(exp, True, "no command refused", limit="never command_rejected")
+    t_all = np.asarray(record["t"])
+    idx = int(np.searchsorted(t_all, rej.first_t).clip(0, len(t_all) - 1)) \
+        if math.isfinite(rej.first_t) else 0
+    gear, phase = _at(record, idx)
+    return Verdict(exp, False, rej.text(), time=rej.first_t, value=float(rej.count),
+                   worst=float(rej.count), limit="never command_rejected", gear=gear,
+                   phase=phase)
+
+
 def _never_named(exp, record, name, spec):
+    if name == "command_rejected":
+        return _never_rejected(exp, record)
     t_all = np.asarray(record["t"])
     times, values = _named(record, name, spec)
     mask = _window_mask(times, spec) if times.size else np.array([], dtype=bool)

@@ -1,8 +1,9 @@
 """The offline controller contract (testbench/controller_contract.py, docs/testing.md): the
 class written in the docs runs from the docs' own text, with its module found beside the suite
 file and in the working directory; every form of reply the contract names is taken, the same
-pressures the same run; every mismatch is the case's error naming what came and what was
-expected, never a trace from inside the model."""
+pressures the same run; a reply that is no command is the case's error naming what came and
+what was expected, never a trace from inside the model; a command gearbox_sim would refuse is
+refused as it refuses it, and fails the case's built-in {never: command_rejected}."""
 import re
 import subprocess
 import sys
@@ -119,34 +120,53 @@ class BadEvent(Holding):
 '''
 
 
-def _suite(tmp_path, cls, steps=(), duration=0.4):
+def _suite(tmp_path, cls, steps=(), duration=0.4, **top):
     (tmp_path / "bad_tcus.py").write_text(BAD_TCUS)
     data = {"name": "contract", "plant": "zf_8hp70_car", "node": {"holding_pressure": 1.6e6},
             "controller": {"python": f"bad_tcus:{cls}"},
             "cases": [{"name": "hold", "duration": duration, "steps": list(steps),
                        "initial": {"gear": 1, "input_speed": 0.0, "engine_speed": 78.5,
                                    "brake": 1.0},
-                       "expect": [{"always": "engine_speed", "max": 680.0}]}]}
+                       "expect": [{"always": "engine_speed", "max": 680.0}]}], **top}
     suite = suite_from_dict(data, tmp_path)
     suite.path = str(tmp_path / "suite.yaml")   # as load_suite sets it: the module beside it
     return suite
 
 
 @pytest.mark.parametrize("cls, words", [
-    ("FiveValues", ["[1600000.0, 1600000.0", "(5 values)", "A, B, C, D, E, TCC", "6 pressures"]),
-    ("UnknownElement", ["'Z' is not an element it commands", "a mapping of element names"]),
-    ("ATextReply", ["'full pressure'", "a str"]),
-    ("Negative", ["-5.0 is not a pressure >= 0"]),
-    ("NotANumber", ["nan is not a pressure"]),
+    ("ATextReply", ["'full pressure'", "a str", "a mapping of element names (A, B, C, D, E, TCC)"]),
     ("NoOnState", ["NoOnState has no method on_state()", "docs/testing.md"]),
 ])
-def test_a_reply_that_breaks_the_contract_is_the_cases_error_naming_it(tmp_path, cls, words):
+def test_a_reply_that_is_no_command_is_the_cases_error_naming_it(tmp_path, cls, words):
     suite = _suite(tmp_path, cls)
     result = run_one(suite, suite.cases[0])
     assert result.status == "error", result
     assert result.error.startswith(f"controller.python bad_tcus:{cls}"), result.error
     assert all(w in result.error for w in words), result.error
     assert ".py:" not in result.error   # no trace from inside the model
+
+
+@pytest.mark.parametrize("cls, words", [
+    ("FiveValues", ["5 values with an empty name list, expected 6", "A, B, C, D, E, TCC"]),
+    ("UnknownElement", ["clutch_pressures.name: unknown clutch 'Z'"]),
+    ("Negative", ["clutch_pressures.pressure[A]: -5.0 Pa is negative"]),
+    ("NotANumber", ["clutch_pressures.pressure[A]: nan is not finite"]),
+])
+def test_a_command_gearbox_sim_would_refuse_is_refused_and_fails_the_case(tmp_path, cls, words):
+    """Refused with gearbox_sim's own words, the pressures in force kept, and the case's
+    built-in {never: command_rejected} fails naming the first reason, the topic, how many and
+    when; allow_rejected_commands lets the case pass."""
+    suite = _suite(tmp_path, cls)
+    result = run_one(suite, suite.cases[0])
+    assert result.status == "failed", result.error
+    refused = result.verdicts[-1]
+    assert refused.expectation.text == "{never: command_rejected}" and not refused.passed
+    assert refused.message.startswith("400 commands refused on clutch_pressures, the first at "
+                                      "t = 0.000 s: "), refused.message   # every answer
+    assert all(w in refused.message for w in words), refused.message
+    assert refused.time == 0.0 and refused.value == 400
+    suite = _suite(tmp_path, cls, allow_rejected_commands=True)
+    assert run_one(suite, suite.cases[0]).status == "passed"
 
 
 def test_an_event_without_the_fields_of_one_is_named(tmp_path):

@@ -335,7 +335,8 @@ def test_a_class_of_the_users_runs_offline_and_one_that_cannot_start_is_an_error
     suite = suite_from_dict(box_suite({"always": "gear", "min": 3.0, "max": 3.0},
                                       {"within": 0.3, "gear": 4}))
     r = run_one(suite, suite.cases[0])
-    assert r.status == "failed" and [v.passed for v in r.verdicts] == [True, False]
+    assert r.status == "failed" and [v.passed for v in r.verdicts] == [True, False, True]
+    assert r.verdicts[-1].expectation.text == "{never: command_rejected}"   # built in
     assert r.sim_s == pytest.approx(0.5)
     data = box_suite({"always": "gear", "min": 3.0})
     data["controller"]["python"] = "bench_controllers.holding:NeverStarts"
@@ -353,7 +354,7 @@ def test_the_example_controller_launches_the_car_and_a_rerun_gives_the_same_valu
                                   {"always": "engine_speed", "max": 250.0}])
     suite = suite_from_dict(car_suite(case))
     first, second = (run_one(suite, suite.cases[0]) for _ in range(2))
-    assert [v.passed for v in first.verdicts] == [True] * 6 + [False], \
+    assert [v.passed for v in first.verdicts] == [True] * 6 + [False, True], \
         [v.message for v in first.verdicts]
     for a, b in zip(first.verdicts, second.verdicts):   # to the last digit
         assert (a.passed, a.message, a.time, a.value, a.worst) == \

@@ -38,8 +38,9 @@ def test_a_black_box_node_given_by_command_is_judged_and_its_bag_holds_every_sta
                                      {"within": 0.3, "gear": 4}])
     result = run_one(suite, suite.cases[0], tmp_path / "bag")
     assert result.status == "failed", result.error
-    held, shifted = result.verdicts
+    held, shifted, clean = result.verdicts
     assert held.passed, held.message
+    assert clean.passed and clean.message == "no command refused"   # built in
     assert not shifted.passed and "not gear 4 by t = 0.300 s" in shifted.message
     run = read_run(tmp_path / "bag")
     t = run["stream"]["t"]
@@ -51,6 +52,29 @@ def test_a_black_box_node_given_by_command_is_judged_and_its_bag_holds_every_sta
     for i in closed:
         assert run["stream"][f"pressure_command_{gb.clutch_names[i]}"][-1] == pytest.approx(2.0e6)
     assert (tmp_path / "bag_logs" / "controller.log").is_file()
+
+
+def test_a_node_wired_wrongly_fails_its_case_with_the_refusal_in_the_verdict(tmp_path):
+    """A node that names an element Z: gearbox_sim refuses every command, and the case fails
+    its built-in {never: command_rejected} naming the reason, the topic, how many and when,
+    in the verdict, junit.xml and report.md; allow_rejected_commands lets it pass."""
+    from pgbox_sim.testbench.suite_reports import write_junit, write_report
+    suite = box_suite(HOLDING_NODE + ["--wrong-name"], [{"always": "gear", "min": 3, "max": 3}])
+    result = run_one(suite, suite.cases[0], tmp_path / "bag")
+    assert result.status == "failed", result.error
+    held, refused = result.verdicts
+    assert held.passed and refused.expectation.text == "{never: command_rejected}"
+    assert not refused.passed
+    assert re.match(r"\d+ commands refused on clutch_pressures, the first at t = 0\.0\d\d s: "
+                    r"clutch_pressures.name: unknown clutch 'Z'", refused.message), refused.message
+    assert refused.value >= 100   # every answer of the 0.5 s
+    write_junit([result], suite, tmp_path / "junit.xml")
+    write_report([result], suite, tmp_path)
+    for name in ("junit.xml", "report.md"):
+        assert "unknown clutch 'Z'" in (tmp_path / name).read_text(), name
+    allowed = box_suite(HOLDING_NODE + ["--wrong-name"], [{"always": "gear", "min": 3}],
+                        allow_rejected_commands=True)
+    assert run_one(allowed, allowed.cases[0], tmp_path / "bag2").status == "passed"
 
 
 def test_a_controller_that_never_starts_or_ends_at_once_is_an_error_not_a_failure(tmp_path):
@@ -120,7 +144,7 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
         ["controller.log", "gearbox_sim.log"]
     for r in runs:
         assert r.status == "failed", (r.error, [v.message for v in r.verdicts])
-        assert [v.passed for v in r.verdicts] == [True, True, True, False]
+        assert [v.passed for v in r.verdicts] == [True, True, True, False, True]
     bags = [read_run(tmp_path / f"bag{k}") for k in range(2)]
     a, b = (bag["stream"] for bag in bags)
     assert a.keys() == b.keys()
@@ -143,7 +167,7 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
             np.isnan(va.value)
     suite.offline = True
     offline = run_one(suite, suite.cases[0])
-    assert [v.passed for v in offline.verdicts] == [True, True, True, False]
+    assert [v.passed for v in offline.verdicts] == [True, True, True, False, True]
     # the controller node's handler fed the bag's states (bench_controller_node)
     bench = [sys.executable, "-m", "benchmarks.node.bench_controller_node"]
     proc = subprocess.run([*bench, str(tmp_path / "bag0"), "--states", "1000"],
@@ -191,7 +215,7 @@ def test_a_fault_step_against_the_ros_node_is_injected_through_its_service(tmp_p
     offline = run_one(suite, suite.cases[0])
     for r in (ros, offline):
         assert r.status == "failed", r.error
-        assert [v.passed for v in r.verdicts] == [False, True]
+        assert [v.passed for v in r.verdicts] == [False, True, True]
         assert "not locked: D" in r.verdicts[0].message
         assert r.faults and r.faults[0][1] == ["pressure_stuck:D=0"]
     assert abs(ros.faults[0][0] - offline.faults[0][0]) <= 0.011   # the bench's 10-tick steps
