@@ -188,7 +188,7 @@ def test_the_example_node_in_lockstep_gives_the_same_run_twice_and_the_offline_v
     steps = replayed.cases[0].steps
     assert [(s.brake, s.pedal) for s in steps] == [(0.0, None), (None, 0.5)]
     replay = run_one(replayed, replayed.cases[0])
-    assert [v.passed for v in replay.verdicts] == [True, True, True, False]
+    assert [v.passed for v in replay.verdicts] == [True, True, True, False, True]
     assert abs(replay.verdicts[0].time - offline.verdicts[0].time) < 0.02   # 2nd gear reached
     with pytest.raises(ConfigError, match=r"cases\[0\]\.replay: .*not a rosbag2"):
         suite_from_dict({"name": "r", "plant": "zf_8hp70_car", "controller": {"example":
