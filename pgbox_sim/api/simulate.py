@@ -80,11 +80,10 @@ class Run:
 
     def plot(self, path):
         """The test bench's case plot of the run into the PNG `path`."""
-        from ..testbench.suite_reports import PLOT_COLUMNS, plot_case
+        from ..testbench.suite_reports import plot_case, plot_data
         from ..testbench.suite_run import CaseResult
         case = dataclasses.make_dataclass("Drive", ["name"])(self.name)
-        result = CaseResult(case, "simulated",
-                            plot={c: self.record[c] for c in PLOT_COLUMNS if c in self.record})
+        result = CaseResult(case, "simulated", plot=plot_data(self.record))
         plot_case(result, Path(path))
         return Path(path)
 

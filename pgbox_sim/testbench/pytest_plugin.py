@@ -27,9 +27,33 @@ def _is_suite(path):
 
 def pytest_addoption(parser):
     """``--pgbox-offline``: the suites' example controller in process, no ROS (as
-    ``pgbox-sim test --offline``)."""
+    ``pgbox-sim test --offline``); ``--pgbox-out DIR``: each suite's ``report.md`` with a PNG
+    a case, its ``junit.xml`` and (ROS runs) the bags, in ``DIR/<suite name>/``, as
+    ``pgbox-sim test --out`` writes them."""
     parser.addoption("--pgbox-offline", action="store_true", default=False,
                      help="pgbox_sim suites: run the example controller in process, no ROS")
+    parser.addoption("--pgbox-out", default=None, metavar="DIR",
+                     help="pgbox_sim suites: write each suite's report.md, its PNGs, "
+                          "junit.xml and bags to DIR/<suite name>/")
+
+
+def _out_dir(config, suite):
+    """``DIR/<suite name>`` of ``--pgbox-out DIR``, or None."""
+    from pathlib import Path
+    out = config.getoption("pgbox_out", default=None)
+    return Path(out) / suite.name if out else None
+
+
+def pytest_sessionfinish(session):
+    """The reports of the suites whose cases ran, where ``--pgbox-out`` asks for them."""
+    from .suite_reports import write_junit, write_report
+    for suite, results in getattr(session.config, "_pgbox_results", {}).values():
+        out = _out_dir(session.config, suite)
+        order = {c.name: k for k, c in enumerate(suite.cases)}
+        results = sorted(results, key=lambda r: order[r.case.name])
+        out.mkdir(parents=True, exist_ok=True)
+        write_junit(results, suite, out / "junit.xml")
+        write_report(results, suite, out)
 
 
 def pytest_collect_file(parent, file_path):
@@ -66,7 +90,12 @@ class CaseItem(pytest.Item):
 
     def runtest(self):
         from .suite_run import run_one
-        result = run_one(self.suite, self.case)
+        out = _out_dir(self.config, self.suite)
+        bag_dir = out / "bags" / self.case.name if out is not None else None
+        result = run_one(self.suite, self.case, bag_dir)
+        if out is not None:   # for the reports at the session's end
+            kept = self.config.__dict__.setdefault("_pgbox_results", {})
+            kept.setdefault(id(self.suite), (self.suite, []))[1].append(result)
         self.user_properties.append(("simulated_s", f"{result.sim_s:.3f}"))
         if result.status == "error":
             raise CaseFailed(f"could not run: {result.error}")

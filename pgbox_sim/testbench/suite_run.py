@@ -23,7 +23,7 @@ from pathlib import Path
 from ..model.validate import ConfigError
 from .suite_file import load_suite
 from .suite_offline import CaseRunError, run_case
-from .suite_reports import PLOT_COLUMNS, write_junit, write_report
+from .suite_reports import plot_data, write_junit, write_report
 from .verdicts import evaluate
 
 
@@ -37,7 +37,7 @@ class CaseResult:
     error: str = ""
     wall_s: float = 0.0           # [s] of wall time
     sim_s: float = 0.0            # [s] simulated
-    plot: dict = None             # PLOT_COLUMNS of the record (None: it did not run)
+    plot: dict = None             # plot_data of the record (None: it did not run)
     faults: list = field(default_factory=list)   # (t [s], labels in force) at each change
     diagnostics: list = field(default_factory=list)   # (t [s], level, code, message) reported
 
@@ -81,7 +81,7 @@ def run_one(suite, case, bag_dir=None):
     gb = suite.powertrain.gearbox
     verdicts = [evaluate(e, record, gb) for e in case.expect]
     status = "passed" if all(v.passed for v in verdicts) else "failed"
-    plot = {c: record[c] for c in PLOT_COLUMNS if c in record}
+    plot = plot_data(record)
     return CaseResult(case, status, verdicts, wall_s=time.perf_counter() - t0,
                       sim_s=float(record["t"][-1] - record["t"][0]), plot=plot,
                       faults=list(record.get("faults", [])),

@@ -409,6 +409,60 @@ def test_the_pytest_plugin_collects_each_case_as_a_test(tmp_path):
     assert proc.returncode == 0 and "2 passed, 13 deselected" in proc.stdout, proc.stdout[-2000:]
 
 
+def test_the_pytest_plugin_writes_the_reports_and_bags_with_pgbox_out(tmp_path):
+    """pytest SUITE.yaml --pgbox-out DIR: DIR/<suite>/report.md with a PNG a case and
+    junit.xml (offline), and in a ROS run each case's bag."""
+    path = tmp_path / "suite.yaml"
+    path.write_text(yaml.safe_dump(car_suite(dict(CAR_CASE, name="passes", duration=2.0))))
+    proc = subprocess.run([PY, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(path),
+                           "--pgbox-out", str(tmp_path / "out")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    out = tmp_path / "out" / "bench_test"
+    assert (out / "passes.png").stat().st_size > 10_000
+    assert "passes" in (out / "report.md").read_text() and (out / "junit.xml").is_file()
+    holding = TESTS / "bench_controllers" / "holding_node.py"
+    ros = {"name": "ros_box", "plant": "six_speed", "controller": {"command": [PY, str(holding)]},
+           "cases": [{"name": "hold", "initial": {"gear": 3, "input_speed": 150.0},
+                      "duration": 0.3, "expect": [{"always": "gear", "min": 3, "max": 3}]}]}
+    (tmp_path / "ros.yaml").write_text(yaml.safe_dump(ros))
+    proc = subprocess.run([PY, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           str(tmp_path / "ros.yaml"), "--pgbox-out", str(tmp_path / "out")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert list((tmp_path / "out" / "ros_box" / "bags" / "hold").glob("*.mcap"))
+
+
+def test_the_case_plot_holds_the_gear_through_a_shift_and_shades_the_faults(tmp_path):
+    """The gear line never reads 0 inside a shift (1->2 holds A and B, neutral's set, for a
+    moment), holds the old gear until the new one locks, and keeps a real neutral; a fault's
+    window and a shift's band come from the record."""
+    from pgbox_sim.testbench.suite_reports import (display_gear, fault_windows, plot_case,
+                                                   plot_data, shift_bands)
+    from pgbox_sim.testbench.suite_run import CaseResult
+    t = np.arange(0.0, 6.0, 0.1)
+    gear = np.where(t < 1.0, 1.0, np.where(t < 1.3, 0.0, np.where(t < 1.5, np.nan, 2.0)))
+    gear[t >= 4.0] = 0.0   # a real neutral: the case ends in it
+    shown = display_gear(t, gear)
+    assert set(shown[t < 1.5]) == {1.0} and set(shown[(t >= 1.5) & (t < 4.0)]) == {2.0}
+    assert set(shown[t >= 4.0]) == {0.0}
+    assert fault_windows([(2.0, ["pressure_stuck:E=0"]), (3.5, [])], 6.0) == \
+        [(2.0, 3.5, "pressure_stuck:E=0")]
+    assert fault_windows([(5.0, ["sensor_lost:turbine"])], 6.0) == [(5.0, 6.0, "sensor_lost:turbine")]
+    assert shift_bands([(0.9, "accepted"), (1.5, "done"), (3.0, "accepted")], 6.0) == \
+        [(0.9, 1.5), (3.0, 6.0)]
+    record = {"t": t, "gear": gear, "engine_speed": 100 + t, "vehicle_speed": t,
+              "vehicle_acceleration": np.ones_like(t), "pressure_A": 1e6 + 0 * t,
+              "pressure_command_A": 1e6 + 0 * t, "slip_A": 0 * t,
+              "events": [(0.9, "accepted", 1, 2, ""), (1.5, "done", 1, 2, "")],
+              "faults": [(2.0, ["pressure_stuck:E=0"]), (3.5, [])]}
+    data = plot_data(record)
+    assert {"pressure_A", "pressure_command_A", "slip_A"} <= set(data)
+    case = type("Case", (), {"name": "drawn"})()
+    plot_case(CaseResult(case, "passed", plot=data), tmp_path / "drawn.png")
+    assert (tmp_path / "drawn.png").stat().st_size > 10_000
+
+
 # ---- the bundled release suite ---------------------------------------------------------------
 BUNDLED = ROOT / "config" / "tests" / "zf_8hp70_car.yaml"
 
