@@ -63,10 +63,12 @@ class Run:
         import pandas as pd
         rows = []
         for s in self.record.get("shifts", []):
-            row = {k: v for k, v in dataclasses.asdict(s).items() if not isinstance(v, dict)}
+            row = {}
             for k, v in dataclasses.asdict(s).items():
                 if isinstance(v, dict):   # the per-element energies
                     row.update({f"{k}_{e}": x for e, x in v.items()})
+                else:
+                    row[k] = v
             rows.append(row)
         return pd.DataFrame(rows)
 
@@ -93,14 +95,13 @@ class Run:
                 f"{t[-1] - t[0]:g} s, {len(self.record.get('shifts', []))} shifts)")
 
 
-def _controller(controller, plant):
-    """(the suite's controller key, the object to put in, the node's holding pressure)."""
-    if controller is None:
-        return {"python": "pgbox_sim.api.simulate:HoldGear"}, None, None
+def _controller(controller):
+    """(the suite's controller key, the object put in its place or None, the holding pressure
+    of an example set or None)."""
     if isinstance(controller, str):
-        hold = example_values(controller).get("holding_pressure")
-        return {"example": controller}, None, hold
-    return {"python": "pgbox_sim.api.simulate:HoldGear"}, controller, None
+        return {"example": controller}, None, example_values(controller).get("holding_pressure")
+    obj = HoldGear() if controller is None else controller
+    return {"python": "pgbox_sim.api.simulate:HoldGear"}, obj, None
 
 
 def simulate(plant, duration=None, initial=None, steps=(), controller=None, scenario=None,
@@ -152,7 +153,7 @@ def simulate(plant, duration=None, initial=None, steps=(), controller=None, scen
         return _scenario_run(plant, scenario)
     if duration is None:
         raise ConfigError("simulate: duration [s] of the drive is needed")
-    key, obj, hold = _controller(controller, plant)
+    key, obj, hold = _controller(controller)
     node = dict(node or {})
     if hold is not None:
         node.setdefault("holding_pressure", hold)

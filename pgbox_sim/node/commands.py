@@ -6,6 +6,8 @@ the last valid command, counts the rejection and keeps running.
 """
 import math
 
+from ..model.vehicle import BRAKE
+
 
 class CommandError(ValueError):
     """A command that is rejected; ``kind`` is a short key for the diagnostics counters."""
@@ -97,6 +99,22 @@ class PressureCommands:
         self.not_commanded = dict(not_commanded or {})
         self._positions = {}   # tuple of names -> the elements' indices
 
+    @classmethod
+    def for_gearbox(cls, gearbox):
+        """The checks of `gearbox`'s pressure commands: its one-way clutches take none, and
+        neither does a car's service brake (``BRAKE``, the driver's: ``driver_input.brake``)."""
+        names = list(gearbox.clutch_names)
+        return cls(names, (names[i] for i in gearbox.one_way),
+                   {BRAKE: "is the service brake: command it on driver_input.brake"}
+                   if BRAKE in names else {})
+
+    @property
+    def commanded(self):
+        """The elements a command with no names sets, in the gearbox's order: every one but
+        the one-way clutches and those not commanded."""
+        return tuple(c for c in self.clutch_names
+                     if c not in self.one_way and c not in self.not_commanded)
+
     def apply(self, names, pressures, current):
         """The new pressure list [Pa] (see :func:`clutch_pressures`)."""
         key = tuple(names)
@@ -112,8 +130,7 @@ class PressureCommands:
         new = clutch_pressures(self.clutch_names, names, pressures, current, self.one_way,
                                self.not_commanded)
         if at is None and len(self._positions) < self.KEPT:   # the names passed
-            named = key or [c for c in self.clutch_names if c not in self.one_way
-                            and c not in self.not_commanded]
+            named = key or self.commanded
             self._positions[key] = [self.clutch_names.index(n) for n in named]
         return new
 

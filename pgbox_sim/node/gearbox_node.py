@@ -40,7 +40,6 @@ from ..model.fault_injection import Deliveries
 from ..model.gearbox_file import default_gearbox_path
 from ..model.powertrain import load_powertrain
 from ..model.powertrain_sim import PowertrainSimulator
-from ..model.vehicle import BRAKE
 from ..model.validate import ABSOLUTE_ZERO, ConfigError
 from .loop_timing import LoopStats
 from .lockstep_replies import ReplyGate
@@ -159,10 +158,7 @@ class GearboxSimNode(Node):
                 self._publish_state = self._state_thread.publish
             except OSError as exc:
                 self.get_logger().warning(f"publish_thread: {exc}; the loop publishes itself")
-        self._pressure_commands = commands.PressureCommands(
-            self.gearbox.clutch_names, (self.gearbox.clutch_names[i] for i in self.gearbox.one_way),
-            {BRAKE: "is the service brake: command it on driver_input.brake"}
-            if self.powertrain.vehicle is not None else {})
+        self._pressure_commands = commands.PressureCommands.for_gearbox(self.gearbox)
         mode = self.clock_mode
         held = self.get_parameter("start_after_subscribers").value
         self._held = held if held > 0 else None   # subscriptions to wait for, None: none
@@ -310,9 +306,8 @@ class GearboxSimNode(Node):
         if kind not in SERVICE_REJECTIONS:
             self._commands_rejected += 1
             if not self._first_rejected:
-                offset = getattr(self, "_time_offset", None) or 0.0
-                self._first_rejected = f"t = {self.sim.t + offset:.3f} s: " \
-                                       f"{message}"
+                t = self.sim.t + (self._time_offset or 0.0)
+                self._first_rejected = f"t = {t:.3f} s: {message}"
         self._warn(kind, f"rejected command ({kind}, {self._rejected[kind]} so far): "
                          f"{message}; keeping the last valid command")
 

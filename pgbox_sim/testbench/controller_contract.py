@@ -18,12 +18,9 @@ service brake ``BRAKE``, which is the driver's) as
 import math
 from numbers import Real
 
-from ..node.commands import clutch_pressures
+from ..node.commands import PressureCommands
 
 INF = math.inf
-
-#: The vehicle's service brake, an element of a car's gearbox that no controller commands.
-SERVICE_BRAKE = "BRAKE"
 
 
 class ContractError(RuntimeError):
@@ -33,10 +30,9 @@ class ContractError(RuntimeError):
 
 def commanded_elements(gearbox):
     """The names of the elements a controller commands, in the gearbox's order: its friction
-    elements without the one-way clutches and without the service brake."""
-    free = gearbox.free_direction
-    return tuple(c for i, c in enumerate(gearbox.clutch_names)
-                 if c != SERVICE_BRAKE and not free[i])
+    elements without the one-way clutches and without the service brake (gearbox_sim's
+    :attr:`~pgbox_sim.node.commands.PressureCommands.commanded`)."""
+    return PressureCommands.for_gearbox(gearbox).commanded
 
 
 def check_class(ctl, where):
@@ -64,14 +60,11 @@ class PressureReply:
 
     def __init__(self, gearbox, where):
         self.where = where
-        self.names = commanded_elements(gearbox)
+        self.commands = PressureCommands.for_gearbox(gearbox)   # gearbox_sim's checks
+        self.names = self.commands.commanded
         self.index = {n: gearbox.clutch_index(n) for n in self.names}
-        self.clutch_names = list(gearbox.clutch_names)
+        self.clutch_names = self.commands.clutch_names
         self.n = gearbox.n_clutches
-        self.one_way = {c for i, c in enumerate(self.clutch_names) if gearbox.free_direction[i]}
-        self.not_commanded = ({SERVICE_BRAKE: "is the vehicle's service brake, the driver's: "
-                                              "no controller commands it"}
-                              if SERVICE_BRAKE in self.clutch_names else {})
         self._zeros = [0.0] * self.n
 
     def expected(self):
@@ -87,8 +80,7 @@ class PressureReply:
 
     def _checked(self, names, values):
         """The full pressure list of a command as gearbox_sim reads it, or CommandError."""
-        return clutch_pressures(self.clutch_names, names, values, self._zeros,
-                                one_way=self.one_way, not_commanded=self.not_commanded)
+        return self.commands.apply(names, values, self._zeros)
 
     def read(self, reply, t):
         """The plant's form of `reply`, the answer to the state at `t` [s].

@@ -10,6 +10,8 @@ import pytest
 import yaml
 
 SUITE_MARKERS = ("plant", "controller", "cases")
+#: The results of the cases run, by suite, for the reports of --pgbox-out at the session's end.
+RESULTS = pytest.StashKey[dict]()
 
 
 class CaseFailed(Exception):
@@ -47,7 +49,7 @@ def _out_dir(config, suite):
 def pytest_sessionfinish(session):
     """The reports of the suites whose cases ran, where ``--pgbox-out`` asks for them."""
     from .suite_reports import write_junit, write_report
-    for suite, results in getattr(session.config, "_pgbox_results", {}).values():
+    for suite, results in session.config.stash.get(RESULTS, {}).values():
         out = _out_dir(session.config, suite)
         order = {c.name: k for k, c in enumerate(suite.cases)}
         results = sorted(results, key=lambda r: order[r.case.name])
@@ -94,7 +96,7 @@ class CaseItem(pytest.Item):
         bag_dir = out / "bags" / self.case.name if out is not None else None
         result = run_one(self.suite, self.case, bag_dir)
         if out is not None:   # for the reports at the session's end
-            kept = self.config.__dict__.setdefault("_pgbox_results", {})
+            kept = self.config.stash.setdefault(RESULTS, {})
             kept.setdefault(id(self.suite), (self.suite, []))[1].append(result)
         self.user_properties.append(("simulated_s", f"{result.sim_s:.3f}"))
         if result.status == "error":

@@ -324,7 +324,8 @@ def initial_speeds(initial, plant, node, where):
     out = dict(initial)
     w_in = out.get("input_speed", node.get("initial_input_speed"))
     w_out = out.get("output_speed", node.get("initial_output_speed"))
-    gear = out.get("gear", node.get("initial_gear", 3))
+    from .suite_offline import NODE_DEFAULTS
+    gear = out.get("gear", node.get("initial_gear", NODE_DEFAULTS["initial_gear"]))
     ratio = plant.gearbox.ratio(gear) if gear in plant.gearbox.gears else None
     if w_in is None and w_out is None:
         out["input_speed"] = 0.0            # at rest

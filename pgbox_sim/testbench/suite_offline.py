@@ -92,6 +92,13 @@ def _diagnosis_params(values):
                               if DIAGNOSIS_PREFIX + f in values})
 
 
+def controller_label(suite):
+    """How messages name the suite's controller: ``controller.python my_tcu:RampShift``."""
+    kind, value = suite.controller
+    return f"controller {type(value).__name__}" if kind == "object" else \
+        f"controller.{kind} {value}"
+
+
 def make_controller(suite, on_event):
     """The controller under test, for an offline run."""
     kind, value = suite.controller
@@ -103,23 +110,20 @@ def make_controller(suite, on_event):
         return ShiftController(gb, params, on_event=on_event, schedule=schedule,
                                diagnosis=_diagnosis_params(values),
                                temperature=temperature_params(values))
-    if kind == "python":
+    if kind in ("python", "object"):   # a class named in the suite, or an object (the API)
         from ..control.controller_class import ControllerClassError, make_controller as build
-        search = [Path(suite.path).parent] if suite.path else []
         try:
-            ctl = build(value, gb, {}, field="controller.python", search=[*search, Path.cwd()])
-            check_class(ctl, f"controller.python {value}")
+            if kind == "python":
+                search = [Path(suite.path).parent] if suite.path else []
+                ctl = build(value, gb, {}, field="controller.python",
+                            search=[*search, Path.cwd()])
+            else:
+                ctl = value
+            check_class(ctl, controller_label(suite))
         except (ControllerClassError, ContractError) as exc:
             raise CaseRunError(str(exc)) from None
         ctl.on_event = on_event   # the function it calls with its events (docs/testing.md)
         return ctl
-    if kind == "object":   # a controller object handed to the Python API (pgbox_sim.api)
-        try:
-            check_class(value, f"controller {type(value).__name__}")
-        except ContractError as exc:
-            raise CaseRunError(str(exc)) from None
-        value.on_event = on_event
-        return value
     raise CaseRunError(f"controller.{kind}: runs as a ROS 2 node; this runner takes example "
                        f"and python controllers")
 
@@ -189,9 +193,7 @@ def run_case(suite, case):
         runner.on_status(kind, to_gear, message)
         quiet = -math.inf   # the script may act at once
 
-    kind, value = suite.controller
-    where = (f"controller {type(value).__name__}" if kind == "object" else
-             f"controller.{kind} {value}")
+    where = controller_label(suite)
     ctl = make_controller(suite, on_event)
     reply_reader = PressureReply(gb, where)
     rejections = Rejections()
