@@ -41,6 +41,7 @@ os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(CONFIG / "dds" / "fa
 # machine-wide, the realtime ones want a core), and the offline tests on the other core, with
 # the colcon build (a cmake build; its node runs in that worker's own DDS domain).
 ROS_GROUP = ("node/", "recording/", "controller_node/", "testbench/test_suite_ros.py", "testbench/test_preloaded_nodes.py",
+             "test_tutorial.py",
              "benchmarks/test_bench_state_queue.py")
 COLCON_GROUP = ("test_colcon.py",)
 

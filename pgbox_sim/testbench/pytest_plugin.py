@@ -31,12 +31,16 @@ def pytest_addoption(parser):
     """``--pgbox-offline``: the suites' example controller in process, no ROS (as
     ``pgbox-sim test --offline``); ``--pgbox-out DIR``: each suite's ``report.md`` with a PNG
     a case, its ``junit.xml`` and (ROS runs) the bags, in ``DIR/<suite name>/``, as
-    ``pgbox-sim test --out`` writes them."""
+    ``pgbox-sim test --out`` writes them; ``--pgbox-controller YAML``: the suites' cases
+    against another controller, as ``pgbox-sim test --controller``."""
     parser.addoption("--pgbox-offline", action="store_true", default=False,
                      help="pgbox_sim suites: run the example controller in process, no ROS")
     parser.addoption("--pgbox-out", default=None, metavar="DIR",
                      help="pgbox_sim suites: write each suite's report.md, its PNGs, "
                           "junit.xml and bags to DIR/<suite name>/")
+    parser.addoption("--pgbox-controller", default=None, metavar="YAML",
+                     help="pgbox_sim suites: run the cases against this controller, given as "
+                          "a suite's controller key: '{python: \"my_tcu:MyTcu\"}'")
 
 
 def _out_dir(config, suite):
@@ -72,7 +76,8 @@ class SuiteFile(pytest.File):
         from ..model.validate import ConfigError
         from .suite_file import load_suite
         try:
-            suite = load_suite(self.path)
+            suite = load_suite(self.path,
+                               self.config.getoption("pgbox_controller", default=None))
         except ConfigError as exc:
             raise self.CollectError(f"pgbox-sim test: {exc}") from None
         if self.config.getoption("pgbox_offline", default=False):

@@ -199,8 +199,23 @@ def _controller_command(suite, ns):
     if kind == "example":
         return _python_module("pgbox_sim.controller_node.shift_controller_node") + _example_args(suite, ns)
     if kind == "command":
-        return list(value) + ["--ros-args", "-r", f"__ns:={ns}"]
+        return _command_line(value, suite.path) + ["--ros-args", "-r", f"__ns:={ns}"]
     return None   # external: already running
+
+
+def _command_line(words, suite_path):
+    """A ``command:`` controller's words as started: ``python`` (``python3``) first is the
+    bench's own interpreter, whose packages (rclpy, pgbox_msgs, pgbox_sim) the node imports
+    whether or not a venv is active; a word naming a file beside the suite file (a script of
+    the user's, ``my_tcu_node.py``) is that file, from whatever directory the bench runs; any
+    other word is left as it is (a program on ``PATH``, a path from the working directory)."""
+    here = Path(suite_path).resolve().parent if suite_path else None
+    out = [sys.executable if k == 0 and w in ("python", "python3") else w
+           for k, w in enumerate(words)]
+    if here is not None:
+        out = [str(here / w) if not Path(w).is_absolute() and (here / w).is_file() else w
+               for w in out]
+    return out
 
 
 class _Bench:

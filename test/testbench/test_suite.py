@@ -587,3 +587,22 @@ def test_a_parameter_file_read_once_is_read_anew_when_it_changes(tmp_path):
     assert _parameters(path) == {"fill_time": 0.1, "shift_schedule": [1, 2]}
     path.write_text("/**/shift_controller:\n  ros__parameters:\n    fill_time: 0.25\n")
     assert _parameters(path) == {"fill_time": 0.25}
+
+
+def test_a_commands_python_is_the_benchs_and_its_script_is_found_beside_the_suite(tmp_path,
+                                                                                   monkeypatch):
+    """``command: [python, my_tcu_node.py]``: the interpreter is the bench's (the venv's, its
+    rclpy and pgbox_msgs), the script the one beside the suite file, from any directory; a
+    word that names no file there, and a program on PATH, are left as they are."""
+    from pgbox_sim.testbench.suite_ros import _command_line
+    (tmp_path / "suites").mkdir()
+    (tmp_path / "suites" / "my_tcu_node.py").write_text("")
+    suite = tmp_path / "suites" / "my_suite.yaml"
+    monkeypatch.chdir(tmp_path)
+    assert _command_line(["python", "my_tcu_node.py", "--mode", "sport"], suite) == \
+        [sys.executable, str(tmp_path / "suites" / "my_tcu_node.py"), "--mode", "sport"]
+    assert _command_line(["python3", "-m", "my_pkg.node"], suite) == \
+        [sys.executable, "-m", "my_pkg.node"]
+    assert _command_line(["my_tcu", "python", "other.py"], suite) == \
+        ["my_tcu", "python", "other.py"]
+    assert _command_line(["python", "my_tcu_node.py"], "") == [sys.executable, "my_tcu_node.py"]
