@@ -34,7 +34,18 @@ setup: $(STAMP_PKG)
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP_DEPS): requirements/requirements.txt requirements/constraints.txt | $(PY)
+# The pinned wheels by uv (pinned too, in constraints.txt): it downloads and unpacks them in
+# parallel, 19 s from an empty cache against pip's 89 s from a warm one on this 2-core VM
+# (docs/measured.md). Where uv cannot run (no wheel for the platform, a proxy whose CA only pip
+# is given) pip installs the same pins.
+UV := $(VENV)/bin/uv
+$(UV): requirements/constraints.txt | $(PY)
+	$(PIP) install --quiet --disable-pip-version-check uv -c requirements/constraints.txt \
+	    || echo "uv not installed: pip installs the wheels"
+
+$(STAMP_DEPS): requirements/requirements.txt requirements/constraints.txt | $(UV)
+	{ [ -x $(UV) ] && $(UV) pip install --quiet --python $(PY) --compile-bytecode \
+	    -r requirements/requirements.txt -c requirements/constraints.txt; } || \
 	$(PIP) install --quiet --disable-pip-version-check \
 	    -r requirements/requirements.txt -c requirements/constraints.txt
 	touch $@
