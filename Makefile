@@ -66,7 +66,8 @@ $(STAMP_MSGS): $(STAMP_DEPS) msg_defs/CMakeLists.txt msg_defs/package.xml $(MSG_
 # pgbox_sim itself, editable (PEP 660: pip's plain launchers in .venv/bin start without
 # importlib.metadata's entry-point search, 30 ms a process); setup.py builds the C step kernel
 # in place (pgbox_sim/model/kernel/*.c). colcon installs put the scripts in lib/pgbox_sim.
-KERNEL_FILES := $(wildcard pgbox_sim/model/kernel/*.c pgbox_sim/model/kernel/*.h)
+KERNEL_FILES := $(wildcard pgbox_sim/model/kernel/*.c pgbox_sim/model/kernel/*.h \
+    pgbox_sim/control/kernel/*.c)
 $(STAMP_PKG): $(STAMP_MSGS) setup.py setup.cfg package.xml Makefile $(KERNEL_FILES) \
     pgbox_sim/node/_state_sender.c
 	$(PIP) install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
@@ -99,10 +100,13 @@ bench: setup
 	$(PY) -m benchmarks.model.bench_thermal
 	$(PY) -m benchmarks.testbench.bench_feel
 	$(PY) -m benchmarks.node.bench_tick
+	$(PY) -m benchmarks.node.bench_tick --plant zf_8hp70_car_driveline
 	$(PY) -m benchmarks.sweeps.bench_sweep
 	$(PY) -m benchmarks.node.bench_node --compare-executors --seconds $${BENCH_NODE_SECONDS:-20}
+	$(PY) -m benchmarks.node.bench_node --plant zf_8hp70_car_driveline --seconds $${BENCH_NODE_SECONDS:-20}
 	$(PY) -m benchmarks.node.bench_faults
 	$(PY) -m benchmarks.testbench.bench_lockstep
+	$(PY) -m benchmarks.testbench.bench_suite
 
 clean:
 	rm -rf $(VENV) build $(OUT) *.egg-info

@@ -32,6 +32,14 @@ STEP_KERNEL = Extension(f"{PACKAGE}.model._step_kernel",
                                             "-ffp-contract=off"],
                         optional=True)
 
+# The example controller's hot loops in C (pgbox_sim/control/kernel/), each beside its Python
+# twin, the same flags and for the same reason; optional: the controller falls back to Python.
+CONTROL_KERNEL = Extension(f"{PACKAGE}.control._control_kernel",
+                           ["pgbox_sim/control/kernel/plates.c"],
+                           extra_compile_args=["-O2", "-std=c99", "-fno-fast-math",
+                                               "-ffp-contract=off"],
+                           optional=True)
+
 # The state's publisher thread in C (pgbox_sim/node/state_publisher.py). Optional as well: the
 # node falls back to a Python thread.
 STATE_SENDER = Extension(f"{PACKAGE}.node._state_sender", ["pgbox_sim/node/_state_sender.c"],
@@ -42,7 +50,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    ext_modules=[STEP_KERNEL, STATE_SENDER],
+    ext_modules=[STEP_KERNEL, CONTROL_KERNEL, STATE_SENDER],
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

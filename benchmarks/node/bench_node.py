@@ -287,6 +287,21 @@ def soak_report(r):
           f"late_us_p99_run={r['late_p99']:.0f} overruns={r['overruns']} cpu_pct={r['cpu']:.0f}")
 
 
+def probe_element(plant, params):
+    """The first friction element open in the node's initial gear on `plant` (None: the
+    node's default box), not a one-way clutch nor the service brake: the one whose command
+    the latency probe times."""
+    from pgbox_sim.model.powertrain import load_powertrain
+    from pgbox_sim.model.vehicle import BRAKE
+    from pgbox_sim.node.gearbox_params import PARAMETERS
+    given = {p.name: p.default for p in PARAMETERS}
+    given.update(p.split(":=", 1) for p in params)
+    gb = load_powertrain(plant or given["gearbox_config"]).gearbox
+    closed = gb.gears[int(given["initial_gear"])]
+    return next(name for i, name in enumerate(gb.clutch_names)
+                if i not in closed and not gb.free_direction[i] and name != BRAKE)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -311,10 +326,18 @@ def main(argv=None):
                     help="duration of the machine-floor loop (default: a quarter of --seconds)")
     ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
                     help="another parameter of the node (repeatable)")
-    ap.add_argument("--element", default="F6",
-                    help="the open element the latency probe commands (default F6, the paper "
-                         "box's; D for the 8HP70 car in 1st)")
+    ap.add_argument("--plant", default=None, metavar="NAME",
+                    help="the node's gearbox_config: a gearbox or powertrain, bundled name or "
+                         "path (default: the node's, the paper's box)")
+    ap.add_argument("--element", default=None,
+                    help="the open element the latency probe commands (default F6 on the "
+                         "paper's box; with --plant the first element open in the node's "
+                         "initial gear: A on the 8HP70 car in 3rd)")
     args = ap.parse_args(argv)
+    if args.plant:
+        args.param = [f"gearbox_config:={args.plant}", *args.param]
+    if args.element is None:
+        args.element = probe_element(args.plant, args.param) if args.plant else "F6"
     common = dict(priority=args.realtime_priority, spin_wait_us=args.spin_wait_us,
                   floor_seconds=args.floor_seconds, params=args.param,
                   cpu_latency_us=args.cpu_dma_latency_us, element=args.element)

@@ -1,5 +1,6 @@
 """The cost of one gearbox_sim tick in-process: back to back (hot caches) against after a sleep
-of about one period (as in the real-time loop). ``python -m benchmarks.node.bench_tick [--ticks N]``
+of about one period (as in the real-time loop).
+``python -m benchmarks.node.bench_tick [--ticks N] [--plant zf_8hp70_car_driveline]``
 
 The node runs in lockstep mode here (no loop thread, no subscriber), so the figures are the
 tick's own work: command intake, model step, state message, publish. Prints the median and p99
@@ -62,6 +63,9 @@ def main(argv=None):
     ap.add_argument("--ticks", type=int, default=3000, help="ticks per measurement")
     ap.add_argument("--cpu-dma-latency-us", type=int, default=0,
                     help="the CPU latency request held while measuring (-1: none)")
+    ap.add_argument("--plant", default=None, metavar="NAME",
+                    help="the node's gearbox_config: a gearbox or a powertrain, bundled name "
+                         "or path (default: the node's, the paper's box)")
     args = ap.parse_args(argv)
     from pgbox_sim.node.cpu_latency import CpuLatencyRequest
     with CpuLatencyRequest(args.cpu_dma_latency_us) as request:
@@ -76,7 +80,8 @@ def _measure(args):
 
     from pgbox_sim.node.command_intake import REFRESH_S
     from pgbox_sim.node.gearbox_node import GearboxSimNode
-    rclpy.init(args=["bench_tick", "--ros-args", "-p", "clock_mode:=lockstep"])
+    plant = ["-p", f"gearbox_config:={args.plant}"] if args.plant else []
+    rclpy.init(args=["bench_tick", "--ros-args", "-p", "clock_mode:=lockstep", *plant])
     node = GearboxSimNode()
     node._intake.refresh_s = REFRESH_S   # polled as in realtime mode
     sim = node.sim

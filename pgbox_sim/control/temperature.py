@@ -20,11 +20,22 @@ read (linear between the points, held outside), so that a cold box still fills b
 torque phase.
 """
 import math
+import os
+from collections.abc import MutableMapping
 from dataclasses import dataclass
 from functools import cached_property
 
+import numpy as np
+
 from ..model.tables import Table
 from ..model.validate import ConfigError
+
+try:   # the estimate's loop compiled (kernel/plates.c); PGBOX_STEP_KERNEL=python: Python only
+    if os.environ.get("PGBOX_STEP_KERNEL", "").lower() == "python":
+        raise ImportError("PGBOX_STEP_KERNEL=python")
+    from . import _control_kernel
+except ImportError:
+    _control_kernel = None
 
 LEVEL_WARN = "WARN"
 #: A threshold at or above this [degC] is none: without one the plates are not estimated.
@@ -97,18 +108,25 @@ class PlateTemperatures:
         self.index = [i for i in range(gearbox.n_clutches)
                       if not gearbox.free_direction[i] and gearbox.clutch_names[i] not in skip]
         self.temperatures = {}      # element index -> [degC], from the first ATF reading on
+        self._temps = None          # the same as a float64 array, in `index` order
         self.atf_temperature = math.nan
         self.hot = set()            # elements above the limit: their shifts are refused
         self.warned = set()
         self._t = None
         self._c_f = [float(c) for c in gearbox.c_F]   # [N*m/Pa] per element
         self._decay_dt, self._decay_factor = None, 1.0   # the plates' decay over a tick
+        self._compiled = _control_kernel is not None and bool(self.index)
+        if self._compiled:
+            self._index = tuple(self.index)
+            self._c_f_modelled = np.array([self._c_f[i] for i in self.index])
+            self._coef = np.zeros(9)
 
     def read_atf(self, value):
         """The ATF temperature read [degC]; the plates start there."""
         self.atf_temperature = float(value)
         if not self.temperatures:
-            self.temperatures = {i: self.atf_temperature for i in self.index}
+            self._temps = np.full(len(self.index), self.atf_temperature)
+            self.temperatures = PlateView(self.index, self._temps)
 
     def update(self, t, slips, commanded):
         """Advance the estimate to `t` [s] with the state's `slips` [rad/s] and the pressures
@@ -124,11 +142,19 @@ class PlateTemperatures:
             self._decay_dt = dt
             self._decay_factor = math.exp(-conductance * dt / prm.plate_heat_capacity)
         decay_factor = self._decay_factor
-        temperatures, c_f = self.temperatures, self._c_f
         warn, limit = prm.warn_temperature, prm.limit_temperature
-        warned = limited = NONE_CROSSED   # a set of their own once an element crosses
         hot = self.hot
-        for i in self.index:
+        if self._compiled:   # the loop below in C (kernel/plates.c), the same doubles
+            coef = self._coef
+            coef[:] = (a, b, decay, t_atf, conductance, kiss, decay_factor, dt,
+                       prm.plate_heat_capacity)
+            hottest = _control_kernel.plates_advance(self._temps, self._index,
+                                                     self._c_f_modelled, slips, commanded, coef)
+            if not hot and not hottest > warn:   # nothing near a threshold: every state but a few
+                return NONE_CROSSED, NONE_CROSSED
+            return self._thresholds(self._temps.tolist(), warn, limit)
+        temps, c_f = self._temps.tolist(), self._c_f
+        for k, i in enumerate(self.index):
             slip = slips[i]
             # no slip or no clamp (not above the kiss point): no power
             if slip != 0.0 and commanded[i] > kiss:
@@ -136,14 +162,23 @@ class PlateTemperatures:
                 power = (a + b * math.exp(-decay * slip)) * c_f[i] * (commanded[i] - kiss) * slip
             else:
                 power = 0.0
-            temp = temperatures[i]
+            temp = temps[k]
             # exact for the power held over the tick: towards T_atf + P/G
             if conductance > 0.0:
                 target = t_atf + power / conductance
                 temp = target + (temp - target) * decay_factor
             else:
                 temp += power * dt / prm.plate_heat_capacity
-            temperatures[i] = temp
+            temps[k] = temp
+        self._temps[:] = temps
+        return self._thresholds(temps, warn, limit)
+
+    def _thresholds(self, temps, warn, limit):
+        """The elements that crossed a threshold with the plates at `temps` (in `index`
+        order): (warned, limited); the hot set follows, with its hysteresis."""
+        prm, hot = self.params, self.hot
+        warned = limited = NONE_CROSSED   # a set of their own once an element crosses
+        for i, temp in zip(self.index, temps):
             if temp > warn:   # (the limit is at or above the warning)
                 if i not in self.warned:
                     self.warned.add(i)
@@ -158,6 +193,30 @@ class PlateTemperatures:
 
 #: What :meth:`PlateTemperatures.update` gives when no element crossed a threshold.
 NONE_CROSSED = frozenset()
+
+
+class PlateView(MutableMapping):
+    """The plates' estimate by element index [degC], read from and written to the array the
+    update advances (``index``'s order)."""
+
+    def __init__(self, index, temps):
+        self._at = {i: k for k, i in enumerate(index)}
+        self._temps = temps
+
+    def __getitem__(self, i):
+        return float(self._temps[self._at[i]])
+
+    def __setitem__(self, i, value):
+        self._temps[self._at[i]] = value
+
+    def __delitem__(self, i):
+        raise TypeError("a plate's estimate cannot be removed")
+
+    def __iter__(self):
+        return iter(self._at)
+
+    def __len__(self):
+        return len(self._at)
 
 #: The prefix of the temperature parameters among the controller's (``temperature_fill_...``).
 TEMPERATURE_PREFIX = "temperature_"

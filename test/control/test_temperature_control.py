@@ -87,3 +87,32 @@ def test_bad_temperature_parameters_name_the_parameter():
                             "temperature_limit_temperature": 150.0}, "limit_temperature")):
         with pytest.raises(ConfigError, match=field):
             temperature_params(values)
+
+
+@pytest.mark.parametrize("conductance", [120.0, 0.0])
+def test_the_compiled_estimate_gives_the_python_loops_doubles(conductance):
+    """kernel/plates.c against its Python twin: the same plates to the last bit over a drive of
+    random slips and commands (some below the kiss point, some slips zero), the same
+    thresholds crossed at the same states, with and without cooling."""
+    import numpy as np
+    from dataclasses import replace
+
+    gb = load_gearbox("zf_8hp70")
+    prm = replace(PARAMS, plate_conductance=conductance, kiss_pressure=0.08e6)
+    compiled, python = PlateTemperatures(gb, prm), PlateTemperatures(gb, prm)
+    assert compiled._compiled, "the control kernel is built (make setup)"
+    python._compiled = False
+    rng = np.random.default_rng(7)
+    crossings = []
+    for plates in (compiled, python):
+        plates.read_atf(90.0)
+        got = []
+        for k in range(4000):
+            slips = rng.normal(0.0, 60.0, gb.n_clutches) * (rng.random(gb.n_clutches) < 0.6)
+            command = rng.uniform(0.0, 1.2e6, gb.n_clutches)
+            got.append(plates.update(k * 1e-3, slips.tolist(), command.tolist()))
+        crossings.append(got)
+        rng = np.random.default_rng(7)
+    assert np.array_equal(compiled._temps, python._temps)
+    assert crossings[0] == crossings[1]
+    assert any(w or h for w, h in crossings[0]) and compiled.hot == python.hot
