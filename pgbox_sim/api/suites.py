@@ -22,8 +22,9 @@ class SuiteRun:
     def to_pandas(self):
         """One row an expectation: ``case``, ``status`` (of the case), ``expectation`` (as
         written), ``passed``, ``time`` [s] of the first violation, ``value`` there, ``worst``
-        over the window, ``limit``, ``gear`` and ``phase`` then, ``message``; a case that could
-        not run is one row with its error."""
+        over the window, ``limit``, ``robustness`` (the signed margin, in the expectation's
+        unit: docs/testing.md), ``label`` (its name, else ``expect[k]``), ``gear`` and
+        ``phase`` then, ``message``; a case that could not run is one row with its error."""
         import pandas as pd
         rows = []
         for r in self.results:
@@ -31,13 +32,14 @@ class SuiteRun:
                 rows.append({"case": r.case.name, "status": r.status,
                              "expectation": v.expectation.text, "passed": v.passed,
                              "time": v.time, "value": v.value, "worst": v.worst,
-                             "limit": v.limit, "gear": v.gear, "phase": v.phase,
+                             "limit": v.limit, "robustness": v.robustness,
+                             "label": v.expectation.label, "gear": v.gear, "phase": v.phase,
                              "message": v.message})
             if not r.verdicts:
                 rows.append({"case": r.case.name, "status": r.status, "expectation": "",
                              "passed": False, "time": math.nan, "value": math.nan,
-                             "worst": math.nan, "limit": "", "gear": None, "phase": "",
-                             "message": r.error})
+                             "worst": math.nan, "limit": "", "robustness": math.nan,
+                             "label": "", "gear": None, "phase": "", "message": r.error})
         return pd.DataFrame(rows)
 
     def __repr__(self):

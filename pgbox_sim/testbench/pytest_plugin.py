@@ -104,11 +104,15 @@ class CaseItem(pytest.Item):
             kept = self.config.stash.setdefault(RESULTS, {})
             kept.setdefault(id(self.suite), (self.suite, []))[1].append(result)
         self.user_properties.append(("simulated_s", f"{result.sim_s:.3f}"))
+        for v in result.verdicts:   # as junit.xml of pgbox-sim test has them
+            self.user_properties.append((f"robustness.{v.expectation.label}",
+                                         repr(float(v.robustness))))
         if result.status == "error":
             raise CaseFailed(f"could not run: {result.error}")
         if result.status == "failed":
             raise CaseFailed("\n".join(f"{v.expectation.where} {v.expectation.text}: "
-                                       f"{v.message}" for v in result.failed_expectations))
+                                       f"{v.message} (robustness {v.robustness:+.6g})"
+                                       for v in result.failed_expectations))
 
     def repr_failure(self, excinfo):
         if isinstance(excinfo.value, CaseFailed):

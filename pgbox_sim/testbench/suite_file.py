@@ -11,6 +11,7 @@ from pathlib import Path
 
 import yaml
 
+from ..analysis import stl
 from ..control.demo_script import _script_from_dict
 from ..control.shift_quality import METRICS
 from ..model.config_files import config_path
@@ -21,6 +22,7 @@ from .rejections import BUILT_IN
 from .verdicts import state_fields
 
 CONTROLLER_KINDS = ("example", "command", "external", "python")
+EXPECTATION_KINDS = ("always", "never", "within", "shifts", "stl")
 MODES = ("lockstep", "realtime")
 SELECTORS = ("all", "upshifts", "downshifts", "power_on", "power_off")
 #: Conditions ``never`` takes by name (docs/testing.md defines each).
@@ -40,10 +42,17 @@ CASE_KEYS = ("name", "requirement", "initial", "duration", "steps", "expect", "r
 class Expectation:
     """One expectation of a case (its mapping as written, checked, and where it stands)."""
 
-    kind: str                     # always, never, within, shifts
+    kind: str                     # always, never, within, shifts, stl
     where: str                    # its dotted path in the file, for messages
     spec: dict = field(default_factory=dict)    # checked, in the form the verdicts read
     written: dict = field(default_factory=dict)  # as the file has it
+    name: str = ""                # the requirement's id, where the file gives one
+
+    @property
+    def label(self):
+        """Its name, else its place in the case (``expect[2]``): the key of its robustness
+        in junit.xml (``robustness.<label>``) and the tables."""
+        return self.name or self.where.rsplit(".", 1)[-1]
 
     @property
     def text(self):
@@ -155,13 +164,28 @@ def _unknown_key(extra, where, allowed):
 def _expectation(spec, where, n_steps, box):
     if not isinstance(spec, dict):
         raise ConfigError(f"{where}: expected a mapping, got {spec!r}")
-    kinds = [k for k in ("always", "never", "within", "shifts") if k in spec]
+    written, label = dict(spec), spec.get("name", "")
+    if not isinstance(label, str) or (not label and "name" in spec):
+        raise ConfigError(f"{where}.name: {label!r}: expected a name (a requirement's id)")
+    spec = {k: v for k, v in spec.items() if k != "name"}
+    kinds = [k for k in EXPECTATION_KINDS if k in spec]
     if len(kinds) != 1:
-        raise ConfigError(f"{where}: give exactly one of always, never, within, shifts "
+        raise ConfigError(f"{where}: give exactly one of {', '.join(EXPECTATION_KINDS)} "
                           f"(got {sorted(spec)})")
     kind = kinds[0]
     out = {kind: spec[kind]}
-    if kind == "always":
+    if kind == "stl":
+        if set(spec) - {"stl"}:
+            raise _unknown_key(set(spec) - {"stl"}, where, ("stl", "name"))
+        text = spec["stl"]
+        if not isinstance(text, str) or not text.strip():
+            raise ConfigError(f"{where}.stl: {text!r}: expected a formula, such as "
+                              f"\"G[0,20](vehicle_speed < 53.6)\"")
+        try:
+            out["formula"] = stl.parse(text, state_fields(box))
+        except stl.FormulaError as exc:
+            raise ConfigError(f"{where}.stl: {text!r}: {exc}") from None
+    elif kind == "always":
         field_name = spec["always"]
         if not isinstance(field_name, str) or not field_name:
             raise ConfigError(f"{where}.always: expected a state field name, got {field_name!r}")
@@ -249,7 +273,7 @@ def _expectation(spec, where, n_steps, box):
                 raise ConfigError(f"{where}.{name}: not a key of shifts nor a shift metric "
                                   f"({', '.join(sorted(known))}){_nearest(name, known)}")
             out[name] = _limits(value, f"{where}.{name}")
-    return Expectation(kind, where, out, dict(spec))
+    return Expectation(kind, where, out, written, label)
 
 
 def _case(data, k, plant, names, base_dir, require_expectations=True):

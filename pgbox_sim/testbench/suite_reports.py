@@ -79,19 +79,26 @@ def shift_bands(events, t_end):
     return bands
 
 
+def robustness_text(value):
+    """A robustness as the reports print it: ``+12.3``, ``-0.5``, ``+inf``."""
+    return "nan" if value != value else f"{value:+.6g}"
+
+
 def _verdict_line(v):
     mark = "pass" if v.passed else "FAIL"
     where = ""
     if not v.passed and math.isfinite(v.time):
         gear = "between gears" if v.gear is None else f"gear {v.gear}"
         where = f" [{gear}{', ' + v.phase if v.phase else ''}]"
-    return f"{mark} {v.expectation.text}: {v.message}{where}"
+    return (f"{mark} {v.expectation.text}: {v.message}{where} "
+            f"(robustness {robustness_text(v.robustness)})")
 
 
 def write_junit(results, suite, path):
     """``junit.xml``: a testsuite of the suite's name, a testcase per case (classname the
     suite, name the case), ``failure`` naming each failed expectation, ``error`` for a case
-    that could not run, the requirement as a property, every verdict in ``system-out``."""
+    that could not run, the requirement and each expectation's robustness
+    (``robustness.<name or expect[k]>``) as properties, every verdict in ``system-out``."""
     failures = sum(r.status == "failed" for r in results)
     errors = sum(r.status == "error" for r in results)
     ts = ET.Element("testsuite", name=suite.name, tests=str(len(results)),
@@ -100,9 +107,13 @@ def write_junit(results, suite, path):
     for r in results:
         tc = ET.SubElement(ts, "testcase", classname=suite.name, name=r.case.name,
                            time=f"{r.wall_s:.3f}")
-        if r.case.requirement:
+        if r.case.requirement or r.verdicts:
             props = ET.SubElement(tc, "properties")
-            ET.SubElement(props, "property", name="requirement", value=r.case.requirement)
+            if r.case.requirement:
+                ET.SubElement(props, "property", name="requirement", value=r.case.requirement)
+            for v in r.verdicts:   # each expectation's signed margin, by its name or place
+                ET.SubElement(props, "property", name=f"robustness.{v.expectation.label}",
+                              value=repr(float(v.robustness)))
         if r.status == "error":
             ET.SubElement(tc, "error", message=r.error, type="CaseError").text = r.error
         failed = [v for v in r.verdicts if not v.passed]

@@ -23,7 +23,7 @@ from pathlib import Path
 from ..model.validate import ConfigError
 from .suite_file import load_suite
 from .suite_offline import CaseRunError, run_case
-from .suite_reports import plot_data, write_junit, write_report
+from .suite_reports import plot_data, robustness_text, write_junit, write_report
 from .verdicts import evaluate
 
 
@@ -211,8 +211,8 @@ def main(args):
               disable=not sys.stderr.isatty()) as bar:
         def report(r):
             tail = (f": {r.error}" if r.status == "error" else
-                    "".join(f"\n    {v.expectation.where}: {v.message}"
-                            for v in r.failed_expectations))
+                    "".join(f"\n    {v.expectation.where}: {v.message} (robustness "
+                            f"{robustness_text(v.robustness)})" for v in r.failed_expectations))
             bar.write(f"{r.status.upper():7s} {r.case.name} ({r.sim_s:.1f} s simulated in "
                       f"{r.wall_s:.2f} s){tail}")
             bar.update(1)

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis import stl
+from ..analysis.stl import gear_margin
 from ..control.shift_quality import WHERE_APPLICABLE, output_torque
 
 FLARE_LIMIT_RAD_S = 10.0    # [rad/s] input above the higher synchronous speed: a flare
@@ -62,6 +64,10 @@ class Verdict:
     limit: str = ""
     gear: object = None          # the gear at the first violation (None: between gears)
     phase: str = ""              # the controller's shift phase then
+    #: the signed margin in the expectation's unit: > 0 holds by that much, < 0 fails by that
+    #: much (0: on its bound, holds); -inf where it failed with nothing to measure, +inf where
+    #: a condition that never happened held (docs/testing.md#robustness)
+    robustness: float = math.nan
 
 
 def column(record, name):
@@ -104,6 +110,29 @@ def _outside(values, spec):
     return bad | ~np.isfinite(values)
 
 
+def margins(values, spec):
+    """Each sample's signed distance to the limits of `spec` ({min, max}): > 0 inside them,
+    < 0 outside, -inf where not finite."""
+    out = np.full(values.shape, np.inf)
+    if "min" in spec:
+        out = np.minimum(out, values - spec["min"])
+    if "max" in spec:
+        out = np.minimum(out, spec["max"] - values)
+    return np.where(np.isfinite(values), out, -np.inf)
+
+
+def _bound_robustness(values, spec, must_hold):
+    """always: the worst sample's distance to the limits; never: the least distance by which a
+    sample stays out of the range (a sample in it: minus how deep)."""
+    if not values.size:
+        return math.inf
+    inside = margins(values, spec)
+    if must_hold:
+        return float(inside.min())
+    inside = np.where(np.isfinite(values), inside, -np.inf)   # NaN is out of every range
+    return float(-inside.max())
+
+
 def _bound_check(exp, record, name, spec, must_hold):
     """always (must_hold) or never (a range it must never enter)."""
     t = np.asarray(record["t"])
@@ -112,6 +141,7 @@ def _bound_check(exp, record, name, spec, must_hold):
     outside = _outside(values, spec)
     bad = mask & (outside if must_hold else ~outside)
     window = values[mask]
+    rho = _bound_robustness(window, spec, must_hold)
     if "max" in spec and must_hold:
         worst = float(np.max(window)) if window.size else math.nan
     elif "min" in spec and must_hold:
@@ -120,16 +150,19 @@ def _bound_check(exp, record, name, spec, must_hold):
         worst = float(window[np.argmax(bad[mask])]) if bad.any() else math.nan
     limit = _limit_text(spec) if must_hold else "not " + _limit_text(spec)
     if not bad.any():
-        return Verdict(exp, True, f"{name} held {limit}", worst=worst, limit=limit)
+        return Verdict(exp, True, f"{name} held {limit}", worst=worst, limit=limit,
+                       robustness=rho)
     k = int(np.argmax(bad))
     gear, phase = _at(record, k)
     return Verdict(exp, False, f"{name} = {values[k]:.6g} at t = {t[k]:.3f} s (limit {limit}; "
                                f"worst {worst:.6g})", time=float(t[k]), value=float(values[k]),
-                   worst=worst, limit=limit, gear=gear, phase=phase)
+                   worst=worst, limit=limit, gear=gear, phase=phase, robustness=rho)
 
 
-def _named(record, name, spec):
-    """(times, values) where named condition `name` holds."""
+def _named(record, name, spec, margins=None):
+    """(times, values) where named condition `name` holds; a flare's or a tie-up's margin
+    [rad/s, or a part of the torque] in each shift, (request time, limit - excess), appended
+    to `margins` where given."""
     t = np.asarray(record["t"])
     if name in EVENT_KINDS:   # an event the controller or the node reported
         times = [e[0] for e in record.get("events", ()) if e[1] == EVENT_KINDS[name]]
@@ -163,6 +196,8 @@ def _named(record, name, spec):
             excess = (level - t_out[k]) / level
             limit = TIE_UP_FRACTION
         hit = excess > limit
+        if margins is not None and excess.size:
+            margins.append((sh.request_time, limit - float(excess.max())))
         if hit.any():
             times.append(float(t[k][np.argmax(hit)]))
             values.append(float(excess.max()))
@@ -174,24 +209,31 @@ def _never_rejected(exp, record):
     """``{never: command_rejected}``: no command the plant refused (:mod:`.rejections`)."""
     rej = record.get("rejected_commands")
     if rej is None or not rej.count:
-        return Verdict(exp, True, "no command refused", limit="never command_rejected")
+        return Verdict(exp, True, "no command refused", limit="never command_rejected",
+                       robustness=math.inf)
     t_all = np.asarray(record["t"])
     idx = int(np.searchsorted(t_all, rej.first_t).clip(0, len(t_all) - 1)) \
         if math.isfinite(rej.first_t) else 0
     gear, phase = _at(record, idx)
     return Verdict(exp, False, rej.text(), time=rej.first_t, value=float(rej.count),
                    worst=float(rej.count), limit="never command_rejected", gear=gear,
-                   phase=phase)
+                   phase=phase, robustness=-float(rej.count))
 
 
 def _never_named(exp, record, name, spec):
     if name == "command_rejected":
         return _never_rejected(exp, record)
     t_all = np.asarray(record["t"])
-    times, values = _named(record, name, spec)
+    margins = []
+    times, values = _named(record, name, spec, margins)
     mask = _window_mask(times, spec) if times.size else np.array([], dtype=bool)
+    if name in EVENT_KINDS:   # a count: +inf none, minus how many
+        rho = -float(mask.sum()) if mask.any() else math.inf
+    else:   # the worst shift's margin to the condition's limit
+        kept = [m for t0, m in margins if _window_mask(np.array([t0]), spec)[0]]
+        rho = min(kept) if kept else math.inf
     if not mask.any():
-        return Verdict(exp, True, f"no {name}", limit=f"never {name}")
+        return Verdict(exp, True, f"no {name}", limit=f"never {name}", robustness=rho)
     k = int(np.argmax(mask))
     idx = int(np.searchsorted(t_all, times[k]).clip(0, len(t_all) - 1))
     gear, phase = _at(record, idx)
@@ -199,7 +241,7 @@ def _never_named(exp, record, name, spec):
     return Verdict(exp, False, f"{name} at t = {times[k]:.3f} s"
                                + (f": {message}" if message else ""),
                    time=float(times[k]), value=float(values[k]), worst=float(values[mask].max()),
-                   limit=f"never {name}", gear=gear, phase=phase)
+                   limit=f"never {name}", gear=gear, phase=phase, robustness=min(rho, -0.0))
 
 
 def _within(exp, record, spec):
@@ -208,7 +250,7 @@ def _within(exp, record, spec):
         start = record["step_times"][spec["after_step"]]
         if start is None:
             return Verdict(exp, False, f"step {spec['after_step']} was never applied",
-                           limit=f"within {spec['within']:g} s")
+                           limit=f"within {spec['within']:g} s", robustness=-math.inf)
     else:
         start = 0.0   # the case starts at t = 0 (a ROS run's first state is one tick later)
     end = start + spec["within"]
@@ -223,13 +265,14 @@ def _within(exp, record, spec):
         hit = [d for d in found if start - 1.5 * tick <= d[0] <= end + 1e-12]
         if hit:
             return Verdict(exp, True, f"{hit[0][1]} {hit[0][2]} at t = {hit[0][0]:.3f} s: "
-                                      f"{hit[0][3]}", time=float(hit[0][0]), limit=limit)
+                                      f"{hit[0][3]}", time=float(hit[0][0]), limit=limit,
+                           robustness=float(len(hit)))
         k = int(np.searchsorted(t, end).clip(0, len(t) - 1))
         gear, phase = _at(record, k)
         seen = ", ".join(f"{d[2]} at {d[0]:.3f} s" for d in record.get("diagnostics", ()))
         return Verdict(exp, False, f"no diagnostic {what} by t = {end:.3f} s"
                                    + (f" (seen: {seen})" if seen else ""), time=float(end),
-                       limit=limit, gear=gear, phase=phase)
+                       limit=limit, gear=gear, phase=phase, robustness=-math.inf)
     if "occurs" in spec:   # a named condition, at least once in the window
         times, _ = _named(record, spec["occurs"], spec)
         # from one tick before the step: a controller answers a request applied with the
@@ -242,32 +285,35 @@ def _within(exp, record, spec):
             message = next((e[4] for e in record.get("events", ()) if e[0] == hit[0]), "")
             return Verdict(exp, True, f"{spec['occurs']} at t = {hit[0]:.3f} s"
                                       + (f": {message}" if message else ""),
-                           time=float(hit[0]), limit=limit)
+                           time=float(hit[0]), limit=limit, robustness=float(hit.size))
         k = int(np.searchsorted(t, end).clip(0, len(t) - 1))
         gear, phase = _at(record, k)
         return Verdict(exp, False, f"no {spec['occurs']} by t = {end:.3f} s", time=float(end),
-                       limit=limit, gear=gear, phase=phase)
+                       limit=limit, gear=gear, phase=phase, robustness=-math.inf)
     if "gear" in spec:
         values = np.asarray(record["gear"], dtype=float)
         ok = values == spec["gear"]
         what = f"gear {spec['gear']}"
+        sample = gear_margin(values, spec["gear"])
     else:
         values = column(record, spec["field"])
         ok = ~_outside(values, spec)
         what = f"{spec['field']} {_limit_text(spec)}"
+        sample = margins(values, spec)
+    rho = float(sample[mask].max()) if mask.any() else -math.inf   # the best sample
     hit = mask & ok
     limit = f"{what} within {spec['within']:g} s of t = {start:.3f} s"
     if hit.any():
         k = int(np.argmax(hit))
         return Verdict(exp, True, f"{what} at t = {t[k]:.3f} s", time=float(t[k]),
-                       value=float(values[k]), limit=limit)
+                       value=float(values[k]), limit=limit, robustness=rho)
     k = int(np.searchsorted(t, end).clip(0, len(t) - 1))
     gear, phase = _at(record, k)
     seen = values[mask]
     worst = float(seen.max() if "max" not in spec else seen.min()) if seen.size else math.nan
     return Verdict(exp, False, f"not {what} by t = {end:.3f} s (at the end of the window "
                                f"{values[k]:.6g})", time=float(end), value=float(values[k]),
-                   worst=worst, limit=limit, gear=gear, phase=phase)
+                   worst=worst, limit=limit, gear=gear, phase=phase, robustness=rho)
 
 
 def power_on(record, shift, gearbox):
@@ -318,7 +364,8 @@ def _shifts(exp, record, spec, gearbox):
                            else None)]
     if not chosen:
         return Verdict(exp, False, f"no shift of {spec['shifts']!r} in the case",
-                       limit=str(spec["shifts"]))
+                       limit=str(spec["shifts"]), robustness=-math.inf)
+    closest = None   # (margin over the limit's size, margin) of the metric nearest its limit
     for name, limits in spec.items():
         if name == "shifts":
             continue
@@ -327,7 +374,11 @@ def _shifts(exp, record, spec, gearbox):
         if not applies.any():
             return Verdict(exp, False, f"{name} applies to none of the {len(chosen)} shifts of "
                                        f"{spec['shifts']!r} (docs/metrics.md)",
-                           limit=f"{name} {_limit_text(limits)}")
+                           limit=f"{name} {_limit_text(limits)}", robustness=-math.inf)
+        rho = float(margins(values[applies], limits).min())   # the worst shift's
+        size = max(abs(v) for v in limits.values()) or 1.0
+        if closest is None or rho / size < closest[0]:
+            closest = (rho / size, rho)
         bad = _outside(values, limits) & applies
         if bad.any():
             k = int(np.argmax(bad))
@@ -341,10 +392,34 @@ def _shifts(exp, record, spec, gearbox):
                                        f"= {values[k]:.6g} (limit {_limit_text(limits)}; worst "
                                        f"{worst:.6g} over {len(chosen)} shifts)",
                            time=float(s.request_time), value=float(values[k]), worst=worst,
-                           limit=f"{name} {_limit_text(limits)}", gear=gear, phase=phase)
+                           limit=f"{name} {_limit_text(limits)}", gear=gear, phase=phase,
+                           robustness=rho)
     return Verdict(exp, True, f"{len(chosen)} shifts within their limits",
                    limit=", ".join(f"{k} {_limit_text(v)}" for k, v in spec.items()
-                                   if k != "shifts"))
+                                   if k != "shifts"), robustness=closest[1])
+
+
+def _stl(exp, record):
+    """``{stl: FORMULA}``: the formula's robustness at the run's first state
+    (:mod:`pgbox_sim.analysis.stl`); where it fails, the worst state of its outermost window."""
+    formula = exp.spec["formula"]
+    t = np.asarray(record["t"])
+    signals = {name: column(record, name) for name in sorted(formula.signals)}
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    judged = stl.evaluate(formula, signals, dt)
+    rho = judged.robustness
+    span = float(t[-1] - t[0]) if t.size else 0.0
+    short = (f" (its horizon {formula.horizon:g} s runs past the run's {span:.3f} s: judged "
+             f"on what was simulated)") if formula.horizon > span + 1e-9 else ""
+    limit = f"stl {exp.spec['stl']}"
+    if rho >= 0.0:
+        return Verdict(exp, True, f"holds{short}", value=rho, worst=rho, limit=limit,
+                       robustness=rho)
+    k = judged.witness
+    gear, phase = _at(record, k)
+    return Verdict(exp, False, f"fails, worst at t = {t[k]:.3f} s{short}",
+                   time=float(t[k]), value=rho, worst=rho, limit=limit, gear=gear, phase=phase,
+                   robustness=rho)
 
 
 def evaluate(expectation, record, gearbox):
@@ -360,6 +435,8 @@ def evaluate(expectation, record, gearbox):
             return _never_named(expectation, record, spec["never"], spec)
         if expectation.kind == "within":
             return _within(expectation, record, spec)
+        if expectation.kind == "stl":
+            return _stl(expectation, record)
         return _shifts(expectation, record, spec, gearbox)
     except KeyError as exc:   # (its place is said beside the message, not in it)
-        return Verdict(expectation, False, exc.args[0])
+        return Verdict(expectation, False, exc.args[0], robustness=-math.inf)
