@@ -202,6 +202,33 @@ def _sweep_report(args):
     return 0
 
 
+def _falsify(args):
+    from ..falsify.search_file import load_search
+    from ..falsify.search_run import run_search, summary
+    search = load_search(args.search)
+    unknown = [r for r in args.requirement or () if r not in search.requirement_names]
+    if unknown:
+        raise ConfigError(f"--requirement {unknown[0]}: not a requirement of {args.search} "
+                          f"({', '.join(search.requirement_names)})")
+    for key in ("budget", "runs"):
+        value = getattr(args, key)
+        if value is not None and value < 1:
+            raise ConfigError(f"--{key} {value}: must be >= 1")
+    found = run_search(search, args.out, budget=args.budget, seed=args.seed, runs=args.runs,
+                       requirements=args.requirement, workers=args.workers,
+                       scheduler=args.scheduler, serial=args.serial, progress=not args.quiet)
+    falsified = 0
+    for name, runs_rows in found.items():
+        hit, n, mean, median = summary(runs_rows)
+        falsified += hit
+        print(f"{name}: falsified in {hit} of {n} runs" +
+              (f", mean {mean:.1f} and median {median:.1f} evaluations; counterexample "
+               f"{args.out}/counterexample_{name}.yaml" if hit else ""))
+    print(f"{search.name}: evaluations in {args.out}/evaluations.parquet, report "
+          f"{args.out}/report.md")
+    return 1 if falsified else 0
+
+
 def _test(args):
     from ..testbench.suite_run import main as run_tests
     return run_tests(args)
@@ -265,6 +292,23 @@ def build_parser():
     rr.add_argument("--y", help="factor on the maps' y axis (default: the second)")
     rr.add_argument("--no-plots", action="store_true", help="the table only")
     rr.set_defaults(func=_sweep_report)
+    fz = sub.add_parser("falsify", help="search for the drive that breaks a requirement "
+                                        "(Dask; docs/falsify.md)")
+    fz.add_argument("search", help="search YAML (docs/falsify.md)")
+    fz.add_argument("--out", required=True, help="directory of the evaluations and reports")
+    fz.add_argument("--budget", type=int, default=None,
+                    help="evaluations a search may take (default: the file's, else 300)")
+    fz.add_argument("--seed", type=int, default=0, help="the first run's seed (run r: S + r)")
+    fz.add_argument("--runs", type=int, default=1, help="seeded runs of each search")
+    fz.add_argument("--requirement", action="append", metavar="NAME",
+                    help="search only this requirement (repeat for more)")
+    where = fz.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local Dask worker processes (default: "
+                                                   "cores)")
+    where.add_argument("--scheduler", help="address of a running Dask scheduler")
+    where.add_argument("--serial", action="store_true", help="in this process, no Dask")
+    fz.add_argument("--quiet", action="store_true", help="no progress bar")
+    fz.set_defaults(func=_falsify)
     t = sub.add_parser("test", help="run a test suite's cases against a controller, with "
                                     "verdicts, junit.xml and report.md (docs/testing.md)")
     t.add_argument("suite", help="test suite YAML")

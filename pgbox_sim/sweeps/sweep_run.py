@@ -94,7 +94,9 @@ WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
                  "distributed.admin.system-monitor.interval": "2s"}
 
 
-def _client(workers, scheduler):
+def dask_client(workers, scheduler):
+    """(client, cluster): a client of the scheduler at `scheduler` (cluster None), else of a
+    local cluster of `workers` processes, one thread each, configured as WORKER_CONFIG."""
     import dask
     from distributed import Client, LocalCluster
     if scheduler:   # its workers keep their own configuration
@@ -194,7 +196,7 @@ def run_sweep(sweep, out_dir, workers=None, scheduler=None, serial=False, progre
                 _write_case(out_dir, spec["key"], rows)
                 bar.update()
         else:
-            client, cluster = _client(workers or os.cpu_count(), scheduler)
+            client, cluster = dask_client(workers or os.cpu_count(), scheduler)
             try:
                 n_workers = len(client.scheduler_info()["workers"])
                 if cluster is not None:

@@ -1,0 +1,1 @@
+"""Searches for the drive that breaks a controller: a requirement's robustness minimised over the driver's inputs, the road, faults and the controller's parameters, on Dask (pgbox-sim falsify, docs/falsify.md)."""
