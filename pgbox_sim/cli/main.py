@@ -329,6 +329,8 @@ def build_parser():
                         "(default: composed with gearbox_sim in one process)")
     t.add_argument("--keep-bags", choices=("all", "failed", "none"), default="all",
                    help="which cases' rosbag2 to keep in DIR/bags (ROS runs)")
+    t.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run an offline suite's cases on this Dask scheduler's workers")
     t.set_defaults(func=_test)
     return ap
 

@@ -132,14 +132,25 @@ def _keep(result, keep, bag_dir):
         shutil.rmtree(f"{bag_dir}_logs", ignore_errors=True)
 
 
-def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all"):
+def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all",
+              scheduler=None):
     """Run the cases of `suite` (all, or those named), `jobs` at once in worker processes,
     each with a ROS domain id of its own; results in the suite's order. `on_result(result)`
     is called as each one ends. A ROS run writes each case's rosbag2 to ``bags/<case>``
-    (kept as `keep` says: all, failed, none)."""
+    (kept as `keep` says: all, failed, none). With `scheduler` (a Dask scheduler's address)
+    an offline suite's cases run on that cluster's workers instead."""
     cases = [c for c in suite.cases if names is None or c.name in names]
     results = {}
-    if jobs <= 1 or len(cases) <= 1:
+    if scheduler:
+        if runs_on_ros(suite):
+            raise ConfigError(f"--scheduler {scheduler}: a cluster runs offline suites (the "
+                              f"example controller with --offline, or a python: class); "
+                              f"this suite's controller is a ROS 2 node")
+        for r in _on_cluster(suite, cases, scheduler):
+            results[r.case.name] = r
+            if on_result:
+                on_result(r)
+    elif jobs <= 1 or len(cases) <= 1:
         for c in cases:
             results[c.name] = r = run_one(suite, c, _bag_dir(bags, c))
             _keep(r, keep, _bag_dir(bags, c))
@@ -177,6 +188,22 @@ def run_suite(suite, names=None, jobs=1, on_result=None, bags=None, keep="all"):
                 if on_result:
                     on_result(r)
     return [results[c.name] for c in cases]
+
+
+def _on_cluster(suite, cases, scheduler):
+    """The results of `cases` run on the Dask cluster of `scheduler`, as each ends (the
+    longest first); each worker runs the bench's offline loop on the suite sent to it."""
+    from distributed import Client, as_completed as done_in_turn
+    with Client(scheduler) as client:
+        order = sorted(cases, key=lambda c: -c.duration)
+        futures = client.map(run_one, [suite] * len(order), order, pure=False)
+        for fut in done_in_turn(futures):
+            r = fut.result()
+            r.case = next(c for c in cases if c.name == r.case.name)   # the parent's objects
+            for v in r.verdicts:
+                v.expectation = next(e for e in r.case.expect
+                                     if e.where == v.expectation.where)
+            yield r
 
 
 def main(args):
@@ -217,7 +244,7 @@ def main(args):
                       f"{r.wall_s:.2f} s){tail}")
             bar.update(1)
         results = run_suite(suite, names, args.jobs, report, bags=out / "bags",
-                            keep=args.keep_bags)
+                            keep=args.keep_bags, scheduler=getattr(args, "scheduler", None))
     wall = time.perf_counter() - t0
     write_junit(results, suite, out / "junit.xml")
     write_report(results, suite, out)

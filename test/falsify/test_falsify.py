@@ -150,9 +150,10 @@ def test_a_drive_is_a_case_the_bench_takes_with_steps_on_the_10_ms_grid():
                           "inputs": {}})
 
 
-def test_a_search_on_a_separate_dask_scheduler_gives_the_local_evaluations(tmp_path):
+def test_a_search_and_a_suite_on_a_separate_dask_scheduler_give_the_local_results(tmp_path):
     """A real scheduler and two workers, each a process of its own (dask scheduler, dask
-    worker), the search sent there with --scheduler: the same evaluations as the serial run."""
+    worker): a search sent there with --scheduler gives the serial run's evaluations, and
+    pgbox-sim test --scheduler the local run's verdicts and robustness."""
     import json
     import os
     import time
@@ -183,6 +184,33 @@ def test_a_search_on_a_separate_dask_scheduler_gives_the_local_evaluations(tmp_p
             outs[how] = pq.read_table(tmp_path / how / "evaluations.parquet").to_pandas()
         keep = [c for c in outs["serial"].columns if c.startswith(("x_", "robustness."))]
         assert outs["remote"][keep].equals(outs["serial"][keep])
+        # and a suite's offline cases: pgbox-sim test --scheduler, the local verdicts
+        suite = tmp_path / "suite.yaml"
+        suite.write_text(textwrap.dedent("""\
+            name: on_the_cluster
+            plant: zf_8hp70_car
+            controller: {example: zf_8hp70_car}
+            offline: true
+            cases:
+              - name: creep
+                initial: {gear: 1, engine_speed: 78.5}
+                duration: 2.0
+                expect: [{always: vehicle_speed, max: 3.0}]
+              - name: launch
+                initial: {gear: 1, engine_speed: 78.5}
+                duration: 3.0
+                steps: [{pedal: 0.5}]
+                expect: [{always: vehicle_speed, max: 3.0}]
+            """))
+        got = {}
+        for how, extra in (("remote", ["--scheduler", address]), ("local", [])):
+            done = subprocess.run(CLI + ["test", str(suite), "--out", str(tmp_path / f"t_{how}"),
+                                         *extra], capture_output=True, text=True, timeout=600)
+            assert done.returncode == 1, done.stdout + done.stderr   # launch is too fast
+            got[how] = ET.parse(tmp_path / f"t_{how}" / "junit.xml").getroot()
+        rho = {how: [(c.get("name"), p.get("name"), p.get("value")) for c in root.iter("testcase")
+                     for p in c.iter("property")] for how, root in got.items()}
+        assert rho["remote"] == rho["local"] and len(rho["local"]) == 4
         remote = set(outs["remote"]["worker"])   # the two worker processes' addresses
         assert 1 <= len(remote) <= 2 and all(w.startswith("tcp://") for w in remote), remote
         assert all(w.startswith("local:") for w in outs["serial"]["worker"])
