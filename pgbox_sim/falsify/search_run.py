@@ -45,6 +45,7 @@ def evaluate(search, x):
     status and error, the wall time and the worker."""
     t0 = time.perf_counter()
     suite = suite_from_dict(_drive_suite(search, x))
+    suite.path = search.path   # a python: controller's module is looked for beside the file
     result = run_one(suite, suite.cases[0])
     row = {f"robustness.{v.expectation.label}": float(v.robustness) for v in result.verdicts}
     row.update(status=result.status, error=result.error,
@@ -160,7 +161,7 @@ def run_search(search, out, budget=None, seed=0, runs=1, requirements=None, work
         data = counterexample(search, first, name)
         path = out / f"counterexample_{name}.yaml"
         path.write_text(yaml.safe_dump(data, sort_keys=False))
-        replays[name] = _replay(path, name, first, out)
+        replays[name] = _replay(path, name, first, out, search.path)
     _write_report(search, found, replays, out)
     return found
 
@@ -173,12 +174,14 @@ def _write_rows(rows, path):
     tmp.replace(path)
 
 
-def _replay(path, name, row, out):
+def _replay(path, name, row, out, search_path):
     """The counterexample run again from its file, as ``pgbox-sim test`` runs it: (its
     robustness, the search's, whether they agree to 1e-9), its plot in DIR."""
     from ..testbench.suite_file import load_suite
     from ..testbench.suite_reports import plot_case
     suite = load_suite(path)
+    if search_path:   # a python: controller's module, beside the search file
+        suite.path = str(Path(search_path).parent / Path(path).name)
     result = run_one(suite, suite.cases[0])
     got = next((v.robustness for v in result.verdicts if v.expectation.label == name), math.nan)
     want = row[f"robustness.{name}"]
