@@ -7,7 +7,8 @@ _moved.install()   # the import paths of the release before, for one release (do
 #: light for the nodes, which import the package too.
 _API = {"load_plant": ("api.plant", "load_plant"), "Plant": ("api.plant", "Plant"),
         "simulate": ("api.simulate", "simulate"), "Run": ("api.simulate", "Run"),
-        "run_suite": ("api.suites", "run_suite"), "SuiteRun": ("api.suites", "SuiteRun")}
+        "run_suite": ("api.suites", "run_suite"), "SuiteRun": ("api.suites", "SuiteRun"),
+        "falsify": ("api.searches", "falsify"), "FalsifyRun": ("api.searches", "FalsifyRun")}
 __all__ = sorted(_API)
 
 

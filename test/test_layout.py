@@ -14,7 +14,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "pgbox_sim"
 #: the floors below; two rooms on one floor do not import each other (the test bench and the
 #: sweeps stand side by side, each on the model and the control logic).
 FLOORS = (("model",), ("control", "analysis"), ("node",), ("recording", "controller_node"),
-          ("testbench", "sweeps"), ("falsify",), ("cli", "api"))
+          ("testbench", "sweeps"), ("falsification",), ("cli", "api"))
 SUBPACKAGES = tuple(sub for floor in FLOORS for sub in floor)
 FLOOR = {sub: level for level, floor in enumerate(FLOORS) for sub in floor}
 #: What each subpackage may import of pgbox_sim (itself included).

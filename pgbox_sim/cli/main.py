@@ -203,8 +203,8 @@ def _sweep_report(args):
 
 
 def _falsify(args):
-    from ..falsify.search_file import load_search
-    from ..falsify.search_run import run_search, summary
+    from ..falsification.search_file import load_search
+    from ..falsification.search_run import run_search, summary
     search = load_search(args.search)
     unknown = [r for r in args.requirement or () if r not in search.requirement_names]
     if unknown:

@@ -23,6 +23,8 @@ def test_the_code_blocks_of_python_md_run_as_shown(tmp_path, monkeypatch):
     space = {}
     monkeypatch.setattr("pgbox_sim.api.simulate.Run.plot",
                         lambda self, path, _plot=pg.Run.plot: _plot(self, tmp_path / path))
+    search = pg.falsify   # its directory under tmp_path too
+    monkeypatch.setattr(pg, "falsify", lambda path, out, **kw: search(path, tmp_path / out, **kw))
     for block in blocks:
         exec(compile(block, str(PYTHON_MD), "exec"), space)
     df, run, suite = space["df"], space["run"], space["suite"]
@@ -38,6 +40,9 @@ def test_the_code_blocks_of_python_md_run_as_shown(tmp_path, monkeypatch):
     assert len(table) == sum(len(c.expect) for c in suite.suite.cases)
     assert 0.5 < space["held"].to_pandas()["vehicle_speed"].iloc[-1] < 10.0
     assert len(space["box"].shifts) == 1
+    found = space["found"]   # the falsification block: AT2 broken, its table and its file
+    assert found.falsified == {"AT2": True} and space["table"]["robustness.AT2"].min() < 0.0
+    assert found.counterexamples["AT2"].is_file() and "robustness" in table.columns
 
 
 def test_a_drive_is_the_benchs_offline_case():

@@ -2,7 +2,7 @@
 runs with a budget each; the runs that falsified, and the mean and median number of
 simulations to the first falsification of those that did.
 
-    python -m benchmarks.falsify.bench_falsify config/falsify/zf_8hp70_car.yaml \\
+    python -m benchmarks.falsification.bench_falsify config/falsify/zf_8hp70_car.yaml \\
         [--requirement AT1 ...] [--optimizers cmaes,tpe,random] [--runs 10] [--budget 1500] \\
         [--workers 2] [--out out/bench_falsify]
 
@@ -14,8 +14,8 @@ import dataclasses
 import math
 import time
 
-from pgbox_sim.falsify.search_file import load_search
-from pgbox_sim.falsify.search_run import run_search, summary
+from pgbox_sim.falsification.search_file import load_search
+from pgbox_sim.falsification.search_run import run_search, summary
 
 
 def main(argv=None):

@@ -11,9 +11,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from pgbox_sim.falsify.optimizers import make_optimizer
-from pgbox_sim.falsify.search_file import search_from_dict
-from pgbox_sim.falsify.search_run import run_search
+from pgbox_sim.falsification.optimizers import make_optimizer
+from pgbox_sim.falsification.search_file import search_from_dict
+from pgbox_sim.falsification.search_run import run_search
 from pgbox_sim.model.validate import ConfigError
 
 CLI = [sys.executable, "-m", "pgbox_sim.cli.main"]
