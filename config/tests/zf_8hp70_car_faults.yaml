@@ -30,6 +30,25 @@ cases:
       - {within: 2.5, after_step: 1, gear: 4}
       - {always: engine_speed, max: 680.0}
       - {always: vehicle_speed, min: 12.0}
+  - name: D_lost_in_7th_at_speed_neutral_then_3rd
+    requirement: TCU-DIAG-07 limp home never drives the engine past its limit (found by pgbox-sim falsify)
+    # 32.7 m/s in 7th (0.839): output 312.3 rad/s, turbine 262.0. Without D only 1st to 3rd
+    # are left, and 3rd turns the input at 657 rad/s here: above max_input_speed (650). The
+    # search of config/falsify/zf_8hp70_car_faults.yaml found the controller limping home in
+    # 1st at such a speed (the engine driven to 1198 rad/s); it now waits in neutral, the
+    # engine held at its floor, and engages 3rd once within the limit
+    initial: {gear: 7, input_speed: 262.0, engine_speed: 265.0, output_speed: 312.3}
+    duration: 4.0
+    steps:
+      - {pedal: 0.45}
+      - {fault: {kind: pressure_stuck, target: D, value: 0.0}, wait: 0.3,
+         note: "D's solenoid stuck off in 7th (A C D)"}
+    expect:
+      - {within: 0.5, after_step: 1, diagnostic: {level: ERROR, code: GEAR_RATIO}}
+      - {within: 2.0, after_step: 1, gear: 3}
+      - {always: engine_speed, max: 680.0}
+      - {stl: "G[0,3](F[0,1](engine_speed < 659.6))", name: REV_HOLD}
+      - {always: vehicle_speed, min: 30.0}
   - name: on_coming_D_stuck_off_shift_incomplete_back_to_3rd
     requirement: TCU-DIAG-02 shift incomplete, retry, return to the old gear
     initial: {gear: 3, input_speed: 160.7, engine_speed: 165.0, output_speed: 76.4}

@@ -14,6 +14,14 @@ from .temperature import LEVEL_WARN, PlateTemperatures, TemperatureParams
 
 REREQUEST_S = 0.25   # [s] between the schedule's requests of a gear it was refused
 LOCKUP = "TCC"       # the converter's lock-up clutch, where the box has one
+# In limp home, with the gears above lost, the engine asked for less torque as the input nears
+# max_input_speed: a proportional governor from LIMP_GOVERNOR_BAND below it [rad/s], at
+# LIMP_GOVERNOR_GAIN [N*m per rad/s]. Estimates: 40 rad/s (about 400 rpm) leaves the driver
+# the pull of the gear below the limit; at 10 N*m per rad/s the car's 400-odd N*m are gone by
+# the limit itself.
+LIMP_GOVERNOR_BAND = 40.0
+LIMP_GOVERNOR_GAIN = 10.0
+LIMP_NEUTRAL_REDUCTION = 1.0e4   # [N*m] all of it: the engine at its reduction floor
 
 
 @dataclass
@@ -74,6 +82,7 @@ class ShiftController:
         # the diagnosis (DiagnosisParams; default: on) and what its codes changed
         self.diagnosis = Diagnosis(gearbox, diagnosis, on_code=self._on_code)
         self._retry_from = None   # a failed shift tried again: the gear it started from
+        self._limp_pending = False   # in neutral until a healthy gear is within the limits
         self._tcc_off = False     # TCC_SLIP: no more lock-up
         self._tcc_open_since = None   # [s] since the lock-up clutch was commanded open
         # (t asked [s], engine torque then [N*m], reduction [N*m], lowest torque since [N*m])
@@ -131,6 +140,8 @@ class ShiftController:
             self._protect(t, slips)
         if self.shift is None and self.diagnosis.enabled and self.gear not in (None, 0):
             self._check_ratio(t, input_speed, output_speed, slips, locked)
+        if self.shift is None and self._limp_pending:
+            self._limp_when_it_fits(t, output_speed, locked)
         if self.shift is None and gear is not None and self.automatic and \
                 vehicle_speed is not None and pedal is not None and gear > 0 and \
                 vehicle_speed == vehicle_speed:
@@ -161,6 +172,7 @@ class ShiftController:
                 and self.gearbox.base_gear(s.from_gear) >= self.params.tcc_min_gear)
         self._lockup(t, s.from_gear if held else None, vehicle_speed, p)
         self._reduce_torque(engine_torque)
+        self._limp_governor()
         if self.shift.finished:
             s = self.shift
             # idle from here on (the event reports phase idle), then from the next state:
@@ -291,7 +303,9 @@ class ShiftController:
     def _limp_gear(self, output_speed, prefer=None):
         """A forward gear the healthy elements reach at `output_speed` [rad/s]: `prefer` where
         it can, else the one whose input speed stays within the shift limits nearest the
-        present gear's."""
+        present gear's; where none stays within them, the one whose input speed is nearest
+        them (never the lowest gear at speed: the wheels would drive the engine far past its
+        rev limit; found by pgbox-sim falsify, D lost in 7th at 32 m/s)."""
         gb, prm = self.gearbox, self.params
         lost = self.diagnosis.out_of_use
         fits = []
@@ -306,9 +320,29 @@ class ShiftController:
             return prefer
         if not fits:
             healthy = [g for g in gb.forward_gears if not lost & set(gb.gears[g])]
-            return min(healthy) if healthy else None
+
+            def outside(g):   # [rad/s] the input speed's distance to the shift limits
+                w_in = abs(output_speed) * gb.ratio(g)
+                return max(0.0, w_in - prm.max_input_speed,
+                           (prm.min_input_speed or 0.0) - w_in)
+            best = min(healthy, key=lambda g: (outside(g), g)) if healthy else None
+            neutral = 0 in gb.gears and not lost & set(gb.gears[0])
+            if best is not None and neutral and \
+                    abs(output_speed) * gb.ratio(best) > prm.max_input_speed:
+                self._limp_pending = True   # every gear left would overspeed the input:
+                return 0                    # neutral until the car has slowed for one
+            return best
         here = gb.base_gear(self.gear) if self.gear not in (None, 0) and self.gear > 0 else 1
         return min(fits, key=lambda g: (abs(gb.base_gear(g) - here), -g))
+
+    def _limp_when_it_fits(self, t, output_speed, locked):
+        """In neutral after a diagnosis left no healthy gear within the input speed limit:
+        the limp-home gear engaged once one is (the car has slowed)."""
+        self._limp_pending = False
+        target = self._limp_gear(output_speed)   # neutral again while none fits
+        if target:
+            self.gear = target
+            self._engage(t, target, locked)
 
     def _engage(self, t, target, locked):
         """A shift from the locked set into `target` (a reaction: reported accepted)."""
@@ -335,11 +369,18 @@ class ShiftController:
         limp = self._limp_gear(output_speed)
         self.diagnosis.set(t, "GEAR_RATIO", f"ratio {measured:.3f} in gear "
                            f"{gb.label(self.gear)} ({ratio:.3f}): {names} slip",
-                           f"{names} out of use; limp home in gear "
-                           f"{gb.label(limp) if limp is not None else 'none'}")
+                           f"{names} out of use; " + self._limp_text(limp))
         if limp is not None:
             self.gear = limp
             self._engage(t, limp, locked)
+
+    def _limp_text(self, target):
+        if target is None:
+            return "limp home in gear none"
+        if target == 0 and self._limp_pending:
+            return (f"limp home: neutral until a healthy gear keeps the input under "
+                    f"{self.params.max_input_speed:g} rad/s")
+        return f"limp home in gear {self.gearbox.label(target)}"
 
     def _after_failed_shift(self, t, s, locked, input_speed, output_speed):
         """A failed shift tried once more; failing again, back to the old gear or limp home."""
@@ -361,7 +402,7 @@ class ShiftController:
         elif target == back:
             reaction = f"back to gear {gb.label(target)}"
         else:
-            reaction = f"limp home in gear {gb.label(target)}"
+            reaction = self._limp_text(target)
         self.diagnosis.set(t, "SHIFT_INCOMPLETE", f"{label} failed twice (not locked: {names})",
                            f"{names} out of use; {reaction}", key=label)
         if target is not None:
@@ -462,6 +503,22 @@ class ShiftController:
             self.torque_reduction = max(0.0, self.params.anti_shuffle_gain * swing)
         else:
             self.torque_reduction, self._release = 0.0, None
+        self._limp_governor()
+
+    def _limp_governor(self):
+        """In limp home (an element out of use), in a gear or shifting into one: less engine
+        torque asked as the input nears ``max_input_speed`` (LIMP_GOVERNOR_*), on top of any
+        reduction asked already."""
+        if not self.diagnosis.out_of_use:
+            return
+        to_neutral = self._limp_pending or (self.shift is not None and self.shift.to_gear == 0
+                                            and self.shift.from_gear is None)
+        if to_neutral:   # nothing to drive: the engine held at its floor, not flaring to the
+            self.torque_reduction = LIMP_NEUTRAL_REDUCTION   # limiter in neutral
+            return
+        over = self._last[2] - (self.params.max_input_speed - LIMP_GOVERNOR_BAND)
+        if over > 0.0:
+            self.torque_reduction = max(self.torque_reduction, LIMP_GOVERNOR_GAIN * over)
 
     def _direct(self):
         """Whether the engine's torque reaches the box directly: no converter, or its

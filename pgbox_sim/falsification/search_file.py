@@ -81,7 +81,8 @@ class Search:
     requirements: list               # the expectations' mappings, each with a name
     signals: list = field(default_factory=list)
     constants: dict = field(default_factory=dict)   # grade, atf_temperature -> Dimension
-    fault: dict = None               # kind, target (Dimension), value, at (Dimensions)
+    fault: dict = None               # choice (a Dimension, or None: one fault), alternatives:
+    #                                  each a kind, target, value, at (numbers or Dimensions)
     controller_params: dict = field(default_factory=dict)   # name -> Dimension
     optimizer: dict = field(default_factory=dict)
     budget: int = 300
@@ -98,8 +99,10 @@ class Search:
                 out += [Dimension(f"{s.name}_gap_{k}") for k in range(1, s.points)]
         out += list(self.constants.values())
         if self.fault is not None:
-            out += [d for d in (self.fault["target"], self.fault["value"], self.fault["at"])
-                    if isinstance(d, Dimension)]
+            if self.fault["choice"] is not None:
+                out.append(self.fault["choice"])
+            out += [d for f in self.fault["alternatives"]
+                    for d in (f["target"], f["value"], f["at"]) if isinstance(d, Dimension)]
         out += list(self.controller_params.values())
         return out
 
@@ -145,14 +148,15 @@ class Search:
             changes.setdefault(0.0, {})["grade"] = values["grade"]
         fault_at = None
         if self.fault is not None:
-            f = self.fault
+            choice = self.fault["choice"]
+            f = self.fault["alternatives"][values[choice.name] if choice is not None else 0]
             fault = {"kind": f["kind"]}
             for key in ("target", "value"):
                 if f.get(key) is not None:
                     fault[key] = values[f[key].name] if isinstance(f[key], Dimension) else f[key]
             if f.get("for") is not None:
                 fault["for"] = f["for"]
-            fault_at = _grid(values["fault_at"] if isinstance(f["at"], Dimension) else f["at"])
+            fault_at = _grid(values[f["at"].name] if isinstance(f["at"], Dimension) else f["at"])
             changes.setdefault(fault_at, {})
         times = sorted(t for t in changes if t < self.duration)
         steps = []
@@ -226,6 +230,23 @@ def _signal(name, value, duration, where):
     return Signal(name, points, lo, hi, shape, spacing)
 
 
+def _fault(value, duration, where, prefix):
+    """One fault the search may inject: its kind; its target, value and onset each fixed or
+    a dimension (``<prefix>target``, ``<prefix>value``, ``<prefix>at``)."""
+    f = mapping(value, where, required=("kind", "at"), optional=("target", "value", "for"))
+    out = {"kind": f["kind"], "for": f.get("for")}
+    target = f.get("target")
+    out["target"] = Dimension(f"{prefix}target", choices=tuple(target)) \
+        if isinstance(target, list) else target
+    v = f.get("value")
+    out["value"] = Dimension(f"{prefix}value", *_range(v, f"{where}.value")) \
+        if isinstance(v, dict) else v
+    at = f["at"]
+    out["at"] = Dimension(f"{prefix}at", *_range(at, f"{where}.at", 0.0, duration)) \
+        if isinstance(at, dict) else number(at, f"{where}.at")
+    return out
+
+
 def search_from_dict(data, path=""):
     """A :class:`Search` from the file's mapping.
 
@@ -263,18 +284,16 @@ def search_from_dict(data, path=""):
                                        -60.0, 200.0))
     fault = None
     if "fault" in inputs:
-        f = mapping(inputs["fault"], "inputs.fault", required=("kind", "at"),
-                    optional=("target", "value", "for"))
-        fault = {"kind": f["kind"], "for": f.get("for")}
-        target = f.get("target")
-        fault["target"] = Dimension("fault_target", choices=tuple(target)) \
-            if isinstance(target, list) else target
-        value = f.get("value")
-        fault["value"] = Dimension("fault_value", *_range(value, "inputs.fault.value")) \
-            if isinstance(value, dict) else value
-        at = f["at"]
-        fault["at"] = Dimension("fault_at", *_range(at, "inputs.fault.at", 0.0, duration)) \
-            if isinstance(at, dict) else number(at, "inputs.fault.at")
+        given = inputs["fault"]
+        if isinstance(given, list):   # alternatives: the search chooses one, then its own
+            if not given:
+                raise ConfigError("inputs.fault: an empty list; give a fault or a list of them")
+            fault = {"choice": Dimension("fault_choice", choices=tuple(range(len(given)))),
+                     "alternatives": [_fault(f, duration, f"inputs.fault[{k}]", f"fault{k}_")
+                                      for k, f in enumerate(given)]}
+        else:
+            fault = {"choice": None, "alternatives": [_fault(given, duration, "inputs.fault",
+                                                             "fault_")]}
     params = {}
     for name, value in (inputs.get("controller") or {}).items():
         params[name] = Dimension(f"controller.{name}",
@@ -299,15 +318,26 @@ def search_from_dict(data, path=""):
     if not search.dimensions:
         raise ConfigError("inputs: nothing for the search to choose (pedal, brake, grade, "
                           "atf_temperature, fault, controller)")
-    # the drive of the cube's centre must make a suite the bench takes: every field, fault
-    # and requirement is checked here, naming its place in the search file
-    case, params = search.case([0.5] * len(search.dimensions))
-    try:
-        suite_from_dict(search.suite_of([case], params))
-    except ConfigError as exc:
-        raise ConfigError(str(exc).replace("cases[0].expect", "requirements")
-                          .replace("cases[0].", "")) from None
+    # the drive of the cube's centre (with each fault of a list) must make a suite the bench
+    # takes: every field, fault and requirement is checked here, named by its place in the file
+    dims = search.dimensions
+    choices = len(fault["alternatives"]) if fault is not None and fault["choice"] else 1
+    for k in range(choices):
+        x = [(k + 0.5) / choices if d.name == "fault_choice" else 0.5 for d in dims]
+        case, params = search.case(x)
+        try:
+            suite_from_dict(search.suite_of([case], params))
+        except ConfigError as exc:
+            where = f"inputs.fault[{k}]" if choices > 1 else "inputs.fault"
+            raise ConfigError(str(exc).replace("cases[0].expect", "requirements")
+                              .replace(f"cases[0].steps[{_fault_step(case)}].fault", where)
+                              .replace("cases[0].", "")) from None
     return search
+
+
+def _fault_step(case):
+    """The index of the fault's step in a drive's steps (-1: none)."""
+    return next((k for k, s in enumerate(case["steps"]) if "fault" in s), -1)
 
 
 def load_search(path):

@@ -222,3 +222,30 @@ def test_a_search_and_a_suite_on_a_separate_dask_scheduler_give_the_local_result
                 p.wait(20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def test_a_list_of_faults_is_a_choice_and_each_is_checked_where_it_stands():
+    """inputs.fault as a list: a fault_choice dimension picks one, each alternative with its
+    own dimensions; a bad alternative is named by its index."""
+    import yaml
+    data = yaml.safe_load(SEARCH % (6.0, "random", 8))
+    data["inputs"]["fault"] = [
+        {"kind": "pressure_stuck", "target": ["C", "E"], "value": 0.0, "at": {"min": 1.0,
+                                                                             "max": 3.0}},
+        {"kind": "sensor_dropout", "target": ["output"], "at": 2.0}]
+    search = search_from_dict(data)
+    names = [d.name for d in search.dimensions]
+    assert names[-4:] == ["fault_choice", "fault0_target", "fault0_at", "fault1_target"]
+    x = [0.5] * len(names)
+    x[names.index("fault_choice")], x[names.index("fault0_target")] = 0.2, 0.9
+    x[names.index("fault0_at")] = 0.5
+    case, _ = search.case(x)
+    fault, = [s["fault"] for s in case["steps"] if "fault" in s]
+    assert fault == {"kind": "pressure_stuck", "target": "E", "value": 0.0}
+    x[names.index("fault_choice")] = 0.9
+    case, _ = search.case(x)
+    fault, = [s["fault"] for s in case["steps"] if "fault" in s]
+    assert fault == {"kind": "sensor_dropout", "target": "output"}
+    data["inputs"]["fault"][1]["target"] = ["Z9"]
+    with pytest.raises(ConfigError, match=r"inputs\.fault\[1\]\.target: 'Z9'"):
+        search_from_dict(data)
