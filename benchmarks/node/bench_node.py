@@ -112,9 +112,9 @@ def measure(executor="single_threaded", seconds=60.0, rate_hz=1000.0, floor_seco
          "-p", f"rate_hz:={float(rate_hz)}", "-p", f"cpu_dma_latency_us:={cpu_latency_us}",
          *(a for p in params for a in ("-p", p))])
     ctl_proc = None
-    if soak:
+    if soak:   # the example controller on the node's plant, with its parameter set if bundled
         ctl_proc = subprocess.Popen([sys.executable, "-m", "pgbox_sim.controller_node.shift_controller_node",
-                                     *ros], stdout=subprocess.DEVNULL)
+                                     *ros, *_controller_args(params)], stdout=subprocess.DEVNULL)
     if not rclpy.ok():
         rclpy.init()
     node = rclpy.create_node("bench_client", namespace="/bench")
@@ -285,6 +285,24 @@ def soak_report(r):
           f"window_late_us_p99_first_min={np.median(first) if first else float('nan'):.0f} "
           f"last_min={np.median(final) if final else float('nan'):.0f} "
           f"late_us_p99_run={r['late_p99']:.0f} overruns={r['overruns']} cpu_pct={r['cpu']:.0f}")
+
+
+def _controller_args(params):
+    """The soak's shift controller's ROS arguments: the node's ``gearbox_config`` and, where
+    config/params/<plant>/ holds a set of that name, its parameters."""
+    from pathlib import Path
+
+    from pgbox_sim.model.config_files import config_path
+    given = dict(p.split(":=", 1) for p in params)
+    plant = given.get("gearbox_config")
+    if not plant:
+        return []
+    out = ["-p", f"gearbox_config:={plant}"]
+    own = config_path("params", Path(plant).stem, "shift_controller.yaml")
+    if own.is_file():
+        out = ["--params-file", str(config_path("params", "shift_controller.yaml")),
+               "--params-file", str(own), *out]
+    return out
 
 
 def probe_element(plant, params):
