@@ -234,6 +234,17 @@ def _test(args):
     return run_tests(args)
 
 
+def _dask_options(parser):
+    """Where a sweep's or a search's drives run (``--workers``, ``--scheduler`` or
+    ``--serial``), and ``--quiet``."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="local Dask worker processes (default: "
+                                                   "cores)")
+    where.add_argument("--scheduler", help="address of a running Dask scheduler")
+    where.add_argument("--serial", action="store_true", help="in this process, no Dask")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser():
     """The argparse parser of ``pgbox-sim``."""
     ap = argparse.ArgumentParser(prog="pgbox-sim", description=__doc__.split("\n")[0])
@@ -280,11 +291,7 @@ def build_parser():
     w = sub.add_parser("sweep", help="run a sweep file's cases (Dask) into a Parquet table")
     w.add_argument("sweep", help="sweep YAML (docs/sweeps.md)")
     w.add_argument("--out", required=True, help="results directory (a rerun resumes it)")
-    where = w.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, help="local worker processes (default: cores)")
-    where.add_argument("--scheduler", help="address of a running Dask scheduler")
-    where.add_argument("--serial", action="store_true", help="in this process, no Dask")
-    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    _dask_options(w)
     w.set_defaults(func=_sweep)
     rr = sub.add_parser("sweep-report", help="summary table and heatmaps of a sweep's results")
     rr.add_argument("dir", help="the sweep's --out directory")
@@ -302,12 +309,7 @@ def build_parser():
     fz.add_argument("--runs", type=int, default=1, help="seeded runs of each search")
     fz.add_argument("--requirement", action="append", metavar="NAME",
                     help="search only this requirement (repeat for more)")
-    where = fz.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, help="local Dask worker processes (default: "
-                                                   "cores)")
-    where.add_argument("--scheduler", help="address of a running Dask scheduler")
-    where.add_argument("--serial", action="store_true", help="in this process, no Dask")
-    fz.add_argument("--quiet", action="store_true", help="no progress bar")
+    _dask_options(fz)
     fz.set_defaults(func=_falsify)
     t = sub.add_parser("test", help="run a test suite's cases against a controller, with "
                                     "verdicts, junit.xml and report.md (docs/testing.md)")

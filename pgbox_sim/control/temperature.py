@@ -120,6 +120,7 @@ class PlateTemperatures:
             self._index = tuple(self.index)
             self._c_f_modelled = np.array([self._c_f[i] for i in self.index])
             self._coef = np.zeros(9)
+            self._coef_key = None   # (ATF temperature, tick) the coefficients were set for
 
     def read_atf(self, value):
         """The ATF temperature read [degC]; the plates start there."""
@@ -145,11 +146,14 @@ class PlateTemperatures:
         warn, limit = prm.warn_temperature, prm.limit_temperature
         hot = self.hot
         if self._compiled:   # the loop below in C (kernel/plates.c), the same doubles
-            coef = self._coef
-            coef[:] = (a, b, decay, t_atf, conductance, kiss, decay_factor, dt,
-                       prm.plate_heat_capacity)
+            key = (t_atf, dt)   # what moves of its coefficients: the ATF read, the tick
+            if key != self._coef_key:
+                self._coef_key = key
+                self._coef[:] = (a, b, decay, t_atf, conductance, kiss, decay_factor, dt,
+                                 prm.plate_heat_capacity)
             hottest = _control_kernel.plates_advance(self._temps, self._index,
-                                                     self._c_f_modelled, slips, commanded, coef)
+                                                     self._c_f_modelled, slips, commanded,
+                                                     self._coef)
             if not hot and not hottest > warn:   # nothing near a threshold: every state but a few
                 return NONE_CROSSED, NONE_CROSSED
             return self._thresholds(self._temps.tolist(), warn, limit)
